@@ -1,0 +1,1 @@
+//! benzine-integrate (filled by later issues).

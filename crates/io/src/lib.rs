@@ -1,0 +1,1 @@
+//! benzine-io (filled by later issues).

@@ -1,0 +1,241 @@
+//! The machine-dependent layer (MDL) of benzine.
+//!
+//! A computation is split over `size()` *ranks*; each rank owns a domain of
+//! particles and runs the same step loop (SPMD). Ranks meet in collectives
+//! and read or update one another's data through caches. This crate holds
+//! the [`Mdl`] trait that physics code is written against, and its
+//! backends:
+//!
+//! - [`threads`]: P ranks as OS threads of one process (P = 1 is the
+//!   everyday case). Ranks are never rayon tasks, so a rank blocked in a
+//!   collective never holds a rayon worker; rayon provides data parallelism
+//!   *inside* a rank.
+//! - `mpi` (cargo feature `mpi`, a later issue): one rank per MPI process.
+//!
+//! # Determinism
+//!
+//! Every reduction gathers the contributions of all ranks and folds them in
+//! rank order, so every backend and every thread count gives the same bits.
+//! The combiner cache merges contributions at the owner in a fixed order
+//! (source rank, then the order in which the source added them).
+//!
+//! # Rules for callers
+//!
+//! - Collectives and cache scopes are *collective*: every rank must call the
+//!   same sequence of them, from the rank's own thread (never from inside a
+//!   rayon task).
+//! - While a read cache is open the owner's data must not change; the scope
+//!   API enforces this by borrowing the local data for the closure's life.
+//!
+//! # Example
+//!
+//! ```
+//! use benzine_mdl::{Mdl, ReduceOp, threads::ThreadsMdl};
+//! let sums = ThreadsMdl::run(3, |mdl| {
+//!     let mut x = [mdl.rank().0 as f64 + 1.0];
+//!     mdl.all_reduce(&mut x, ReduceOp::Sum);
+//!     x[0]
+//! });
+//! assert_eq!(sums, vec![6.0, 6.0, 6.0]);
+//! ```
+
+pub use bytemuck::{Pod, Zeroable};
+
+/// The index of a rank, `0..size`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub struct Rank(pub usize);
+
+impl std::fmt::Display for Rank {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "rank {}", self.0)
+    }
+}
+
+/// A reduction operator for [`Mdl::all_reduce`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ReduceOp {
+    /// Sum, folded in rank order 0, 1, ..., P-1.
+    Sum,
+    /// Minimum.
+    Min,
+    /// Maximum.
+    Max,
+}
+
+/// Plain numeric types that [`Mdl::all_reduce`] can fold.
+pub trait Reducible: Pod + Send + Sync {
+    /// Combine `a` and `b` with `op` (for floats, `Min`/`Max` ignore NaN as
+    /// `f64::min` does).
+    fn reduce(a: Self, b: Self, op: ReduceOp) -> Self;
+}
+
+macro_rules! reducible {
+    ($($t:ty),*) => {$(
+        impl Reducible for $t {
+            #[inline]
+            fn reduce(a: Self, b: Self, op: ReduceOp) -> Self {
+                match op {
+                    ReduceOp::Sum => a + b,
+                    ReduceOp::Min => a.min(b),
+                    ReduceOp::Max => a.max(b),
+                }
+            }
+        }
+    )*};
+}
+reducible!(f64, f32, i64, u64, i32, u32, usize, isize, u8);
+
+/// Communication statistics of one cache scope.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct CacheStats {
+    /// Reads (or contributions) that named an element of another rank.
+    pub requests: u64,
+    /// Requests answered from a line already in the cache.
+    pub hits: u64,
+    /// Requests that fetched (or, for a combiner, created) a line.
+    pub misses: u64,
+    /// Bytes moved between ranks (lines fetched, or contributions shipped).
+    pub bytes: u64,
+}
+
+impl CacheStats {
+    /// Fraction of requests served from the cache (1 when there were none).
+    pub fn hit_rate(&self) -> f64 {
+        if self.requests == 0 {
+            1.0
+        } else {
+            self.hits as f64 / self.requests as f64
+        }
+    }
+
+    /// Add another scope's statistics to these.
+    pub fn merge(&mut self, other: &CacheStats) {
+        self.requests += other.requests;
+        self.hits += other.hits;
+        self.misses += other.misses;
+        self.bytes += other.bytes;
+    }
+}
+
+/// A read-only view of every rank's elements during a cache scope.
+///
+/// `get` may be called concurrently from rayon tasks inside the rank.
+/// Reads of the calling rank's own elements go straight to its slice and
+/// are not counted as requests.
+pub trait ReadCache<T: Pod>: Sync {
+    /// The element `index` of rank `rank`. Panics only on an index out of
+    /// range, which is a bug in the caller, not bad input.
+    fn get(&self, rank: Rank, index: usize) -> T;
+    /// The number of elements rank `rank` exposed.
+    fn len_of(&self, rank: Rank) -> usize;
+    /// Statistics so far.
+    fn stats(&self) -> CacheStats;
+}
+
+/// Contributions to any rank's elements during a combiner scope.
+///
+/// Contributions are kept per target element (merged locally with the
+/// scope's combine function, in the order they were added) and merged at the
+/// owner when the scope closes: by source rank, then element index. The
+/// handle is `&mut` so the order of additions, and hence the bits, is the
+/// caller's to fix; parallel producers collect in a deterministic order
+/// first and then add.
+pub trait Combiner<T: Pod> {
+    /// Contribute `value` to element `index` of rank `rank`.
+    fn add(&mut self, rank: Rank, index: usize, value: T);
+    /// Statistics so far (bytes are counted when the scope closes).
+    fn stats(&self) -> CacheStats;
+}
+
+/// The machine-dependent layer: ranks, collectives and caches.
+///
+/// All methods are collective unless said otherwise: every rank calls them
+/// in the same order.
+pub trait Mdl: Sync {
+    /// This rank (not collective).
+    fn rank(&self) -> Rank;
+
+    /// The number of ranks (not collective).
+    fn size(&self) -> usize;
+
+    /// Wait until every rank has arrived.
+    fn barrier(&self);
+
+    /// Element-wise reduction of `data` over all ranks, in place. The fold is
+    /// done in rank order (((r0 op r1) op r2) ...) on every rank, so every
+    /// rank and every backend gets the same bits. `data` must have the same
+    /// length on every rank.
+    fn all_reduce<T: Reducible>(&self, data: &mut [T], op: ReduceOp);
+
+    /// Every rank's `send`, indexed by rank. Lengths may differ per rank.
+    fn all_gather<T: Pod + Send + Sync>(&self, send: &[T]) -> Vec<Vec<T>>;
+
+    /// Rank `root`'s `data` copied to every rank (other ranks' `data` is
+    /// replaced, whatever its length).
+    fn broadcast<T: Pod + Send + Sync>(&self, root: Rank, data: &mut Vec<T>);
+
+    /// Personalised all-to-all: `send[r]` goes to rank `r`; returns
+    /// `recv` with `recv[r]` what rank `r` sent here. `send.len()` must be
+    /// `size()`.
+    fn all_to_all_v<T: Pod + Send + Sync>(&self, send: &[Vec<T>]) -> Vec<Vec<T>>;
+
+    /// Open a read-only cache over every rank's `local` elements for the
+    /// life of `f`. Remote elements are fetched in lines of `line_len`
+    /// consecutive elements and kept, so repeated reads are local. No rank
+    /// leaves the scope until every rank has finished `f` (so none reads
+    /// data that is gone); a rank that finishes early keeps serving.
+    fn with_read_cache<T, R, F>(&self, local: &[T], line_len: usize, f: F) -> (R, CacheStats)
+    where
+        T: Pod + Send + Sync,
+        F: FnOnce(&dyn ReadCache<T>) -> R;
+
+    /// Open a combiner cache over every rank's `local` elements for the life
+    /// of `f`. When `f` returns, every rank's contributions are applied to
+    /// their owners with `combine(&mut owner_element, &contribution)`, by
+    /// source rank then element index; `combine` must be associative and
+    /// commutative in exact arithmetic.
+    fn with_combiner<T, R, F, C>(&self, local: &mut [T], combine: C, f: F) -> (R, CacheStats)
+    where
+        T: Pod + Send + Sync,
+        C: Fn(&mut T, &T) + Sync,
+        F: FnOnce(&mut dyn Combiner<T>) -> R;
+}
+
+/// Convenience collectives built on [`Mdl`].
+pub trait MdlExt: Mdl {
+    /// Sum of one `f64` over all ranks (rank order).
+    fn sum_f64(&self, x: f64) -> f64 {
+        let mut v = [x];
+        self.all_reduce(&mut v, ReduceOp::Sum);
+        v[0]
+    }
+    /// Sum of one `u64` over all ranks.
+    fn sum_u64(&self, x: u64) -> u64 {
+        let mut v = [x];
+        self.all_reduce(&mut v, ReduceOp::Sum);
+        v[0]
+    }
+    /// Minimum of one `f64` over all ranks.
+    fn min_f64(&self, x: f64) -> f64 {
+        let mut v = [x];
+        self.all_reduce(&mut v, ReduceOp::Min);
+        v[0]
+    }
+    /// Maximum of one `f64` over all ranks.
+    fn max_f64(&self, x: f64) -> f64 {
+        let mut v = [x];
+        self.all_reduce(&mut v, ReduceOp::Max);
+        v[0]
+    }
+    /// Whether `ok` holds on every rank: used so that an error found on one
+    /// rank ends every rank instead of leaving the others in a collective.
+    fn all_ok(&self, ok: bool) -> bool {
+        let mut v = [u8::from(!ok)];
+        self.all_reduce(&mut v, ReduceOp::Max);
+        v[0] == 0
+    }
+}
+
+impl<M: Mdl + ?Sized> MdlExt for M {}
+
+pub mod threads;

@@ -1,0 +1,1 @@
+//! The threads backend (being written).

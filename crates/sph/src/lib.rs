@@ -1,0 +1,1 @@
+//! benzine-sph (filled by later issues).

@@ -1,0 +1,1 @@
+//! benzine physics validation suite: see `validation/`.

@@ -1,0 +1,1 @@
+//! Physics validation tests, one binary.
