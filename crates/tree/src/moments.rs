@@ -1,1 +1,792 @@
-//! (being written)
+//! Reduced (trace-free) Cartesian multipole moments to hexadecapole order:
+//! particle-to-multipole (P2M), the shift of a child's moments to its
+//! parent's centre (M2M), and multipole-to-particle evaluation (M2P).
+//!
+//! # Expansion
+//!
+//! For a particle at offset `x` from the expansion centre and a field point
+//! at offset `r` (`|x| < |r|`), the Legendre series of `1/|r - x|` written
+//! with Cartesian tensors is (Applequist 1989; Stadel 2001, ch. 2; the same
+//! reduced moments as PKDGRAV/GASOLINE)
+//!
+//! ```text
+//! 1/|r - x| = sum_n (2n-1)!!/n! * TF(x^n) : r^n / |r|^(2n+1),
+//! ```
+//!
+//! where `x^n` is the n-fold outer product, `TF` removes all traces, and `:`
+//! contracts all n indices (`TF(x^n) : r^n = |x|^n |r|^n n!/(2n-1)!! P_n`).
+//! With the trace-free moments `Q_n = sum_j m_j TF(x_j^n)` the potential
+//! (G = 1) is
+//!
+//! ```text
+//! phi(r) = -sum_n c_n (Q_n : r^n) / |r|^(2n+1),   c_0..c_4 = 1, 1, 3/2, 5/2, 35/8,
+//! ```
+//!
+//! and, from `grad[(Q_n:r^n) |r|^-(2n+1)] = n (Q_n:r^(n-1)) |r|^-(2n+1)
+//! - (2n+1)(Q_n:r^n) |r|^-(2n+3) r`, the acceleration is
+//!
+//! ```text
+//! a(r) = sum_n c_n [ n (Q_n : r^(n-1)) |r|^-(2n+1) - (2n+1) (Q_n : r^n) |r|^-(2n+3) r ].
+//! ```
+//!
+//! Moments are taken about the centre of mass, so `Q_1 = 0` and the dipole
+//! is not stored. Truncating after order `p` leaves a relative error of
+//! order `(b/|r|)^(p+1)`, `b` the cluster's radius about its centre.
+//!
+//! # Shift (M2M)
+//!
+//! Trace parts are of the form `sym(delta ⊗ Y)`, and so stay so after
+//! multiplying by `d`; hence the trace-free moments about a new centre
+//! depend only on the trace-free moments about the old one:
+//! `Q'_n = TF[ sum_k binom(n,k) sym(Q_k ⊗ d^(n-k)) ]`, `d = old - new`. In
+//! components with multi-indices this is the binomial expansion
+//! `S'_alpha = sum_(beta <= alpha) C(alpha, beta) Q_beta d^(alpha - beta)`,
+//! followed by removal of traces.
+//!
+//! # Storage
+//!
+//! A symmetric rank-n tensor is stored by its `(n+1)(n+2)/2` independent
+//! components in lexicographic order of sorted index tuples:
+//!
+//! - rank 2: `xx, xy, xz, yy, yz, zz`;
+//! - rank 3: `xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz`;
+//! - rank 4: `xxxx, xxxy, xxxz, xxyy, xxyz, xxzz, xyyy, xyyz, xyzz, xzzz,
+//!   yyyy, yyyz, yyzz, yzzz, zzzz`.
+//!
+//! The component with `a` x's, `b` y's and `c` z's sits at index
+//! `(b+c)(b+c+1)/2 + c` (independent of the rank). Each stored value is
+//! the tensor element itself (not multiplied by its multiplicity).
+//!
+//! Units: masses in code mass units, offsets in code length units in the
+//! frame of the positions given (comoving or physical); `Q_n` in mass ×
+//! length^n.
+
+/// The highest expansion order implemented (4 = hexadecapole).
+pub const MAX_ORDER: u8 = 4;
+
+/// Mass and trace-free multipole moments of a set of particles about a
+/// centre (normally their centre of mass), to hexadecapole order.
+///
+/// The dipole is not stored: it is zero about the centre of mass. Component
+/// order is documented in the [module docs](self). The struct is plain old
+/// data (256 bytes, no padding) so that cells can be sent between ranks.
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct Moments {
+    /// Total mass `sum m_j` (code mass units).
+    pub m: f64,
+    /// Trace-free quadrupole `sum m TF(x x)`: `xx, xy, xz, yy, yz, zz`
+    /// (mass × length^2).
+    pub q2: [f64; 6],
+    /// Trace-free octupole `sum m TF(x x x)`:
+    /// `xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz` (mass × length^3).
+    pub q3: [f64; 10],
+    /// Trace-free hexadecapole `sum m TF(x x x x)`: `xxxx, xxxy, xxxz, xxyy,
+    /// xxyz, xxzz, xyyy, xyyz, xyzz, xzzz, yyyy, yyyz, yyzz, yzzz, zzzz`
+    /// (mass × length^4).
+    pub q4: [f64; 15],
+}
+
+/// Index of the component with `b` y's and `c` z's (any number of x's).
+const fn comp_index(b: usize, c: usize) -> usize {
+    let s = b + c;
+    s * (s + 1) / 2 + c
+}
+
+/// The `(x, y, z)` index counts of each component of a rank-n tensor, in
+/// storage order.
+const fn counts<const N: usize>(n: usize) -> [[usize; 3]; N] {
+    let mut out = [[0; 3]; N];
+    let mut k = 0;
+    let mut s = 0;
+    while s <= n {
+        let mut c = 0;
+        while c <= s {
+            out[k] = [n - s, s - c, c];
+            k += 1;
+            c += 1;
+        }
+        s += 1;
+    }
+    out
+}
+
+/// For each component `k` of a rank-n tensor, the indices in rank n+1 of
+/// the components with one more y and one more z (one more x keeps `k`).
+const fn raise<const N: usize>(n: usize) -> [[usize; 2]; N] {
+    let cnt = counts::<N>(n);
+    let mut out = [[0; 2]; N];
+    let mut k = 0;
+    while k < N {
+        let [_, b, c] = cnt[k];
+        out[k] = [comp_index(b + 1, c), comp_index(b, c + 1)];
+        k += 1;
+    }
+    out
+}
+
+const UP1: [[usize; 2]; 3] = raise::<3>(1);
+const UP2: [[usize; 2]; 6] = raise::<6>(2);
+const UP3: [[usize; 2]; 10] = raise::<10>(3);
+
+/// Contract a symmetric rank-(n+1) tensor `t` (M components) with `r` on
+/// one index, giving the rank-n tensor (N components): 5N flops.
+#[inline(always)]
+fn contract<const N: usize, const M: usize>(
+    t: &[f64; M],
+    up: &[[usize; 2]; N],
+    r: [f64; 3],
+) -> [f64; N] {
+    std::array::from_fn(|k| t[k] * r[0] + t[up[k][0]] * r[1] + t[up[k][1]] * r[2])
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+const fn binom(n: usize, k: usize) -> f64 {
+    // Rows 0..=4 suffice for order 4.
+    const T: [[f64; 5]; 5] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0, 0.0, 0.0],
+        [1.0, 2.0, 1.0, 0.0, 0.0],
+        [1.0, 3.0, 3.0, 1.0, 0.0],
+        [1.0, 4.0, 6.0, 4.0, 1.0],
+    ];
+    T[n][k]
+}
+
+/// `[1, v, v^2, v^3, v^4]` for each axis.
+fn powers(v: [f64; 3]) -> [[f64; 5]; 3] {
+    v.map(|a| [1.0, a, a * a, a * a * a, a * a * a * a])
+}
+
+fn index_of(alpha: [usize; 3]) -> usize {
+    comp_index(alpha[1], alpha[2])
+}
+
+/// Remove the traces of a symmetric tensor of rank `n` (2..=4) given by its
+/// components `s`, in place.
+///
+/// `TF(S) = S - 1/(2n-1) sum_(pairs) delta (tr S) + 1/((2n-1)(2n-3))
+/// sum_(pairings) delta delta (tr tr S)`; in components, the first sum at
+/// multi-index `alpha` is `sum_i C(alpha_i, 2) (tr S)_(alpha - 2 e_i)` and
+/// the second is `prod_i (alpha_i - 1)!!` (all `alpha_i` even) times
+/// `tr tr S`; for `n <= 4` no further terms exist.
+fn remove_traces(n: usize, s: &mut [f64]) {
+    debug_assert!((2..=4).contains(&n) && s.len() == (n + 1) * (n + 2) / 2);
+    let orig: [f64; 15] = std::array::from_fn(|k| s.get(k).copied().unwrap_or(0.0));
+    let trace_at = |gamma: [usize; 3]| -> f64 {
+        (0..3)
+            .map(|i| {
+                let mut a = gamma;
+                a[i] += 2;
+                orig[index_of(a)]
+            })
+            .sum()
+    };
+    let trtr: f64 = if n == 4 {
+        (0..3)
+            .map(|i| {
+                let mut g = [0; 3];
+                g[i] = 2;
+                trace_at(g)
+            })
+            .sum()
+    } else {
+        0.0
+    };
+    let inv = 1.0 / (2 * n - 1) as f64;
+    let mut k = 0;
+    for sum in 0..=n {
+        for c in 0..=sum {
+            let alpha = [n - sum, sum - c, c];
+            let mut corr = 0.0;
+            for i in 0..3 {
+                if alpha[i] >= 2 {
+                    let mut gamma = alpha;
+                    gamma[i] -= 2;
+                    corr += binom(alpha[i], 2) * trace_at(gamma);
+                }
+            }
+            let mut t = orig[k] - inv * corr;
+            if n == 4 && alpha.iter().all(|a| a % 2 == 0) {
+                // (a-1)!! for a = 0, 2, 4 is 1, 1, 3.
+                let pairings: f64 = alpha
+                    .iter()
+                    .map(|&a| if a == 4 { 3.0 } else { 1.0 })
+                    .product();
+                t += pairings * trtr / 35.0;
+            }
+            s[k] = t;
+            k += 1;
+        }
+    }
+}
+
+/// Total mass and centre of mass of a set of particles.
+///
+/// Returns `(M, x_com)`; for zero total mass the centre is the unweighted
+/// mean of the positions (the origin for no particles), so that it stays
+/// finite.
+///
+/// # Panics
+///
+/// If `pos` and `mass` differ in length (a caller's bug, not bad input).
+#[must_use]
+pub fn centre_of_mass(pos: &[[f64; 3]], mass: &[f64]) -> (f64, [f64; 3]) {
+    assert_eq!(
+        pos.len(),
+        mass.len(),
+        "centre_of_mass: pos and mass lengths differ"
+    );
+    let mut mt = 0.0;
+    let mut s = [0.0; 3];
+    for (x, &m) in pos.iter().zip(mass) {
+        mt += m;
+        for a in 0..3 {
+            s[a] += m * x[a];
+        }
+    }
+    if mt != 0.0 {
+        (mt, s.map(|v| v / mt))
+    } else if pos.is_empty() {
+        (0.0, [0.0; 3])
+    } else {
+        let n = pos.len() as f64;
+        let mut c = [0.0; 3];
+        for x in pos {
+            for a in 0..3 {
+                c[a] += x[a];
+            }
+        }
+        (0.0, c.map(|v| v / n))
+    }
+}
+
+impl Moments {
+    /// Moments of one point mass `m` at the centre (all `Q_n` zero).
+    #[must_use]
+    pub fn point(m: f64) -> Moments {
+        Moments {
+            m,
+            ..Moments::default()
+        }
+    }
+
+    /// Particle-to-multipole: the moments of the particles at `pos` (code
+    /// length units) with masses `mass` about `centre` (same frame).
+    ///
+    /// `centre` should be the particles' centre of mass ([`centre_of_mass`]):
+    /// the dipole about `centre` is not stored, so about any other point the
+    /// evaluation loses its dipole term. Raw moments are accumulated in the
+    /// given order, then their traces removed.
+    ///
+    /// # Panics
+    ///
+    /// If `pos` and `mass` differ in length (a caller's bug, not bad input).
+    #[must_use]
+    pub fn from_particles(centre: [f64; 3], pos: &[[f64; 3]], mass: &[f64]) -> Moments {
+        assert_eq!(
+            pos.len(),
+            mass.len(),
+            "Moments::from_particles: pos and mass lengths differ"
+        );
+        const C2: [[usize; 3]; 6] = counts::<6>(2);
+        const C3: [[usize; 3]; 10] = counts::<10>(3);
+        const C4: [[usize; 3]; 15] = counts::<15>(4);
+        let mut out = Moments::default();
+        for (x, &m) in pos.iter().zip(mass) {
+            let p = powers([x[0] - centre[0], x[1] - centre[1], x[2] - centre[2]]);
+            let mono = |a: &[usize; 3]| m * p[0][a[0]] * p[1][a[1]] * p[2][a[2]];
+            out.m += m;
+            for (q, a) in out.q2.iter_mut().zip(&C2) {
+                *q += mono(a);
+            }
+            for (q, a) in out.q3.iter_mut().zip(&C3) {
+                *q += mono(a);
+            }
+            for (q, a) in out.q4.iter_mut().zip(&C4) {
+                *q += mono(a);
+            }
+        }
+        remove_traces(2, &mut out.q2);
+        remove_traces(3, &mut out.q3);
+        remove_traces(4, &mut out.q4);
+        out
+    }
+
+    /// Add another set of moments about the same centre, component by
+    /// component (moments are linear in the particles).
+    pub fn add(&mut self, other: &Moments) {
+        self.m += other.m;
+        for (a, b) in self.q2.iter_mut().zip(&other.q2) {
+            *a += b;
+        }
+        for (a, b) in self.q3.iter_mut().zip(&other.q3) {
+            *a += b;
+        }
+        for (a, b) in self.q4.iter_mut().zip(&other.q4) {
+            *a += b;
+        }
+    }
+
+    /// Multipole-to-multipole shift: these moments, taken about their own
+    /// centre of mass `c_old`, re-expressed about `c_new`, with
+    /// `d = c_old - c_new`.
+    ///
+    /// The result includes every term the mass's offset creates, `m d^n`
+    /// and the cross terms `sym(Q_k ⊗ d^(n-k))`, i.e. it equals
+    /// `from_particles(c_new, ...)` of the same particles — except for the
+    /// dipole `m d`, which is dropped because [`Moments`] has no place for
+    /// it. That is exact for the intended use: summing the shifted children
+    /// of a cell about the cell's centre of mass, where the children's
+    /// dipoles `m_c d_c` sum to zero. A shift to any other point gives
+    /// moments missing their dipole.
+    #[must_use]
+    pub fn shift_to(&self, d: [f64; 3]) -> Moments {
+        let p = powers(d);
+        let src = |rank: usize, idx: usize| -> f64 {
+            match rank {
+                0 => self.m,
+                2 => self.q2[idx],
+                3 => self.q3[idx],
+                4 => self.q4[idx],
+                _ => 0.0, // the dipole about the centre of mass is zero
+            }
+        };
+        let shifted = |n: usize, out: &mut [f64]| {
+            let mut k = 0;
+            for s in 0..=n {
+                for c in 0..=s {
+                    let alpha = [n - s, s - c, c];
+                    let mut v = 0.0;
+                    for b0 in 0..=alpha[0] {
+                        for b1 in 0..=alpha[1] {
+                            for b2 in 0..=alpha[2] {
+                                let rank = b0 + b1 + b2;
+                                if rank == 1 {
+                                    continue;
+                                }
+                                let coef =
+                                    binom(alpha[0], b0) * binom(alpha[1], b1) * binom(alpha[2], b2);
+                                let dpow =
+                                    p[0][alpha[0] - b0] * p[1][alpha[1] - b1] * p[2][alpha[2] - b2];
+                                v += coef * src(rank, comp_index(b1, b2)) * dpow;
+                            }
+                        }
+                    }
+                    out[k] = v;
+                    k += 1;
+                }
+            }
+            remove_traces(n, out);
+        };
+        let mut out = Moments {
+            m: self.m,
+            ..Moments::default()
+        };
+        shifted(2, &mut out.q2);
+        shifted(3, &mut out.q3);
+        shifted(4, &mut out.q4);
+        out
+    }
+}
+
+/// Multipole-to-particle at run-time order: the potential and acceleration
+/// (G = 1) at offset `r = x_field - centre` from the moments `mom`.
+///
+/// `order` 1 = monopole, 2 = + quadrupole, 3 = + octupole, 4 = +
+/// hexadecapole; values outside `1..=MAX_ORDER` are clamped into it
+/// (validate user input where it is parsed). Returns `(phi, acc)`: `phi` in
+/// mass/length, `acc` in mass/length^2, in the frame of `r`. Requires `r`
+/// outside the cluster (`|r|` > the particles' distance from the centre) for
+/// the series to converge; `r = 0` gives non-finite values. In a hot loop,
+/// prefer [`m2p_order`] with the order hoisted out.
+#[inline]
+#[must_use]
+pub fn m2p(r: [f64; 3], mom: &Moments, order: u8) -> (f64, [f64; 3]) {
+    match order {
+        0 | 1 => m2p_order::<1>(r, mom),
+        2 => m2p_order::<2>(r, mom),
+        3 => m2p_order::<3>(r, mom),
+        _ => m2p_order::<4>(r, mom),
+    }
+}
+
+/// [`m2p`] with the order fixed at compile time (`1 <= ORDER <= 4`, checked
+/// at compile time), so the caller can hoist the order branch out of its
+/// interaction loop.
+///
+/// Cost per call (multiplies and adds counted as one flop each; plus one
+/// division and one square root at every order):
+///
+/// | order | flops | of which new at this order |
+/// | ----- | ----- | -------------------------- |
+/// | 1     | 10    | `r2` 5, `m/r`, `B/r^2`, `3 × B/r^2 r` |
+/// | 2     | 44    | `Q2:r` 15, `·r` 5, scalars 8, `k V` 3, `t - f r` 3 subtractions |
+/// | 3     | 107   | `(Q3:r):r` 45, `·r` 5, scalars 7, vector update 6 |
+/// | 4     | 220   | `((Q4:r):r):r` 95, `·r` 5, scalars 7, vector update 6 |
+///
+/// Each order n adds the vector `V_n = Q_n:r^(n-1)`, formed by n-1
+/// successive one-index contractions of the stored components (5 flops per
+/// output component), and the scalar `S_n = V_n·r`.
+#[inline]
+#[must_use]
+pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3]) {
+    const {
+        assert!(
+            ORDER >= 1 && ORDER <= MAX_ORDER,
+            "m2p_order: ORDER must be 1..=4"
+        )
+    };
+    let r2 = dot(r, r);
+    let rinv2 = 1.0 / r2;
+    let rinv = rinv2.sqrt();
+    // a = sum_n c_n S_n D_n (phi = -a) and b = sum_n (2n+1) c_n S_n D_n with
+    // D_n = |r|^-(2n+1); t = sum_n n c_n D_n V_n; acc = t - b r / |r|^2.
+    let mut a = mom.m * rinv;
+    let mut b = a;
+    let mut t = [0.0; 3];
+    let mut dn = rinv * rinv2; // D_1
+    if ORDER >= 2 {
+        dn *= rinv2; // D_2
+        let v = contract(&mom.q2, &UP1, r);
+        let cs = 1.5 * dn * dot(v, r);
+        a += cs;
+        b += 5.0 * cs;
+        let k = 3.0 * dn;
+        t = v.map(|vi| k * vi);
+    }
+    if ORDER >= 3 {
+        dn *= rinv2; // D_3
+        let v = contract(&contract(&mom.q3, &UP2, r), &UP1, r);
+        let cs = 2.5 * dn * dot(v, r);
+        a += cs;
+        b += 7.0 * cs;
+        let k = 7.5 * dn;
+        t = std::array::from_fn(|i| t[i] + k * v[i]);
+    }
+    if ORDER >= 4 {
+        dn *= rinv2; // D_4
+        let v = contract(&contract(&contract(&mom.q4, &UP3, r), &UP2, r), &UP1, r);
+        let cs = 4.375 * dn * dot(v, r);
+        a += cs;
+        b += 9.0 * cs;
+        let k = 17.5 * dn;
+        t = std::array::from_fn(|i| t[i] + k * v[i]);
+    }
+    let f = b * rinv2;
+    let acc = if ORDER == 1 {
+        r.map(|ri| -(f * ri))
+    } else {
+        std::array::from_fn(|i| t[i] - f * r[i])
+    };
+    (-a, acc)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64;
+
+    /// `n` particles uniform in the unit cube with masses in [0.5, 1.5),
+    /// returned with their centre of mass.
+    fn cluster(seed: u64, n: usize) -> (Vec<[f64; 3]>, Vec<f64>, [f64; 3]) {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let pos: Vec<[f64; 3]> = (0..n)
+            .map(|_| std::array::from_fn(|_| rng.random::<f64>()))
+            .collect();
+        let mass: Vec<f64> = (0..n).map(|_| rng.random_range(0.5..1.5)).collect();
+        let (_, com) = centre_of_mass(&pos, &mass);
+        (pos, mass, com)
+    }
+
+    /// Direct sum at field point `x` (absolute), G = 1, unsoftened.
+    fn direct(x: [f64; 3], pos: &[[f64; 3]], mass: &[f64]) -> (f64, [f64; 3]) {
+        let mut phi = 0.0;
+        let mut acc = [0.0; 3];
+        for (p, &m) in pos.iter().zip(mass) {
+            let dx = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+            let r = dot(dx, dx).sqrt();
+            phi -= m / r;
+            for a in 0..3 {
+                acc[a] -= m * dx[a] / (r * r * r);
+            }
+        }
+        (phi, acc)
+    }
+
+    fn unit_dirs(seed: u64, n: usize) -> Vec<[f64; 3]> {
+        let mut rng = Pcg64::seed_from_u64(seed);
+        (0..n)
+            .map(|_| {
+                loop {
+                    let v: [f64; 3] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+                    let l = dot(v, v).sqrt();
+                    if l > 0.1 && l <= 1.0 {
+                        break v.map(|c| c / l);
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// RMS over the directions of the relative errors of phi and |acc|
+    /// (|a - a_direct| / |a_direct|) at distance `dist` from the centre.
+    fn rms_errors(
+        mom: &Moments,
+        com: [f64; 3],
+        pos: &[[f64; 3]],
+        mass: &[f64],
+        dirs: &[[f64; 3]],
+        dist: f64,
+        order: u8,
+    ) -> (f64, f64) {
+        let (mut ep, mut ea) = (0.0, 0.0);
+        for d in dirs {
+            let r = d.map(|c| c * dist);
+            let x = [com[0] + r[0], com[1] + r[1], com[2] + r[2]];
+            let (p0, a0) = direct(x, pos, mass);
+            let (p, a) = m2p(r, mom, order);
+            ep += ((p - p0) / p0).powi(2);
+            let da = [a[0] - a0[0], a[1] - a0[1], a[2] - a0[2]];
+            ea += dot(da, da) / dot(a0, a0);
+        }
+        let n = dirs.len() as f64;
+        ((ep / n).sqrt(), (ea / n).sqrt())
+    }
+
+    #[test]
+    fn storage_order_and_size() {
+        assert_eq!(counts::<6>(2)[4], [0, 1, 1]); // yz
+        assert_eq!(counts::<10>(3)[4], [1, 1, 1]); // xyz
+        assert_eq!(counts::<15>(4)[12], [0, 2, 2]); // yyzz
+        assert_eq!(index_of([1, 2, 1]), 7); // xyyz
+        assert_eq!(std::mem::size_of::<Moments>(), 256);
+        let m = Moments::point(2.0);
+        assert_eq!(bytemuck::bytes_of(&m).len(), 256);
+    }
+
+    #[test]
+    fn moments_are_trace_free() {
+        let (pos, mass, com) = cluster(1, 50);
+        // Moments about an off-centre point too: P2M and the shift must
+        // both be trace-free whatever the centre.
+        for centre in [com, [0.1, -0.3, 0.2]] {
+            let mom = Moments::from_particles(centre, &pos, &mass);
+            for q in [mom, mom.shift_to([0.4, 0.7, -0.2])] {
+                let scale2 = q.q2.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let scale3 = q.q3.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let scale4 = q.q4.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+                let t2 = q.q2[0] + q.q2[3] + q.q2[5];
+                // (tr Q3)_i = Q_ixx + Q_iyy + Q_izz
+                let t3 = [
+                    q.q3[0] + q.q3[3] + q.q3[5],
+                    q.q3[1] + q.q3[6] + q.q3[8],
+                    q.q3[2] + q.q3[7] + q.q3[9],
+                ];
+                // (tr Q4)_ij for ij = xx, xy, xz, yy, yz, zz
+                let t4 = [
+                    q.q4[0] + q.q4[3] + q.q4[5],
+                    q.q4[1] + q.q4[6] + q.q4[8],
+                    q.q4[2] + q.q4[7] + q.q4[9],
+                    q.q4[3] + q.q4[10] + q.q4[12],
+                    q.q4[4] + q.q4[11] + q.q4[13],
+                    q.q4[5] + q.q4[12] + q.q4[14],
+                ];
+                // Removing traces cancels sums of a few terms of this size:
+                // a few ulps of the largest component.
+                assert!(t2.abs() < 1e-14 * scale2, "tr Q2 = {t2}");
+                for t in t3 {
+                    assert!(t.abs() < 1e-14 * scale3, "tr Q3 = {t3:?}");
+                }
+                for t in t4 {
+                    assert!(t.abs() < 1e-14 * scale4, "tr Q4 = {t4:?}");
+                }
+            }
+        }
+    }
+
+    /// Children's moments shifted to the parent's centre of mass and summed
+    /// equal P2M of the union about that centre.
+    #[test]
+    fn shifted_children_sum_to_the_parent() {
+        let (pos, mass, com) = cluster(2, 60);
+        let mut parent = Moments::default();
+        // Three unequal children, split by index.
+        for range in [0..7, 7..31, 31..60] {
+            let (_, c) = centre_of_mass(&pos[range.clone()], &mass[range.clone()]);
+            let child = Moments::from_particles(c, &pos[range.clone()], &mass[range]);
+            parent.add(&child.shift_to([c[0] - com[0], c[1] - com[1], c[2] - com[2]]));
+        }
+        let want = Moments::from_particles(com, &pos, &mass);
+        assert!((parent.m - want.m).abs() < 1e-14 * want.m);
+        for (got, exp) in [
+            (&parent.q2[..], &want.q2[..]),
+            (&parent.q3[..], &want.q3[..]),
+            (&parent.q4[..], &want.q4[..]),
+        ] {
+            let scale = exp.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for (g, e) in got.iter().zip(exp) {
+                // Both sides sum O(100) terms of size ~scale: rounding is a
+                // few 1e-15 of scale; 1e-12 leaves a wide margin while any
+                // wrong binomial coefficient would be O(1).
+                assert!((g - e).abs() < 1e-12 * scale, "{got:?} vs {exp:?}");
+            }
+        }
+    }
+
+    /// The error falls strictly with order at every distance, with the
+    /// (b/r)^(p+1) slope, for both phi and the acceleration.
+    #[test]
+    fn error_falls_with_order_at_the_expected_rate() {
+        let (pos, mass, com) = cluster(3, 50);
+        let mom = Moments::from_particles(com, &pos, &mass);
+        let dirs = unit_dirs(4, 200);
+        let dists = [3.0, 5.0, 10.0];
+        let mut table = [[(0.0, 0.0); 3]; 4];
+        for (o, row) in table.iter_mut().enumerate() {
+            for (cell, &dist) in row.iter_mut().zip(&dists) {
+                *cell = rms_errors(&mom, com, &pos, &mass, &dirs, dist, o as u8 + 1);
+            }
+        }
+        for (o, row) in table.iter().enumerate() {
+            eprintln!(
+                "order {}: rms rel err (phi, |acc|) at r = 3, 5, 10: {:.3e} {:.3e} | {:.3e} {:.3e} | {:.3e} {:.3e}",
+                o + 1,
+                row[0].0,
+                row[0].1,
+                row[1].0,
+                row[1].1,
+                row[2].0,
+                row[2].1
+            );
+        }
+        for o in 0..3 {
+            for k in 0..dists.len() {
+                assert!(
+                    table[o + 1][k].0 < table[o][k].0,
+                    "phi error not falling: {table:?}"
+                );
+                assert!(
+                    table[o + 1][k].1 < table[o][k].1,
+                    "acc error not falling: {table:?}"
+                );
+            }
+        }
+        // Slope between r = 3 and r = 10. RMS over the sphere separates
+        // the orders (the harmonics are orthogonal), so the leading neglected
+        // order n = p+1 dominates, corrected by the next one at relative
+        // O(b/r) <= 0.25: the slope may differ from p+1 by about
+        // ln(1.3)/ln(10/3) = 0.2; allow 0.4.
+        for (o, row) in table.iter().enumerate() {
+            let p = (o + 1) as f64;
+            let sp = (row[0].0 / row[2].0).ln() / (10.0f64 / 3.0).ln();
+            let sa = (row[0].1 / row[2].1).ln() / (10.0f64 / 3.0).ln();
+            eprintln!(
+                "order {}: slopes phi {sp:.3}, acc {sa:.3} (want {})",
+                o + 1,
+                p + 1.0
+            );
+            assert!(
+                (sp - (p + 1.0)).abs() < 0.4,
+                "order {}: phi slope {sp}",
+                o + 1
+            );
+            assert!(
+                (sa - (p + 1.0)).abs() < 0.4,
+                "order {}: acc slope {sa}",
+                o + 1
+            );
+        }
+    }
+
+    /// At r = 10 cube sides the hexadecapole is good to the rigorous tail
+    /// bound of the Legendre series, and that bound is below 1e-6.
+    #[test]
+    fn hexadecapole_meets_the_theoretical_bound() {
+        let (pos, mass, com) = cluster(5, 50);
+        let mom = Moments::from_particles(com, &pos, &mass);
+        let dist = 10.0;
+        // |P_n| <= 1, so the neglected terms n >= 5 of 1/|r - x| sum to at
+        // most (|x|/r)^5 / (r - |x|) per particle: a bound of the
+        // (size/r)^5 form with the cluster's actual radial distribution.
+        let tail: f64 = pos
+            .iter()
+            .zip(&mass)
+            .map(|(p, m)| {
+                let x = [p[0] - com[0], p[1] - com[1], p[2] - com[2]];
+                let rho = dot(x, x).sqrt();
+                m * (rho / dist).powi(5) / (dist - rho)
+            })
+            .sum();
+        let mut worst: f64 = 0.0;
+        for d in unit_dirs(6, 200) {
+            let r = d.map(|c| c * dist);
+            let (p0, _) = direct([com[0] + r[0], com[1] + r[1], com[2] + r[2]], &pos, &mass);
+            let (p, _) = m2p_order::<4>(r, &mom);
+            let bound = tail / p0.abs();
+            let err = ((p - p0) / p0).abs();
+            assert!(err <= bound, "error {err} above the series bound {bound}");
+            worst = worst.max(err);
+            assert!(bound < 1e-6, "bound {bound}");
+        }
+        eprintln!(
+            "order 4 at r/size = 10: worst rel phi error {worst:.3e}, bound {:.3e}",
+            tail * dist / mom.m
+        );
+    }
+
+    /// acc == -grad phi of the same truncated expansion, at every order.
+    #[test]
+    fn acceleration_is_minus_gradient_of_potential() {
+        let (pos, mass, com) = cluster(7, 50);
+        let mom = Moments::from_particles(com, &pos, &mass);
+        for order in 1..=4u8 {
+            for d in unit_dirs(8, 20) {
+                let r = d.map(|c| c * 3.0);
+                let (_, acc) = m2p(r, &mom, order);
+                let h = 1e-5 * 3.0;
+                let grad: [f64; 3] = std::array::from_fn(|a| {
+                    let mut rp = r;
+                    let mut rm = r;
+                    rp[a] += h;
+                    rm[a] -= h;
+                    (m2p(rp, &mom, order).0 - m2p(rm, &mom, order).0) / (2.0 * h)
+                });
+                let amag = dot(acc, acc).sqrt();
+                for a in 0..3 {
+                    // Central differences: O(h^2/r^2) = 1e-10 truncation,
+                    // rounding ~1e-16 |phi| / h ~ 1e-11 relative to |acc|.
+                    assert!(
+                        (acc[a] + grad[a]).abs() < 1e-8 * amag,
+                        "order {order}: {acc:?} vs {grad:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn runtime_order_matches_const_order_and_clamps() {
+        let (pos, mass, com) = cluster(9, 20);
+        let mom = Moments::from_particles(com, &pos, &mass);
+        let r = [2.0, -3.0, 1.5];
+        assert_eq!(m2p(r, &mom, 1), m2p_order::<1>(r, &mom));
+        assert_eq!(m2p(r, &mom, 2), m2p_order::<2>(r, &mom));
+        assert_eq!(m2p(r, &mom, 3), m2p_order::<3>(r, &mom));
+        assert_eq!(m2p(r, &mom, 4), m2p_order::<4>(r, &mom));
+        assert_eq!(m2p(r, &mom, 0), m2p_order::<1>(r, &mom));
+        assert_eq!(m2p(r, &mom, 9), m2p_order::<4>(r, &mom));
+        // A point mass is exactly Newtonian at every order.
+        let (phi, acc) = m2p(r, &Moments::point(3.0), 4);
+        let d = dot(r, r).sqrt();
+        assert!((phi + 3.0 / d).abs() < 1e-15 * 3.0 / d);
+        for a in 0..3 {
+            assert!((acc[a] + 3.0 * r[a] / d.powi(3)).abs() < 1e-15 * 3.0 / (d * d));
+        }
+    }
+}
