@@ -1,1 +1,44 @@
-//! benzine-io (filled by later issues).
+//! File formats of benzine, converting to and from the particle store
+//! [`benzine_particles::Particles`].
+//!
+//! - [`tipsy`]: Tipsy binary snapshots ("standard" big-endian XDR as
+//!   GASOLINE, ChaNGa and pynbody use it, and the little-endian "native"
+//!   variant), checked value by value on read.
+//! - [`tipsy_array`]: Tipsy ASCII per-particle arrays (`.acc`, `.pot`,
+//!   `.den`, ...), scalar and vector, in both vector layouts.
+//!
+//! Every writer goes through a temporary name in the target's directory
+//! and a rename, so no half-written file ever has the real name. Every
+//! error is an [`IoError`] naming the file, and where it applies the
+//! particle, field, byte offset or line.
+//!
+//! ```
+//! use benzine_io::tipsy::{read_tipsy, write_tipsy, Endian, TipsyReadOptions, TipsyWriteOptions};
+//! use benzine_particles::{Kind, Particles};
+//!
+//! let dir = std::env::temp_dir().join(format!("benzine-io-doc-{}", std::process::id()));
+//! std::fs::create_dir_all(&dir)?;
+//! let file = dir.join("two.std");
+//!
+//! let mut p = Particles::new();
+//! p.push(Kind::Dark, 0, [0.25, 0.0, 0.0], [0.0; 3], 1.0, 0.01);
+//! p.push(Kind::Dark, 1, [-0.25, 0.0, 0.0], [0.0; 3], 1.0, 0.01);
+//! write_tipsy(&file, 1.0, &p, &TipsyWriteOptions::default())?;
+//!
+//! let snap = read_tipsy(&file, &TipsyReadOptions::default())?;
+//! assert_eq!(snap.endian, Endian::Big);
+//! assert_eq!(snap.particles.pos[1], [-0.25, 0.0, 0.0]);
+//! // Tipsy stores 32-bit floats: 0.01 comes back rounded to f32.
+//! assert_eq!(snap.particles.eps[0], f64::from(0.01f32));
+//! std::fs::remove_dir_all(&dir)?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+#![warn(missing_docs)]
+
+mod atomic;
+mod error;
+pub mod tipsy;
+pub mod tipsy_array;
+
+pub use error::IoError;

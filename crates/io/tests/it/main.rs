@@ -1,0 +1,6 @@
+//! Integration tests of benzine-io: the reference files of GASOLINE's test
+//! suites, round trips, and malformed input. One binary (see STYLE.md).
+
+mod common;
+mod tipsy;
+mod tipsy_array;
