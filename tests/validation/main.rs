@@ -1,1 +1,6 @@
-//! Physics validation tests, one binary.
+//! benzine's physics validation suite, one test binary. Each module checks
+//! one capability against an independent answer: GASOLINE's reference
+//! outputs in `../shared/reference`, direct summation, conservation laws.
+
+mod common;
+mod lambs_forces;

@@ -357,9 +357,32 @@ impl Particles {
                 });
             }
             finite(i, "softening", self.eps[i])?;
+            finite(i, "potential", self.pot[i])?;
+            for d in 0..3 {
+                finite(i, "acceleration", self.acc[i][d])?;
+            }
             non_negative(i, "softening", self.eps[i])?;
         }
         if let Some(g) = &self.gas {
+            for (field, len) in [
+                ("internal energy", g.u.len()),
+                ("density", g.rho.len()),
+                ("smoothing length", g.h.len()),
+                ("pressure", g.pressure.len()),
+                ("sound speed", g.sound_speed.len()),
+                ("du/dt", g.du_dt.len()),
+                ("metallicity", g.metals.len()),
+                ("predicted velocity", g.vel_pred.len()),
+                ("predicted internal energy", g.u_pred.len()),
+            ] {
+                if len != n {
+                    return Err(ParticleError::LengthMismatch {
+                        field,
+                        expected: n,
+                        found: len,
+                    });
+                }
+            }
             for i in 0..n {
                 finite(i, "internal energy", g.u[i])?;
                 non_negative(i, "internal energy", g.u[i])?;
@@ -389,7 +412,11 @@ impl Particles {
     /// Reorder every array so that new position `k` holds old particle
     /// `order[k]`. `order` must be a permutation of `0..len()`.
     pub fn permute(&mut self, order: &[usize]) {
-        assert_eq!(order.len(), self.len(), "permute: order has the wrong length");
+        assert_eq!(
+            order.len(),
+            self.len(),
+            "permute: order has the wrong length"
+        );
         fn apply<T: Clone>(v: &mut Vec<T>, order: &[usize]) {
             let new: Vec<T> = order.iter().map(|&i| v[i].clone()).collect();
             *v = new;

@@ -53,7 +53,14 @@ pub fn plummer(n: usize, total_mass: f64, a: f64, eps: f64, seed: u64) -> Partic
 
 /// `n` equal-mass particles uniform in the cube `[lo, lo + side)^3`, at
 /// rest, total mass `total_mass`, softening `eps`, seeded.
-pub fn uniform_cube(n: usize, total_mass: f64, lo: f64, side: f64, eps: f64, seed: u64) -> Particles {
+pub fn uniform_cube(
+    n: usize,
+    total_mass: f64,
+    lo: f64,
+    side: f64,
+    eps: f64,
+    seed: u64,
+) -> Particles {
     let mut rng = Pcg64::seed_from_u64(seed);
     let m = total_mass / n as f64;
     let mut p = Particles::with_capacity(n);
@@ -99,7 +106,11 @@ mod tests {
     #[test]
     fn plummer_half_mass_radius_and_virial_ratio() {
         let p = plummer(20_000, 1.0, 1.0, 0.0, 1);
-        let mut r: Vec<f64> = p.pos.iter().map(|x| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()).collect();
+        let mut r: Vec<f64> = p
+            .pos
+            .iter()
+            .map(|x| (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt())
+            .collect();
         r.sort_by(f64::total_cmp);
         // Half-mass radius of a Plummer sphere: a / sqrt(2^(2/3) - 1) = 1.3048 a
         // (slightly less here because of the truncation at 10 a).
@@ -117,7 +128,13 @@ mod tests {
 
     #[test]
     fn seeded_generators_repeat() {
-        assert_eq!(plummer(100, 1.0, 1.0, 0.0, 5), plummer(100, 1.0, 1.0, 0.0, 5));
-        assert_ne!(plummer(100, 1.0, 1.0, 0.0, 5), plummer(100, 1.0, 1.0, 0.0, 6));
+        assert_eq!(
+            plummer(100, 1.0, 1.0, 0.0, 5),
+            plummer(100, 1.0, 1.0, 0.0, 5)
+        );
+        assert_ne!(
+            plummer(100, 1.0, 1.0, 0.0, 5),
+            plummer(100, 1.0, 1.0, 0.0, 6)
+        );
     }
 }

@@ -3,15 +3,32 @@
 //! summation reference.
 //!
 //! Modules are named after their algorithm:
+//! - [`kdtree`]: the tree of one rank's particles and its moments;
+//! - [`walk`]: interaction lists per bucket and their evaluation;
+//! - [`gravity`]: the entry points (`gravity` on plain arrays, and the
+//!   collective form over an [`benzine_mdl::Mdl`]);
 //! - [`moments`]: trace-free multipole moments, their shift and evaluation;
 //! - [`softening`]: GASOLINE's cubic-spline softened pair interaction;
 //! - [`direct`]: the O(N^2) reference sum with the same kernel;
 //! - [`domain`]: orthogonal recursive bisection over ranks (GASOLINE's PST).
+//!
+//! ```
+//! use benzine_tree::gravity::{gravity, GravityOptions};
+//! let pos = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]];
+//! let r = gravity(&pos, &[1.0, 1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap();
+//! assert!((r.acc[0][0] - 1.0).abs() < 1e-12 && (r.pot[0] + 1.0).abs() < 1e-12);
+//! ```
 
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod direct;
 pub mod domain;
+mod error;
+pub mod gravity;
+pub mod kdtree;
 pub mod moments;
 pub mod softening;
+pub mod walk;
+
+pub use error::TreeError;

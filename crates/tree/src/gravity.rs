@@ -1,0 +1,349 @@
+//! Entry points of the gravity calculation.
+//!
+//! - [`gravity`]: plain arrays in, accelerations and potentials out, in the
+//!   input order, on one rank (rayon threads inside). This is what other
+//!   crates, the CLI's `forces` command and Python's `benzine.gravity` call.
+//! - [`gravity_collective`]: the same on every rank of an [`Mdl`] world:
+//!   each rank passes its own particles (normally its ORB domain) and gets
+//!   their forces; other ranks' cells and particles are read through the
+//!   MDL read-only cache.
+//!
+//! Conventions: `acc` is the acceleration (G m / r^2 towards the source for
+//! a Newtonian pair); `pot` the potential per unit mass, zero at infinity,
+//! excluding the particle's own self-energy (as GASOLINE's `direct.pot`).
+//! Softening is pairwise symmetrised (see [`crate::softening::pair_eps`]).
+
+use crate::TreeError;
+use crate::kdtree::{Cell, Tree};
+use crate::walk::{Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
+use benzine_mdl::threads::ThreadsMdl;
+use benzine_mdl::{CacheStats, Mdl, MdlExt};
+
+/// Options of a gravity calculation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GravityOptions {
+    /// Opening angle theta (0 < theta <= 1.5; 0.7 GASOLINE's default).
+    pub theta: f64,
+    /// Multipole order: 1 monopole, 2 quadrupole, 3 octupole, 4
+    /// hexadecapole (default).
+    pub order: u8,
+    /// Gravitational constant in code units (1 by default).
+    pub g: f64,
+    /// Bucket size: the most particles in a leaf cell (default 8).
+    pub n_bucket: usize,
+}
+
+impl Default for GravityOptions {
+    fn default() -> Self {
+        GravityOptions {
+            theta: 0.7,
+            order: 4,
+            g: 1.0,
+            n_bucket: 8,
+        }
+    }
+}
+
+impl GravityOptions {
+    /// Check every option's range.
+    pub fn validate(&self) -> Result<(), TreeError> {
+        if !(self.theta > 0.0 && self.theta <= 1.5) {
+            return Err(TreeError::BadOption {
+                name: "theta",
+                value: self.theta.to_string(),
+                reason: "the opening angle must lie in (0, 1.5]",
+            });
+        }
+        if !(1..=4).contains(&self.order) {
+            return Err(TreeError::BadOption {
+                name: "order",
+                value: self.order.to_string(),
+                reason: "the multipole order must be 1, 2, 3 or 4",
+            });
+        }
+        if !(self.g.is_finite() && self.g > 0.0) {
+            return Err(TreeError::BadOption {
+                name: "G",
+                value: self.g.to_string(),
+                reason: "the gravitational constant must be positive and finite",
+            });
+        }
+        if !(1..=256).contains(&self.n_bucket) {
+            return Err(TreeError::BadOption {
+                name: "n_bucket",
+                value: self.n_bucket.to_string(),
+                reason: "the bucket size must be between 1 and 256",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Forces on a set of particles, in the caller's order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct GravityResult {
+    /// Acceleration, code units.
+    pub acc: Vec<[f64; 3]>,
+    /// Potential per unit mass, code units (zero at infinity).
+    pub pot: Vec<f64>,
+    /// Interactions (particle–particle plus particle–cell) of each particle:
+    /// the work weight for ORB. Zero for inactive particles.
+    pub interactions: Vec<f64>,
+    /// Walk statistics of this rank.
+    pub stats: WalkStats,
+    /// Read-cache statistics of this rank (cells and particles together).
+    pub cache: CacheStats,
+    /// Bytes of tree memory per particle on this rank.
+    pub tree_bytes_per_particle: f64,
+}
+
+/// Check positions, masses and softenings; errors name the particle.
+pub fn validate_input(pos: &[[f64; 3]], mass: &[f64], eps: &[f64]) -> Result<(), TreeError> {
+    let n = pos.len();
+    for (field, len) in [("mass", mass.len()), ("softening", eps.len())] {
+        if len != n {
+            return Err(TreeError::LengthMismatch {
+                field,
+                expected: n,
+                found: len,
+            });
+        }
+    }
+    const AXES: [&str; 3] = ["position x", "position y", "position z"];
+    for i in 0..n {
+        for k in 0..3 {
+            if !pos[i][k].is_finite() {
+                return Err(TreeError::NonFinite {
+                    index: i,
+                    field: AXES[k],
+                    value: pos[i][k],
+                });
+            }
+        }
+        if !mass[i].is_finite() {
+            return Err(TreeError::NonFinite {
+                index: i,
+                field: "mass",
+                value: mass[i],
+            });
+        }
+        if mass[i] <= 0.0 {
+            return Err(TreeError::NonPositiveMass {
+                index: i,
+                value: mass[i],
+            });
+        }
+        if !eps[i].is_finite() {
+            return Err(TreeError::NonFinite {
+                index: i,
+                field: "softening",
+                value: eps[i],
+            });
+        }
+        if eps[i] < 0.0 {
+            return Err(TreeError::NegativeSoftening {
+                index: i,
+                value: eps[i],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Tree gravity on one rank: accelerations and potentials of `pos` (code
+/// length), `mass`, `eps` (per-particle softening; 0 for Newtonian), in the
+/// input order.
+pub fn gravity(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    eps: &[f64],
+    opts: &GravityOptions,
+) -> Result<GravityResult, TreeError> {
+    gravity_collective(&ThreadsMdl::single(), pos, mass, eps, None, opts)
+}
+
+/// Tree gravity, collective over the ranks of `mdl`: each rank passes its
+/// own particles and gets their forces, in its input order. `active`, when
+/// given, marks the particles that need forces (all particles are sources
+/// either way). Bad input on any rank makes every rank return an error
+/// (the rank that found it returns the precise one).
+pub fn gravity_collective<M: Mdl>(
+    mdl: &M,
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    eps: &[f64],
+    active: Option<&[bool]>,
+    opts: &GravityOptions,
+) -> Result<GravityResult, TreeError> {
+    let mut check = opts.validate().and_then(|_| validate_input(pos, mass, eps));
+    if check.is_ok()
+        && let Some(a) = active
+        && a.len() != pos.len()
+    {
+        check = Err(TreeError::LengthMismatch {
+            field: "active",
+            expected: pos.len(),
+            found: a.len(),
+        });
+    }
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(TreeError::OtherRank);
+    }
+
+    let tree = Tree::build(pos, mass, eps, opts.n_bucket);
+    let root: Vec<Cell> = tree.cells.first().copied().into_iter().collect();
+    let roots: Vec<Option<Cell>> = mdl
+        .all_gather(&root)
+        .into_iter()
+        .map(|v| v.first().copied())
+        .collect();
+    let top = TopTree::build(&roots);
+    let params = WalkParams {
+        theta: opts.theta,
+        order: opts.order,
+    };
+    let active_tree: Option<Vec<bool>> =
+        active.map(|a| tree.order.iter().map(|&i| a[i as usize]).collect());
+    let me = mdl.rank();
+    let (inter, stats, cache) = if mdl.size() == 1 {
+        let src = WalkSources {
+            me,
+            local: &tree,
+            top: &top,
+            remote_cells: None,
+            remote_sources: None,
+        };
+        let (i, s) = walk(&src, &params, active_tree.as_deref());
+        (i, s, CacheStats::default())
+    } else {
+        // Lines of 8 cells (about 3 KB) and 32 particles (1.3 KB): siblings
+        // and their subtrees are contiguous in preorder, so a line fetched
+        // for one cell serves the next few the walk opens.
+        let (((i, s), sc), cc) = mdl.with_read_cache(&tree.cells, 8, |cells| {
+            mdl.with_read_cache(&tree.sources, 32, |sources| {
+                let src = WalkSources {
+                    me,
+                    local: &tree,
+                    top: &top,
+                    remote_cells: Some(cells),
+                    remote_sources: Some(sources),
+                };
+                walk(&src, &params, active_tree.as_deref())
+            })
+        });
+        let mut c = cc;
+        c.merge(&sc);
+        (i, s, c)
+    };
+
+    let n = pos.len();
+    let mut acc = vec![[0.0; 3]; n];
+    let mut pot = vec![0.0; n];
+    let mut interactions = vec![0.0; n];
+    for (k, it) in inter.iter().enumerate() {
+        let Interaction {
+            acc: a,
+            pot: p,
+            n_pp,
+            n_pc,
+        } = *it;
+        let i = tree.order[k] as usize;
+        acc[i] = [opts.g * a[0], opts.g * a[1], opts.g * a[2]];
+        pot[i] = opts.g * p;
+        interactions[i] = f64::from(n_pp) + f64::from(n_pc);
+    }
+    Ok(GravityResult {
+        acc,
+        pot,
+        interactions,
+        stats,
+        cache,
+        tree_bytes_per_particle: tree.bytes_per_particle(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::direct::direct_gravity;
+    use benzine_particles::plummer::plummer;
+
+    /// RMS and maximum relative acceleration error of `a` against `b`.
+    fn errors(a: &[[f64; 3]], b: &[[f64; 3]]) -> (f64, f64) {
+        let mut s = 0.0;
+        let mut mx: f64 = 0.0;
+        for (x, y) in a.iter().zip(b) {
+            let d = ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+            let e = d / (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt();
+            s += e * e;
+            mx = mx.max(e);
+        }
+        ((s / a.len() as f64).sqrt(), mx)
+    }
+
+    #[test]
+    fn plummer_against_direct_summation_every_order() {
+        let p = plummer(4000, 1.0, 1.0, 0.01, 11);
+        let (acc_d, pot_d) = direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
+        let mut last = f64::INFINITY;
+        for order in [1, 2, 3, 4] {
+            let opts = GravityOptions {
+                order,
+                ..GravityOptions::default()
+            };
+            let r = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
+            let (rms, max) = errors(&r.acc, &acc_d);
+            let pot_err = r
+                .pot
+                .iter()
+                .zip(&pot_d)
+                .map(|(a, b)| ((a - b) / b).abs())
+                .fold(0.0, f64::max);
+            eprintln!("order {order}: rms {rms:.3e} max {max:.3e} pot {pot_err:.3e}");
+            // Each order must improve on the last (pytreegrav's lesson).
+            assert!(rms < last, "order {order}: rms {rms} not below {last}");
+            last = rms;
+            if order == 4 {
+                // theta 0.7 hexadecapole on a small (4000-particle) sphere:
+                // measured rms 2.6e-3, max 4.6e-2, potential 4.5e-4. The
+                // bounds leave 15 percent over that for platform round-off
+                // only; the 10^5-particle halo test holds the 2e-3.
+                assert!(
+                    rms < 3e-3 && max < 0.053 && pot_err < 5.2e-4,
+                    "rms {rms} max {max} pot {pot_err}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bad_input_is_an_error_naming_the_particle() {
+        let pos = [[0.0; 3], [1.0, f64::NAN, 0.0]];
+        let e = gravity(&pos, &[1.0, 1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap_err();
+        assert!(matches!(
+            e,
+            TreeError::NonFinite {
+                index: 1,
+                field: "position y",
+                ..
+            }
+        ));
+        assert!(e.to_string().contains("particle 1") && e.to_string().contains("position y"));
+        let pos = [[0.0; 3], [1.0, 0.0, 0.0]];
+        let e = gravity(&pos, &[1.0, -1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap_err();
+        assert!(matches!(e, TreeError::NonPositiveMass { index: 1, .. }));
+        let e = gravity(&pos, &[1.0, 1.0], &[0.0, -0.1], &GravityOptions::default()).unwrap_err();
+        assert!(matches!(e, TreeError::NegativeSoftening { index: 1, .. }));
+        let e = gravity(&pos, &[1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap_err();
+        assert!(matches!(e, TreeError::LengthMismatch { field: "mass", .. }));
+        let bad = GravityOptions {
+            order: 5,
+            ..GravityOptions::default()
+        };
+        assert!(matches!(
+            gravity(&pos, &[1.0, 1.0], &[0.0, 0.0], &bad),
+            Err(TreeError::BadOption { name: "order", .. })
+        ));
+    }
+}

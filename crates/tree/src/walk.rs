@@ -1,0 +1,384 @@
+//! The gravity walk: interaction lists per bucket, evaluated in tight loops.
+//!
+//! For every target bucket B (a leaf of the local tree holding at least one
+//! active particle) the walk descends the global tree — the top tree over
+//! ranks ([`TopTree`]), then each rank's local tree, reading other ranks'
+//! cells and particles through the MDL read-only cache — and sorts every
+//! cell C it meets into one of three bins:
+//!
+//! - **accepted** (particle–cell list): C is far enough that its multipole
+//!   expansion is used for every particle of B;
+//! - **opened**: C's children are visited instead;
+//! - **particle–particle list**: C is an opened bucket; its particles
+//!   interact with B's directly, softened.
+//!
+//! # Opening criterion (exact statement)
+//!
+//! Let `d` be the distance from C's centre of mass to the nearest point of
+//! B's bounding box (0 if inside), `b` C's `b_max` (a sphere about the centre
+//! of mass of radius `b` holds all of C's particles), and `eps_B`, `eps_C`
+//! the largest softenings in B and C. C is accepted if and only if
+//!
+//! ```text
+//! d >= r_open = max(k b / theta, b + eps_B + eps_C)    and    d > b,
+//! k = 2 / sqrt(3)
+//! ```
+//!
+//! The first term is the `b_max / theta` criterion with PKDGRAV's bucket
+//! box, calibrated by `k` so that for a cube of side `s` with its centre of
+//! mass at its centre (`b = sqrt(3) s / 2`) it is Barnes & Hut's (1986)
+//! `s / d < theta`: a given theta then means what it means in GASOLINE and
+//! the classical literature. (Measured on GASOLINE's lambs force test: with
+//! `k = 1`, theta 0.7 gives RMS 4.5e-3; with `k = 2/sqrt(3)`, 1.6e-3,
+//! matching GASOLINE's own 1.8e-3 at its theta 0.7.) The second guarantees that every pair
+//! (i in B, j in C) is at least `eps_i + eps_j` apart — outside the
+//! softening kernel's support (see [`crate::softening`]) — so no cell is
+//! ever evaluated as a Newtonian multipole where the kernel is not
+//! Newtonian. The third keeps the expansion convergent when theta >= 1.
+//!
+//! # Determinism
+//!
+//! Each target's sum runs over its lists in the order the (deterministic)
+//! traversal built them, so the result does not depend on how rayon
+//! schedules buckets: the bits are the same for any thread count.
+
+use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children};
+use crate::moments::{Moments, m2p};
+use crate::softening::{p2p, pair_eps};
+use benzine_mdl::{Rank, ReadCache};
+use rayon::prelude::*;
+
+/// `k` of the opening criterion (see the module docs): 2 / sqrt(3).
+pub const OPENING_CALIBRATION: f64 = 1.154_700_538_379_251_5;
+
+/// A node of the global tree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Node {
+    /// A node of the top tree (index into [`TopTree::cells`]).
+    Top(u32),
+    /// A cell of rank `.0`'s local tree.
+    Local(u32, u32),
+}
+
+/// The top of the global tree: a balanced binary tree over the ranks, as
+/// ORB builds its domains (a node of ranks `lo..hi` splits into
+/// `lo..lo+n/2` and `lo+n/2..hi`), whose leaves are the ranks' local roots.
+/// Every rank holds the same top tree.
+#[derive(Clone, Debug, Default)]
+pub struct TopTree {
+    /// Cells in depth-first preorder: `right` is the right child's index,
+    /// the left child is the next cell; leaves have `right == LEAF`.
+    pub cells: Vec<Cell>,
+    /// For each cell, the rank whose local root it is (leaves), else `u32::MAX`.
+    pub rank: Vec<u32>,
+}
+
+impl TopTree {
+    /// The top tree over `roots` (rank r's local root cell, `None` for a rank
+    /// with no particles).
+    pub fn build(roots: &[Option<Cell>]) -> TopTree {
+        let mut t = TopTree::default();
+        if !roots.is_empty() {
+            t.node(roots, 0, roots.len());
+        }
+        t
+    }
+
+    fn node(&mut self, roots: &[Option<Cell>], lo: usize, hi: usize) -> Option<u32> {
+        if hi - lo == 1 {
+            let root = roots[lo]?;
+            self.cells.push(Cell {
+                right: LEAF,
+                ..root
+            });
+            self.rank.push(lo as u32);
+            return Some(self.cells.len() as u32 - 1);
+        }
+        let me = self.cells.len();
+        self.cells.push(Cell::default());
+        self.rank.push(u32::MAX);
+        let mid = lo + (hi - lo) / 2;
+        let left = self.node(roots, lo, mid);
+        let right_start = self.cells.len() as u32;
+        let right = self.node(roots, mid, hi);
+        match (left, right) {
+            (None, None) => {
+                self.cells.pop();
+                self.rank.pop();
+                None
+            }
+            // One empty side: this node is its other child; drop the
+            // placeholder by moving the child's subtree up one slot.
+            (Some(_), None) | (None, Some(_)) => {
+                self.cells.remove(me);
+                self.rank.remove(me);
+                for c in &mut self.cells[me..] {
+                    if c.right != LEAF {
+                        c.right -= 1;
+                    }
+                }
+                Some(me as u32)
+            }
+            (Some(l), Some(r)) => {
+                debug_assert_eq!(l as usize, me + 1);
+                debug_assert_eq!(r, right_start);
+                let (lc, rc) = (self.cells[l as usize], self.cells[r as usize]);
+                let mut bounds = Cell::default();
+                for k in 0..3 {
+                    bounds.lo[k] = lc.lo[k].min(rc.lo[k]);
+                    bounds.hi[k] = lc.hi[k].max(rc.hi[k]);
+                }
+                let (com, moments, b_max) = combine_children(&[&lc, &rc], &bounds);
+                self.cells[me] = Cell {
+                    lo: bounds.lo,
+                    hi: bounds.hi,
+                    com,
+                    b_max,
+                    eps_max: lc.eps_max.max(rc.eps_max),
+                    first: 0,
+                    count: lc.count + rc.count,
+                    right: r,
+                    depth: 0,
+                    moments,
+                };
+                Some(me as u32)
+            }
+        }
+    }
+}
+
+/// Options of one walk.
+#[derive(Clone, Copy, Debug)]
+pub struct WalkParams {
+    /// Opening angle theta.
+    pub theta: f64,
+    /// Multipole order, 1 (monopole) to 4 (hexadecapole).
+    pub order: u8,
+}
+
+/// What the walk produces per target particle, in local tree order.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Interaction {
+    /// Acceleration with G = 1.
+    pub acc: [f64; 3],
+    /// Potential with G = 1.
+    pub pot: f64,
+    /// Particle–particle interactions.
+    pub n_pp: u32,
+    /// Particle–cell interactions.
+    pub n_pc: u32,
+}
+
+/// Walk statistics summed over targets.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WalkStats {
+    /// Active target particles.
+    pub targets: u64,
+    /// Particle–particle interactions.
+    pub pp: u64,
+    /// Particle–cell interactions.
+    pub pc: u64,
+    /// Cells examined by the opening test.
+    pub cells_opened: u64,
+}
+
+impl WalkStats {
+    /// Add another walk's statistics.
+    pub fn merge(&mut self, o: &WalkStats) {
+        self.targets += o.targets;
+        self.pp += o.pp;
+        self.pc += o.pc;
+        self.cells_opened += o.cells_opened;
+    }
+}
+
+/// Where the walk reads cells and particles.
+pub struct WalkSources<'a> {
+    /// This rank.
+    pub me: Rank,
+    /// This rank's tree.
+    pub local: &'a Tree,
+    /// The top tree (shared by all ranks).
+    pub top: &'a TopTree,
+    /// Other ranks' cells (`None` on one rank).
+    pub remote_cells: Option<&'a dyn ReadCache<Cell>>,
+    /// Other ranks' particles (`None` on one rank).
+    pub remote_sources: Option<&'a dyn ReadCache<Source>>,
+}
+
+/// Scratch space of one worker, reused from bucket to bucket.
+#[derive(Default)]
+struct Workspace {
+    stack: Vec<Node>,
+    pp: Vec<Source>,
+    pc_com: Vec<[f64; 3]>,
+    pc_mom: Vec<Moments>,
+}
+
+/// Walk every bucket of `src.local` that holds a target (`active[k]` for
+/// tree position k, or all when `None`) and return the interactions of
+/// every tree particle (zero for non-targets), in tree order.
+pub fn walk(
+    src: &WalkSources<'_>,
+    params: &WalkParams,
+    active: Option<&[bool]>,
+) -> (Vec<Interaction>, WalkStats) {
+    let tree = src.local;
+    let buckets: Vec<u32> = (0..tree.cells.len() as u32)
+        .filter(|&i| {
+            let c = &tree.cells[i as usize];
+            c.is_leaf()
+                && match active {
+                    None => true,
+                    Some(a) => a[c.first as usize..(c.first + c.count) as usize]
+                        .iter()
+                        .any(|&x| x),
+                }
+        })
+        .collect();
+    let per_bucket: Vec<(u32, Vec<Interaction>, WalkStats)> = buckets
+        .par_iter()
+        .map_init(Workspace::default, |ws, &b| {
+            let (out, st) = walk_bucket(src, params, active, b, ws);
+            (b, out, st)
+        })
+        .collect();
+    let mut result = vec![Interaction::default(); tree.sources.len()];
+    let mut stats = WalkStats::default();
+    for (b, out, st) in per_bucket {
+        let c = &tree.cells[b as usize];
+        result[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&out);
+        stats.merge(&st);
+    }
+    (result, stats)
+}
+
+fn walk_bucket(
+    src: &WalkSources<'_>,
+    params: &WalkParams,
+    active: Option<&[bool]>,
+    bucket: u32,
+    ws: &mut Workspace,
+) -> (Vec<Interaction>, WalkStats) {
+    let me = src.me.0 as u32;
+    let tree = src.local;
+    let b = tree.cells[bucket as usize];
+    let inv_theta = OPENING_CALIBRATION / params.theta;
+    ws.stack.clear();
+    ws.pp.clear();
+    ws.pc_com.clear();
+    ws.pc_mom.clear();
+    let mut stats = WalkStats::default();
+    // Where the bucket's own particles start in the pp list (self-pairs are
+    // skipped there).
+    let mut own_start = usize::MAX;
+    if !src.top.cells.is_empty() {
+        ws.stack.push(Node::Top(0));
+    }
+    let mut remote_cell;
+    while let Some(node) = ws.stack.pop() {
+        let (c, is_top) = match node {
+            Node::Top(i) => (&src.top.cells[i as usize], true),
+            Node::Local(r, i) if r == me => (&tree.cells[i as usize], false),
+            Node::Local(r, i) => {
+                let cache = src.remote_cells.expect("remote cell without a cache");
+                remote_cell = cache.get(Rank(r as usize), i as usize);
+                (&remote_cell, false)
+            }
+        };
+        stats.cells_opened += 1;
+        let d2 = b.dist2_to_box(c.com);
+        let r_open = (c.b_max * inv_theta).max(c.b_max + b.eps_max + c.eps_max);
+        if d2 >= r_open * r_open && d2 > c.b_max * c.b_max {
+            ws.pc_com.push(c.com);
+            ws.pc_mom.push(c.moments);
+            continue;
+        }
+        match node {
+            Node::Top(i) => {
+                if c.is_leaf() {
+                    ws.stack.push(Node::Local(src.top.rank[i as usize], 0));
+                } else {
+                    ws.stack.push(Node::Top(c.right));
+                    ws.stack.push(Node::Top(i + 1));
+                }
+            }
+            Node::Local(r, i) => {
+                let _ = is_top;
+                if c.is_leaf() {
+                    if r == me {
+                        if i == bucket {
+                            own_start = ws.pp.len();
+                        }
+                        ws.pp.extend_from_slice(
+                            &tree.sources[c.first as usize..(c.first + c.count) as usize],
+                        );
+                    } else {
+                        let cache = src.remote_sources.expect("remote particle without a cache");
+                        for k in c.first..c.first + c.count {
+                            ws.pp.push(cache.get(Rank(r as usize), k as usize));
+                        }
+                    }
+                } else {
+                    ws.stack.push(Node::Local(r, c.right));
+                    ws.stack.push(Node::Local(r, i + 1));
+                }
+            }
+        }
+    }
+    debug_assert!(own_start != usize::MAX, "a bucket always opens itself");
+
+    let mut out = vec![Interaction::default(); b.count as usize];
+    for (k, o) in out.iter_mut().enumerate() {
+        let t = b.first as usize + k;
+        if let Some(a) = active
+            && !a[t]
+        {
+            continue;
+        }
+        let x = tree.sources[t].pos;
+        let eps_i = tree.sources[t].eps;
+        let skip = own_start + k;
+        let (mut ax, mut ay, mut az, mut phi) = (0.0, 0.0, 0.0, 0.0);
+        for (j, s) in ws.pp.iter().enumerate() {
+            let dx = x[0] - s.pos[0];
+            let dy = x[1] - s.pos[1];
+            let dz = x[2] - s.pos[2];
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let (p, g) = p2p(r2, s.mass, pair_eps(eps_i, s.eps));
+            // Mask rather than branch around the self-pair so the loop stays
+            // straight-line.
+            let w = if j == skip { 0.0 } else { 1.0 };
+            phi += w * p;
+            ax -= w * g * dx;
+            ay -= w * g * dy;
+            az -= w * g * dz;
+        }
+        let pc = eval_cells(x, &ws.pc_com, &ws.pc_mom, params.order);
+        *o = Interaction {
+            acc: [ax + pc.1[0], ay + pc.1[1], az + pc.1[2]],
+            pot: phi + pc.0,
+            n_pp: (ws.pp.len() - 1) as u32,
+            n_pc: ws.pc_com.len() as u32,
+        };
+        stats.targets += 1;
+        stats.pp += (ws.pp.len() - 1) as u64;
+        stats.pc += ws.pc_com.len() as u64;
+    }
+    (out, stats)
+}
+
+#[inline]
+fn eval_cells(x: [f64; 3], com: &[[f64; 3]], mom: &[Moments], order: u8) -> (f64, [f64; 3]) {
+    let mut phi = 0.0;
+    let mut a = [0.0; 3];
+    for (c, m) in com.iter().zip(mom) {
+        let r = [x[0] - c[0], x[1] - c[1], x[2] - c[2]];
+        let (p, acc) = m2p(r, m, order);
+        phi += p;
+        a[0] += acc[0];
+        a[1] += acc[1];
+        a[2] += acc[2];
+    }
+    (phi, a)
+}

@@ -1,0 +1,38 @@
+//! Shared helpers of the validation suite.
+
+use std::path::PathBuf;
+
+/// The reference data folder `../shared/reference` beside the repo root.
+pub fn reference(rel: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/reference")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        // CI and every developer machine have ../shared; a checkout without
+        // it cannot run GASOLINE's tests, and says so loudly.
+        eprintln!("SKIPPED: reference data {} not found", p.display());
+        None
+    }
+}
+
+/// Relative acceleration errors |a - b| / |b| per particle.
+pub fn relative_errors(a: &[[f64; 3]], b: &[[f64; 3]]) -> Vec<f64> {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+            d / (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]).sqrt()
+        })
+        .collect()
+}
+
+/// RMS, 99th percentile and maximum of `e`.
+pub fn summary(e: &[f64]) -> (f64, f64, f64) {
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    let mut s = e.to_vec();
+    s.sort_by(f64::total_cmp);
+    let p99 = s[((s.len() as f64 * 0.99) as usize).min(s.len() - 1)];
+    (rms, p99, *s.last().unwrap())
+}

@@ -1,0 +1,97 @@
+//! GASOLINE's own force test (`gasoline-tests/forces/np`): 30,000 particles
+//! of a cosmological box at z = 0, no softening, non-periodic; reference
+//! accelerations by direct summation (`direct.acc`, blocked layout).
+
+use crate::common::{reference, relative_errors, summary};
+use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
+use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
+use benzine_tree::gravity::{GravityOptions, gravity};
+
+struct Lambs {
+    pos: Vec<[f64; 3]>,
+    mass: Vec<f64>,
+    acc: Vec<[f64; 3]>,
+    pot: Vec<f64>,
+}
+
+fn lambs() -> Option<Lambs> {
+    let snap = read_tipsy(
+        reference("gasoline-tests/forces/lambs.00200_subsamp_30K")?,
+        &TipsyReadOptions::default(),
+    )
+    .unwrap();
+    let acc = read_vector_array(reference("gasoline-tests/forces/np/direct.acc")?).unwrap();
+    let pot = read_scalar_array(reference("gasoline-tests/forces/np/direct.pot")?).unwrap();
+    assert_eq!(acc.len(), snap.particles.len());
+    Some(Lambs {
+        pos: snap.particles.pos,
+        mass: snap.particles.mass,
+        acc,
+        pot,
+    })
+}
+
+fn run(l: &Lambs, theta: f64, order: u8) -> ((f64, f64, f64), f64) {
+    let eps = vec![0.0; l.pos.len()];
+    let opts = GravityOptions {
+        theta,
+        order,
+        ..GravityOptions::default()
+    };
+    let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+    let e = summary(&relative_errors(&r.acc, &l.acc));
+    let pot = summary(
+        &r.pot
+            .iter()
+            .zip(&l.pot)
+            .map(|(a, b)| ((a - b) / b).abs())
+            .collect::<Vec<_>>(),
+    )
+    .0;
+    eprintln!(
+        "lambs np theta {theta} order {order}: rms {:.3e} p99 {:.3e} max {:.3e}; potential rms {pot:.3e}; {:.0} interactions/particle",
+        e.0,
+        e.1,
+        e.2,
+        (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64
+    );
+    (e, pot)
+}
+
+#[test]
+fn lambs_hexadecapole_theta_07_meets_gasoline() {
+    let Some(l) = lambs() else { return };
+    let ((rms, p99, max), pot) = run(&l, 0.7, 4);
+    // The bounds: RMS <= 2e-3, max <= 0.2 (GASOLINE measured here:
+    // RMS 1.77e-3, p99 6.6e-3, max 4.2e-2).
+    assert!(rms <= 2e-3, "rms {rms}");
+    assert!(max <= 0.2, "max {max}");
+    assert!(p99 <= 1e-2, "p99 {p99}");
+    // direct.pot is written with 7-8 significant digits; the tree potential
+    // at theta 0.7 is good to ~1e-4.
+    assert!(pot < 1e-3, "potential rms {pot}");
+}
+
+#[test]
+#[ignore]
+fn lambs_theta_scan() {
+    let Some(l) = lambs() else { return };
+    for t in [0.4, 0.5, 0.55, 0.6, 0.7] {
+        run(&l, t, 4);
+    }
+}
+
+#[test]
+fn lambs_errors_fall_with_order_and_theta() {
+    let Some(l) = lambs() else { return };
+    let o1 = run(&l, 0.7, 1).0.0;
+    let o2 = run(&l, 0.7, 2).0.0;
+    let o4 = run(&l, 0.7, 4).0.0;
+    assert!(o1 > o2 && o2 > o4, "orders 1, 2, 4: {o1} {o2} {o4}");
+    let t10 = run(&l, 1.0, 4).0.0;
+    let t05 = run(&l, 0.5, 4).0.0;
+    assert!(
+        t10 > o4 && o4 > t05,
+        "theta 1.0, 0.7, 0.5: {t10} {o4} {t05}"
+    );
+}
