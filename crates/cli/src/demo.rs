@@ -96,7 +96,7 @@ fn rank_job(mdl: &ThreadsMdl, all: &Particles, opts: &GravityOptions) -> Result<
         mine.push_record(&all.record(i));
     }
     let t0 = Instant::now();
-    decompose(mdl, &mut mine, &OrbOptions::default());
+    decompose(mdl, &mut mine, &OrbOptions::default()).map_err(|e| e.to_string())?;
     let orb_seconds = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let res = gravity_collective(mdl, &mine.pos, &mine.mass, &mine.eps, None, opts)

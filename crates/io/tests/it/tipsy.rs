@@ -643,15 +643,18 @@ fn bad_stores_are_not_written() {
         matches!(err, IoError::Unwritable { field: "mass", .. }),
         "{err}"
     );
-    // Potential is not checked by validate(): the writer does.
+    // A non-finite potential is rejected by the store's own validation.
     p.mass[0] = 1.0;
     p.pot[0] = f64::INFINITY;
     let err = write_tipsy(&f, 0.0, &p, &TipsyWriteOptions::default()).unwrap_err();
     assert!(
         matches!(
-            err,
-            IoError::Unwritable {
-                field: "potential",
+            &err,
+            IoError::InvalidParticles {
+                source: benzine_particles::ParticleError::NonFinite {
+                    field: "potential",
+                    ..
+                },
                 ..
             }
         ),
