@@ -4,3 +4,4 @@
 
 mod common;
 mod lambs_forces;
+mod tree_gravity;
