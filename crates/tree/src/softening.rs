@@ -83,6 +83,42 @@ pub fn p2p(r2: f64, m_j: f64, eps: f64) -> (f64, f64) {
     softened(r2, rinv, m_j, eps)
 }
 
+/// [`p2p`] without branches, for vectorised loops: both the Newtonian and
+/// the softened values are computed and the right one selected, so the
+/// result is bit for bit that of [`p2p`] (the same expressions, evaluated in
+/// the same order) at the cost of always evaluating the kernel polynomial.
+#[inline]
+#[must_use]
+pub fn p2p_select(r2: f64, m_j: f64, eps: f64) -> (f64, f64) {
+    let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
+    let mr = m_j * rinv;
+    let newton = (-mr, mr * rinv * rinv);
+    // With eps = 0 every pair is Newtonian; a dummy 1 keeps the unused
+    // softened branch finite.
+    let soft_eps = if eps > 0.0 { eps } else { 1.0 };
+    let epsinv = 1.0 / soft_eps;
+    let r = r2 * rinv;
+    let u = r * epsinv;
+    let u2 = u * u;
+    let me = m_j * epsinv;
+    let inner_phi = -me * (7.0 / 5.0 + u2 * (-2.0 / 3.0 + u2 * (3.0 / 10.0 - u * (1.0 / 10.0))));
+    let inner_g = me * epsinv * epsinv * (4.0 / 3.0 + u2 * (-6.0 / 5.0 + u * 0.5));
+    let u3 = u2 * u;
+    let outer_phi = m_j * rinv * (1.0 / 15.0)
+        - me * (8.0 / 5.0 + u2 * (-4.0 / 3.0 + u * (1.0 + u * (-3.0 / 10.0 + u * (1.0 / 30.0)))));
+    let outer_g = m_j
+        * rinv
+        * rinv
+        * rinv
+        * (-1.0 / 15.0 + u3 * (8.0 / 3.0 + u * (-3.0 + u * (6.0 / 5.0 - u * (1.0 / 6.0)))));
+    let soft = if u < 1.0 {
+        (inner_phi, inner_g)
+    } else {
+        (outer_phi, outer_g)
+    };
+    if r2 >= 4.0 * eps * eps { newton } else { soft }
+}
+
 /// The `r < 2 eps` part of [`p2p`]; `eps > 0` here, and `rinv = 1/r` (or 0
 /// at `r = 0`).
 #[inline]
@@ -114,6 +150,28 @@ fn softened(r2: f64, rinv: f64, m: f64, eps: f64) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn branchless_kernel_equals_p2p_bitwise() {
+        let mut rng = Pcg64::seed_from_u64(99);
+        for _ in 0..100_000 {
+            let eps: f64 = if rng.random::<f64>() < 0.1 {
+                0.0
+            } else {
+                rng.random_range(0.01..1.0)
+            };
+            let r: f64 = rng.random_range(0.0..3.0) * eps.max(0.1);
+            let r2 = if rng.random::<f64>() < 0.01 {
+                0.0
+            } else {
+                r * r
+            };
+            let m: f64 = rng.random_range(0.1..2.0);
+            let (a, b) = (p2p(r2, m, eps), p2p_select(r2, m, eps));
+            assert_eq!(a.0.to_bits(), b.0.to_bits(), "phi at r2 {r2} eps {eps}");
+            assert_eq!(a.1.to_bits(), b.1.to_bits(), "g at r2 {r2} eps {eps}");
+        }
+    }
     use rand::{Rng, SeedableRng};
     use rand_pcg::Pcg64;
 

@@ -43,8 +43,8 @@
 //! schedules buckets: the bits are the same for any thread count.
 
 use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children};
-use crate::moments::{Moments, m2p};
-use crate::softening::{p2p, pair_eps};
+use crate::moments::{Moments, m2p_order};
+use crate::softening::{p2p_select, pair_eps};
 use benzine_mdl::{Rank, ReadCache};
 use rayon::prelude::*;
 
@@ -290,8 +290,17 @@ fn walk_bucket(
         let d2 = b.dist2_to_box(c.com);
         let r_open = (c.b_max * inv_theta).max(c.b_max + b.eps_max + c.eps_max);
         if d2 >= r_open * r_open && d2 > c.b_max * c.b_max {
-            ws.pc_com.push(c.com);
-            ws.pc_mom.push(c.moments);
+            match node {
+                // A cell of a few particles costs less as particle–particle
+                // interactions than as one multipole (and is then exact).
+                Node::Local(r, _) if c.count <= small_cell(params.order) => {
+                    push_particles(src, &mut ws.pp, r, c);
+                }
+                _ => {
+                    ws.pc_com.push(c.com);
+                    ws.pc_mom.push(c.moments);
+                }
+            }
             continue;
         }
         match node {
@@ -306,19 +315,10 @@ fn walk_bucket(
             Node::Local(r, i) => {
                 let _ = is_top;
                 if c.is_leaf() {
-                    if r == me {
-                        if i == bucket {
-                            own_start = ws.pp.len();
-                        }
-                        ws.pp.extend_from_slice(
-                            &tree.sources[c.first as usize..(c.first + c.count) as usize],
-                        );
-                    } else {
-                        let cache = src.remote_sources.expect("remote particle without a cache");
-                        for k in c.first..c.first + c.count {
-                            ws.pp.push(cache.get(Rank(r as usize), k as usize));
-                        }
+                    if r == me && i == bucket {
+                        own_start = ws.pp.len();
                     }
+                    push_particles(src, &mut ws.pp, r, c);
                 } else {
                     ws.stack.push(Node::Local(r, c.right));
                     ws.stack.push(Node::Local(r, i + 1));
@@ -329,56 +329,145 @@ fn walk_bucket(
     debug_assert!(own_start != usize::MAX, "a bucket always opens itself");
 
     let mut out = vec![Interaction::default(); b.count as usize];
-    for (k, o) in out.iter_mut().enumerate() {
-        let t = b.first as usize + k;
-        if let Some(a) = active
-            && !a[t]
-        {
-            continue;
+    let n_pp = (ws.pp.len() - 1) as u32;
+    let n_pc = ws.pc_com.len() as u32;
+    // Targets in chunks of LANES: each lane is one target particle, so the
+    // lane loops below are independent per lane (no reassociated sums) and
+    // vectorise; the bits do not depend on the vector width.
+    for chunk in (0..b.count as usize).step_by(LANES) {
+        let n = (b.count as usize - chunk).min(LANES);
+        let mut t = Lanes::default();
+        for l in 0..LANES {
+            // Padding lanes repeat the chunk's last particle; their results
+            // are discarded.
+            let s = &tree.sources[b.first as usize + chunk + l.min(n - 1)];
+            t.x[l] = s.pos[0];
+            t.y[l] = s.pos[1];
+            t.z[l] = s.pos[2];
+            t.eps[l] = s.eps;
         }
-        let x = tree.sources[t].pos;
-        let eps_i = tree.sources[t].eps;
-        let skip = own_start + k;
-        let (mut ax, mut ay, mut az, mut phi) = (0.0, 0.0, 0.0, 0.0);
-        for (j, s) in ws.pp.iter().enumerate() {
-            let dx = x[0] - s.pos[0];
-            let dy = x[1] - s.pos[1];
-            let dz = x[2] - s.pos[2];
-            let r2 = dx * dx + dy * dy + dz * dz;
-            let (p, g) = p2p(r2, s.mass, pair_eps(eps_i, s.eps));
-            // Mask rather than branch around the self-pair so the loop stays
-            // straight-line.
-            let w = if j == skip { 0.0 } else { 1.0 };
-            phi += w * p;
-            ax -= w * g * dx;
-            ay -= w * g * dy;
-            az -= w * g * dz;
+        let mut acc = Accumulators::default();
+        eval_pp(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+        match params.order {
+            1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
+            2 => eval_pc::<2>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
+            3 => eval_pc::<3>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
+            _ => eval_pc::<4>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
         }
-        let pc = eval_cells(x, &ws.pc_com, &ws.pc_mom, params.order);
-        *o = Interaction {
-            acc: [ax + pc.1[0], ay + pc.1[1], az + pc.1[2]],
-            pot: phi + pc.0,
-            n_pp: (ws.pp.len() - 1) as u32,
-            n_pc: ws.pc_com.len() as u32,
-        };
-        stats.targets += 1;
-        stats.pp += (ws.pp.len() - 1) as u64;
-        stats.pc += ws.pc_com.len() as u64;
+        for l in 0..n {
+            let k = chunk + l;
+            if let Some(a) = active
+                && !a[b.first as usize + k]
+            {
+                continue;
+            }
+            out[k] = Interaction {
+                acc: [
+                    acc.pp_x[l] + acc.pc_x[l],
+                    acc.pp_y[l] + acc.pc_y[l],
+                    acc.pp_z[l] + acc.pc_z[l],
+                ],
+                pot: acc.pp_phi[l] + acc.pc_phi[l],
+                n_pp,
+                n_pc,
+            };
+            stats.targets += 1;
+            stats.pp += u64::from(n_pp);
+            stats.pc += u64::from(n_pc);
+        }
     }
     (out, stats)
 }
 
+/// Accepted cells with at most this many particles are evaluated particle
+/// by particle: at order 4 a multipole costs about 220 flops and a softened
+/// pair about 45, so below ~4 particles the pairs are cheaper; measured
+/// on the 65,536-particle Plummer sphere (see the benches).
 #[inline]
-fn eval_cells(x: [f64; 3], com: &[[f64; 3]], mom: &[Moments], order: u8) -> (f64, [f64; 3]) {
-    let mut phi = 0.0;
-    let mut a = [0.0; 3];
-    for (c, m) in com.iter().zip(mom) {
-        let r = [x[0] - c[0], x[1] - c[1], x[2] - c[2]];
-        let (p, acc) = m2p(r, m, order);
-        phi += p;
-        a[0] += acc[0];
-        a[1] += acc[1];
-        a[2] += acc[2];
+fn small_cell(order: u8) -> u32 {
+    match order {
+        1 => 1,
+        2 => 2,
+        3 => 3,
+        _ => SMALL_CELL_ORDER4,
     }
-    (phi, a)
+}
+
+/// [`small_cell`] at order 4.
+const SMALL_CELL_ORDER4: u32 = 4;
+
+/// Append the particles of cell `c` of rank `r` to `pp`.
+#[inline]
+fn push_particles(src: &WalkSources<'_>, pp: &mut Vec<Source>, r: u32, c: &Cell) {
+    if r as usize == src.me.0 {
+        pp.extend_from_slice(&src.local.sources[c.first as usize..(c.first + c.count) as usize]);
+    } else {
+        let cache = src.remote_sources.expect("remote particle without a cache");
+        for k in c.first..c.first + c.count {
+            pp.push(cache.get(Rank(r as usize), k as usize));
+        }
+    }
+}
+
+/// Target particles per evaluation chunk: one AVX-512 vector of f64, and
+/// the default bucket size.
+const LANES: usize = 8;
+
+/// A chunk of target particles, one per lane.
+#[derive(Default)]
+struct Lanes {
+    x: [f64; LANES],
+    y: [f64; LANES],
+    z: [f64; LANES],
+    eps: [f64; LANES],
+}
+
+/// Per-lane sums, kept apart for particle–particle and particle–cell terms
+/// so each is summed in list order.
+#[derive(Default)]
+struct Accumulators {
+    pp_x: [f64; LANES],
+    pp_y: [f64; LANES],
+    pp_z: [f64; LANES],
+    pp_phi: [f64; LANES],
+    pc_x: [f64; LANES],
+    pc_y: [f64; LANES],
+    pc_z: [f64; LANES],
+    pc_phi: [f64; LANES],
+}
+
+/// Particle–particle sums over `pp` for every lane; the pair
+/// `(lane l, pp[skip + l])` is the target itself and is masked out.
+#[inline]
+fn eval_pp(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
+    for (j, s) in pp.iter().enumerate() {
+        for l in 0..LANES {
+            let dx = t.x[l] - s.pos[0];
+            let dy = t.y[l] - s.pos[1];
+            let dz = t.z[l] - s.pos[2];
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let (p, g) = p2p_select(r2, s.mass, pair_eps(t.eps[l], s.eps));
+            // A mask, not a branch, so the lane loop stays straight-line.
+            let w = if j == skip.wrapping_add(l) { 0.0 } else { 1.0 };
+            acc.pp_phi[l] += w * p;
+            acc.pp_x[l] -= w * g * dx;
+            acc.pp_y[l] -= w * g * dy;
+            acc.pp_z[l] -= w * g * dz;
+        }
+    }
+}
+
+/// Particle–cell sums for every lane at a fixed multipole order.
+#[inline]
+fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], acc: &mut Accumulators) {
+    for (c, m) in com.iter().zip(mom) {
+        for l in 0..LANES {
+            let r = [t.x[l] - c[0], t.y[l] - c[1], t.z[l] - c[2]];
+            let (p, a) = m2p_order::<ORDER>(r, m);
+            acc.pc_phi[l] += p;
+            acc.pc_x[l] += a[0];
+            acc.pc_y[l] += a[1];
+            acc.pc_z[l] += a[2];
+        }
+    }
 }
