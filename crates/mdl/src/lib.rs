@@ -238,4 +238,7 @@ pub trait MdlExt: Mdl {
 
 impl<M: Mdl + ?Sized> MdlExt for M {}
 
+pub mod harness;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod threads;

@@ -1,0 +1,226 @@
+//! The read-only cache: every remote read returns the owner's element
+//! exactly, and the statistics count what was fetched.
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReadCache};
+use bytemuck::{Pod, Zeroable};
+use rand::Rng;
+use rayon::prelude::*;
+
+use crate::{Check, Outcome, check, ensure, rng};
+
+pub fn checks() -> Vec<Check> {
+    vec![
+        check!(random_reads_return_the_owners_data),
+        check!(reads_from_rayon_tasks),
+        check!(skewed_ranks_keep_serving),
+        check!(a_late_rank_reads_in_parallel_from_finished_ranks),
+        check!(own_reads_bypass_the_cache),
+    ]
+}
+
+/// An element that says whose it is.
+#[derive(Clone, Copy, Debug, PartialEq, Pod, Zeroable)]
+#[repr(C)]
+pub struct Tagged {
+    pub rank: u32,
+    pub index: u32,
+    pub value: f64,
+}
+
+pub fn tagged(rank: usize, index: usize) -> Tagged {
+    Tagged {
+        rank: rank as u32,
+        index: index as u32,
+        value: (rank as f64 + 1.0).sqrt() * index as f64 - 0.25,
+    }
+}
+
+/// Rank `r`'s number of elements: seeded random, and rank 2 exposes none.
+pub fn len_of(r: usize) -> usize {
+    if r == 2 {
+        0
+    } else {
+        rng(&[10, r as u64]).random_range(1..4000)
+    }
+}
+
+pub fn local_data(r: usize) -> Vec<Tagged> {
+    (0..len_of(r)).map(|i| tagged(r, i)).collect()
+}
+
+/// The `k`-th of rank `me`'s seeded random reads: a (rank, index) with data.
+pub fn read_target(me: usize, p: usize, k: u64) -> (usize, usize) {
+    let mut g = rng(&[11, me as u64, k]);
+    loop {
+        let r = g.random_range(0..p);
+        if len_of(r) > 0 {
+            return (r, g.random_range(0..len_of(r)));
+        }
+    }
+}
+
+/// The statistics a set of reads must produce: one request per remote
+/// read, one miss (and one clipped line of bytes) per distinct remote line.
+pub fn expected_stats(
+    me: usize,
+    line_len: usize,
+    reads: &[(usize, usize)],
+    len_of: impl Fn(usize) -> usize,
+    elem_bytes: usize,
+) -> CacheStats {
+    let remote: Vec<_> = reads.iter().filter(|(r, _)| *r != me).collect();
+    let lines: BTreeSet<(usize, usize)> = remote.iter().map(|&&(r, i)| (r, i / line_len)).collect();
+    let bytes: usize = lines
+        .iter()
+        .map(|&(r, l)| ((l + 1) * line_len).min(len_of(r)) - l * line_len)
+        .sum::<usize>()
+        * elem_bytes;
+    CacheStats {
+        requests: remote.len() as u64,
+        hits: (remote.len() - lines.len()) as u64,
+        misses: lines.len() as u64,
+        bytes: bytes as u64,
+    }
+}
+
+const READS: u64 = 10_000;
+
+pub fn random_reads_return_the_owners_data<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    for line_len in [1, 7, 64] {
+        let (got, stats) = mdl.with_read_cache(&local, line_len, |cache| {
+            let lens: Vec<usize> = (0..p).map(|r| cache.len_of(Rank(r))).collect();
+            let wrong = reads
+                .iter()
+                .filter(|&&(r, i)| cache.get(Rank(r), i) != tagged(r, i))
+                .count();
+            (lens, wrong)
+        });
+        let (lens, wrong) = got;
+        ensure!(
+            lens == (0..p).map(len_of).collect::<Vec<_>>(),
+            "line {line_len}: len_of gave {lens:?}"
+        );
+        ensure!(wrong == 0, "line {line_len}: {wrong} wrong reads");
+        // Serial reads fetch every distinct line exactly once.
+        let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
+        ensure!(
+            stats == want,
+            "line {line_len}: stats {stats:?}, want {want:?}"
+        );
+        if p == 1 {
+            ensure!(stats == CacheStats::default(), "own reads are counted");
+        }
+    }
+    Ok(())
+}
+
+pub fn reads_from_rayon_tasks<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let line_len = 16;
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    // Read everything twice in parallel so that tasks race on the same
+    // lines.
+    let (wrong, stats) = mdl.with_read_cache(&local, line_len, |cache| {
+        reads
+            .par_iter()
+            .chain(reads.par_iter())
+            .filter(|&&(r, i)| cache.get(Rank(r), i) != tagged(r, i))
+            .count()
+    });
+    ensure!(wrong == 0, "{wrong} wrong reads");
+    let twice: Vec<_> = reads.iter().chain(&reads).copied().collect();
+    // The first task to miss a line fetches it and later readers wait for
+    // it, so even racing tasks fetch each line once.
+    let want = expected_stats(me, line_len, &twice, len_of, size_of::<Tagged>());
+    ensure!(
+        stats.hits + stats.misses == stats.requests,
+        "hits + misses {stats:?}"
+    );
+    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    Ok(())
+}
+
+pub fn skewed_ranks_keep_serving<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    let start = Instant::now();
+    let (wrong, _) = mdl.with_read_cache(&local, 32, |cache| {
+        std::thread::sleep(Duration::from_millis(20 * me as u64));
+        let mut wrong = 0;
+        // The last rank keeps reading well after the others have finished
+        // their closures and wait at the exit.
+        let passes = if me + 1 == p { 20 } else { 1 };
+        for _ in 0..passes {
+            wrong += reads
+                .iter()
+                .filter(|&&(r, i)| cache.get(Rank(r), i) != tagged(r, i))
+                .count();
+        }
+        wrong
+    });
+    let waited = start.elapsed();
+    // The world still works after the scope.
+    let total = mdl.sum_u64(wrong as u64);
+    drop(local);
+    ensure!(total == 0, "{total} wrong reads over all ranks");
+    // Nobody leaves before the slowest rank (which slept 20 (P - 1) ms)
+    // has finished its closure.
+    ensure!(
+        waited >= Duration::from_millis(20 * (p as u64 - 1)),
+        "left the scope after {waited:?}"
+    );
+    Ok(())
+}
+
+/// Every rank but the last finishes its closure at once; the last starts
+/// late and reads everyone's data from many rayon tasks, so only the
+/// finished ranks' serving keeps it going.
+pub fn a_late_rank_reads_in_parallel_from_finished_ranks<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let local = local_data(me);
+    let late = me + 1 == p;
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    let (wrong, stats) = mdl.with_read_cache(&local, 8, |cache| {
+        if !late {
+            return 0;
+        }
+        std::thread::sleep(Duration::from_millis(30));
+        reads
+            .par_iter()
+            .filter(|&&(r, i)| cache.get(Rank(r), i) != tagged(r, i))
+            .count()
+    });
+    ensure!(wrong == 0, "{wrong} wrong reads");
+    let want = if late {
+        expected_stats(me, 8, &reads, len_of, size_of::<Tagged>())
+    } else {
+        CacheStats::default()
+    };
+    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    Ok(())
+}
+
+pub fn own_reads_bypass_the_cache<M: Mdl>(mdl: &M) -> Outcome {
+    let me = mdl.rank();
+    let local = local_data(me.0);
+    let (sum, stats) = mdl.with_read_cache(&local, 8, |cache: &dyn ReadCache<Tagged>| {
+        (0..local.len())
+            .map(|i| cache.get(me, i).value)
+            .sum::<f64>()
+    });
+    let want: f64 = local.iter().map(|t| t.value).sum();
+    ensure!(sum == want, "sum {sum} vs {want}");
+    ensure!(
+        stats == CacheStats::default(),
+        "own reads counted: {stats:?}"
+    );
+    Ok(())
+}

@@ -1,0 +1,100 @@
+#!/usr/bin/env bash
+# The MPI tests of benzine-mdl: clippy with `--features mpi`, then the MDL
+# semantic suite (crates/mdl/tests/suite) under `mpirun -np 1, 2, 3, 4`, and
+# the deliberate-failure cases (each must end every rank, non-zero, with its
+# message printed once, within a time limit).
+#
+#   scripts/mpi-tests.sh
+#
+# Without mpirun it skips (exit 0) with a message, unless $CI is set, when
+# it fails: CI must install OpenMPI (apt: libopenmpi-dev openmpi-bin
+# libclang-dev). Any other failure exits non-zero.
+#
+# Environment: CARGO_TARGET_DIR as usual; MPI_TESTS_MAX_NP (default 4);
+# MPI_TESTS_TIMEOUT seconds per mpirun (default 300).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+fail() { printf 'mpi-tests: FAILED: %s\n' "$*" >&2; exit 1; }
+
+if ! command -v mpirun >/dev/null 2>&1; then
+  if [ -n "${CI:-}" ]; then
+    fail "mpirun is not installed, and \$CI is set (install libopenmpi-dev openmpi-bin libclang-dev)"
+  fi
+  echo "mpi-tests: SKIPPED: mpirun is not installed" \
+    "(apt-get install libopenmpi-dev openmpi-bin libclang-dev to run the MPI tests)"
+  exit 0
+fi
+
+max_np=${MPI_TESTS_MAX_NP:-4}
+limit=${MPI_TESTS_TIMEOUT:-300}
+
+# OpenMPI refuses to run as root unless told twice; more ranks than cores
+# need oversubscription. No binding: each rank runs several threads (its
+# own, one communication thread per open cache, rayon workers).
+if [ "$(id -u)" = 0 ]; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+fi
+mpirun_args=(--oversubscribe --bind-to none)
+# Two rayon workers per rank keep np = 4 on a small machine reasonable.
+export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-2}
+
+step "cargo clippy -p benzine-mdl --features mpi --all-targets -D warnings"
+cargo clippy -p benzine-mdl --features mpi --all-targets -- -D warnings
+
+step "build the MDL suite with --features mpi"
+suite=$(cargo test -p benzine-mdl --features mpi --test suite --no-run --message-format=json \
+  | grep -o '"executable":"[^"]*"' | tail -n 1 | cut -d'"' -f4)
+[ -x "$suite" ] || fail "cannot find the suite's test binary"
+echo "suite: $suite"
+
+for np in $(seq 1 "$max_np"); do
+  step "mpirun -np $np: MDL suite"
+  log=$(mktemp)
+  rc=0
+  timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$suite" >"$log" 2>&1 || rc=$?
+  cat "$log"
+  if [ "$rc" = 124 ]; then
+    rm -f "$log"
+    fail "np $np: the suite did not finish within ${limit} s (a hang?)"
+  fi
+  if [ "$rc" != 0 ] || ! grep -Eq '^mdl suite \(MPI\): [0-9]+ passed, 0 failed$' "$log"; then
+    rm -f "$log"
+    fail "np $np: the suite failed (exit code $rc)"
+  fi
+  rm -f "$log"
+done
+
+# Deliberate failures: case, smallest np, message that must appear once.
+cases=(
+  "panic|1|boom on rank"
+  "panic-in-cache|2|rank 0 fails inside its closure"
+  "panic-in-rayon|2|a rayon task of rank"
+  "error|1|particle 42 has a negative mass"
+  "mismatch|2|mismatched collectives"
+  "skip|2|mismatched collectives"
+)
+for np in $(seq 1 "$max_np"); do
+  for entry in "${cases[@]}"; do
+    IFS='|' read -r case min_np message <<<"$entry"
+    [ "$np" -ge "$min_np" ] || continue
+    step "mpirun -np $np: failure case '$case'"
+    log=$(mktemp)
+    rc=0
+    timeout 60 mpirun "${mpirun_args[@]}" -np "$np" "$suite" --fail "$case" >"$log" 2>&1 || rc=$?
+    seen=$(grep -c -F -- "$message" "$log" || true)
+    if [ "$rc" = 0 ] || [ "$rc" = 124 ] || [ "$seen" != 1 ]; then
+      cat "$log"
+      rm -f "$log"
+      if [ "$rc" = 124 ]; then
+        fail "np $np, case '$case': the job hung instead of ending"
+      fi
+      fail "np $np, case '$case': exit code $rc, message printed $seen times (want non-zero and once)"
+    fi
+    rm -f "$log"
+    echo "ok: exit code $rc, '$message' printed once"
+  done
+done
+
+step "MPI tests passed (np 1..$max_np)"
