@@ -1,1 +1,51 @@
-//! Python bindings (filled by the Python issue).
+//! benzine's Python extension module, `benzine._benzine`.
+//!
+//! This crate is the thin layer between numpy arrays and the Rust crates:
+//! it reads arrays in place where their layout allows (`arrays`), runs
+//! the compute with the interpreter detached on a rayon pool of the
+//! requested size (`threads`), and turns Rust errors into the Python
+//! exceptions of `benzine._errors` (`errors`). The public API, with its
+//! argument checks, dtype conversions and docstrings, is the pure-Python
+//! package `benzine` (python/benzine/), which calls these functions; their
+//! signatures are private and may change with it.
+//!
+//! Invariants: no function here changes a number the Rust crates compute
+//! (results are the CLI's, bit for bit); no bad input panics (every array
+//! length is checked before the crates, whose own checks name the
+//! particle, run).
+//!
+//! Adding a whole-run driver (`benzine.Simulation` over
+//! `benzine_integrate`) is one more module with a `#[pyclass]` that uses
+//! the same three helpers.
+
+#![warn(missing_docs)]
+
+mod arrays;
+mod errors;
+mod gravity;
+mod plummer;
+mod threads;
+mod tipsy;
+
+use pyo3::prelude::*;
+
+/// The extension module.
+#[pymodule]
+fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_THREADS", threads::MAX_THREADS)?;
+    m.add_function(wrap_pyfunction!(gravity::gravity, m)?)?;
+    m.add_function(wrap_pyfunction!(gravity::direct_gravity, m)?)?;
+    m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;
+    m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
+    m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
+    m.add_function(wrap_pyfunction!(default_threads, m)?)?;
+    Ok(())
+}
+
+/// The number of threads a call with `threads=None` uses (rayon's global
+/// pool: every core, or `RAYON_NUM_THREADS`).
+#[pyfunction]
+fn default_threads(py: Python<'_>) -> PyResult<usize> {
+    threads::thread_count(py, None)
+}

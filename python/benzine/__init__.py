@@ -1,0 +1,70 @@
+"""benzine: parallel tree gravity and SPH, from Python.
+
+Functions take and return numpy arrays (code units throughout; G is a
+parameter, 1 by default):
+
+- :func:`gravity`: tree gravity (accelerations and potentials), as the
+  ``benzine forces`` command computes it;
+- :func:`direct_gravity`: the O(N^2) direct-summation reference;
+- :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
+  :class:`Snapshot` objects of per-particle arrays;
+- :func:`plummer`: a seeded Plummer sphere, for tests and examples.
+
+Arrays: C-contiguous float64 arrays are read in place; other layouts are
+copied; float32 and integer arrays are converted to float64; other dtypes
+are rejected. Errors are :class:`BenzineError` subclasses:
+:class:`InputError` and :class:`ParameterError` (both ``ValueError``),
+:class:`FileError` and its subclass :class:`FormatError` (``OSError``).
+
+Computations release the GIL and run on a rayon thread pool (``threads=``,
+default every core); results do not depend on the thread count.
+
+>>> import benzine
+>>> p = benzine.plummer(1000, seed=1)
+>>> acc, pot = benzine.gravity(p.pos, p.mass, eps=0.01)
+>>> acc.shape, pot.shape
+((1000, 3), (1000,))
+"""
+
+from __future__ import annotations
+
+from . import _benzine
+from ._errors import BenzineError, FileError, FormatError, InputError, ParameterError
+from ._gravity import GravityStats, direct_gravity, gravity
+from ._snapshot import (
+    DARK,
+    GAS,
+    STAR,
+    Snapshot,
+    plummer,
+    read_tipsy,
+    write_tipsy,
+)
+
+__version__: str = _benzine.__version__
+
+__all__ = [
+    "BenzineError",
+    "InputError",
+    "ParameterError",
+    "FileError",
+    "FormatError",
+    "GravityStats",
+    "gravity",
+    "direct_gravity",
+    "Snapshot",
+    "read_tipsy",
+    "write_tipsy",
+    "plummer",
+    "DARK",
+    "GAS",
+    "STAR",
+    "default_threads",
+    "__version__",
+]
+
+
+def default_threads() -> int:
+    """The number of threads a call with ``threads=None`` uses: every core,
+    or ``RAYON_NUM_THREADS`` if it was set when benzine first computed."""
+    return _benzine.default_threads()

@@ -1,0 +1,73 @@
+"""Type stubs of benzine's compiled extension (python/src/*.rs).
+
+These functions are private: the package ``benzine`` wraps them, checks
+and converts the arguments, and documents them. Every argument is
+required here; the wrappers supply the defaults.
+"""
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "__version__",
+    "MAX_THREADS",
+    "gravity",
+    "direct_gravity",
+    "read_tipsy",
+    "write_tipsy",
+    "plummer",
+    "default_threads",
+]
+
+__version__: str
+MAX_THREADS: int
+
+def gravity(
+    pos: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    eps: float | NDArray[np.float64],
+    theta: float,
+    order: int,
+    g: float,
+    n_bucket: int,
+    periodic: float | None,
+    threads: int | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]: ...
+def direct_gravity(
+    pos: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    eps: float | NDArray[np.float64],
+    g: float,
+    threads: int | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def read_tipsy(
+    path: str,
+    gas_softening: float | None,
+    gas_const: float,
+    mean_molecular_weight: float,
+    gamma: float,
+) -> dict[str, Any]: ...
+def write_tipsy(
+    path: str,
+    time: float,
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    eps: NDArray[np.float64],
+    pot: NDArray[np.float64],
+    kind: NDArray[np.uint8],
+    rho: NDArray[np.float64] | None,
+    u: NDArray[np.float64] | None,
+    h: NDArray[np.float64] | None,
+    metals: NDArray[np.float64] | None,
+    tform: NDArray[np.float64] | None,
+    endian: str,
+    gas_const: float,
+    mean_molecular_weight: float,
+    gamma: float,
+    gas_hsmooth: str,
+) -> None: ...
+def plummer(n: int, mass: float, a: float, eps: float, seed: int) -> dict[str, Any]: ...
+def default_threads() -> int: ...
