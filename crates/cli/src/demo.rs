@@ -1,19 +1,28 @@
-//! The built-in default problem: a Plummer sphere split over ranks by ORB,
-//! its trees built and its forces computed, checked against direct
-//! summation on a sample of particles. It shows, on one screen, what the
-//! code's parallel structure does.
+//! The built-in default problem (`cargo run --release`), in two parts:
+//!
+//! 1. a Plummer sphere split over ranks by ORB, its trees built and its
+//!    forces computed, checked against direct summation on a sample;
+//! 2. a Plummer sphere evolved with the KDK leapfrog on power-of-two rungs
+//!    for about one crossing time, with the energy and momentum log.
+//!
+//! It shows, on one screen, what the parallel structure and the integrator
+//! do. Runs on the threads backend, or under `mpirun` with the `mpi`
+//! feature.
 
 use anyhow::{Result, bail};
-use benzine_mdl::threads::ThreadsMdl;
-use benzine_mdl::{Mdl, MdlExt};
-use benzine_particles::Particles;
+use benzine_integrate::Simulation;
+use benzine_integrate::logger::{Logger, NullLogger, PlainLogger};
+use benzine_integrate::params::Params;
+use benzine_mdl::{Mdl, MdlExt, Rank};
 use benzine_particles::plummer::plummer;
+use benzine_particles::{ParticleRecord, Particles};
 use benzine_tree::direct::direct_gravity_rows;
 use benzine_tree::domain::{OrbOptions, decompose};
 use benzine_tree::gravity::{GravityOptions, gravity_collective};
 use std::time::Instant;
 
-/// Run the default problem with `n` particles on `ranks` ranks.
+/// Run the default problem with `n` particles (force check) on `ranks`
+/// ranks.
 pub fn run(n: usize, ranks: usize) -> Result<()> {
     if n < 100 {
         bail!("the default problem needs at least 100 particles, got {n}");
@@ -21,47 +30,78 @@ pub fn run(n: usize, ranks: usize) -> Result<()> {
     if !(1..=64).contains(&ranks) {
         bail!("ranks must be between 1 and 64, got {ranks}");
     }
-    let eps = 0.005;
-    println!(
-        "benzine default problem: Plummer sphere, N = {n}, G = M = a = 1, eps = {eps}, {ranks} ranks (threads backend)"
-    );
-    let all = plummer(n, 1.0, 1.0, eps, 42);
-    let opts = GravityOptions::default();
-    let reports = ThreadsMdl::run(ranks, |mdl| rank_job(mdl, &all, &opts));
-    let mut merged = Particles::new();
-    for (r, rep) in reports.iter().enumerate() {
-        let rep = rep.as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-        println!(
-            "  rank {r}: {:>7} particles, work {:>11.0}, tree {:.0} B/particle, remote reads {} (hit rate {:.3}, {:.1} MB)",
-            rep.particles.len(),
-            rep.work,
-            rep.bytes_per_particle,
-            rep.cache.requests,
-            rep.cache.hit_rate(),
-            rep.cache.bytes as f64 / 1e6
-        );
-        for i in 0..rep.particles.len() {
-            merged.push_record(&rep.particles.record(i));
-        }
-    }
-    let rep0 = reports[0].as_ref().map_err(|e| anyhow::anyhow!("{e}"))?;
-    println!(
-        "  ORB {:.3} s, tree + gravity {:.3} s; {:.1} interactions per particle",
-        rep0.orb_seconds, rep0.gravity_seconds, rep0.interactions_per_particle
-    );
+    crate::on_ranks(ranks, |mdl| {
+        forces_part(mdl, n)?;
+        evolution_part(mdl)
+    })
+}
 
-    // Accuracy on a sample, against direct summation over all particles.
+/// This rank's round-robin share of a seeded Plummer sphere (every rank
+/// generates the same one, so no rank needs another's memory).
+fn my_share<M: Mdl>(mdl: &M, all: &Particles) -> Particles {
+    let mut mine = Particles::new();
+    for i in (mdl.rank().0..all.len()).step_by(mdl.size()) {
+        mine.push_record(&all.record(i));
+    }
+    mine
+}
+
+fn forces_part<M: Mdl>(mdl: &M, n: usize) -> Result<()> {
+    let rank0 = mdl.rank() == Rank(0);
+    let eps = 0.005;
+    if rank0 {
+        println!(
+            "benzine default problem, part 1: forces of a Plummer sphere, N = {n}, G = M = a = 1, eps = {eps}, {} ranks",
+            mdl.size()
+        );
+    }
+    let all = plummer(n, 1.0, 1.0, eps, 42);
+    let mut mine = my_share(mdl, &all);
+    let t0 = Instant::now();
+    decompose(mdl, &mut mine, &OrbOptions::default())?;
+    let orb_seconds = mdl.max_f64(t0.elapsed().as_secs_f64());
+    let opts = GravityOptions::default();
+    let t1 = Instant::now();
+    let r = gravity_collective(mdl, &mine.pos, &mine.mass, &mine.eps, None, &opts)?;
+    let gravity_seconds = mdl.max_f64(t1.elapsed().as_secs_f64());
+    mine.acc = r.acc;
+    let work: f64 = r.interactions.iter().sum();
+    let line = format!(
+        "  rank {}: {:>7} particles, work {:>11.0}, tree {:.0} B/particle, remote reads {} (hit rate {:.3}, {:.1} MB)",
+        mdl.rank().0,
+        mine.len(),
+        work,
+        r.tree_bytes_per_particle,
+        r.cache.requests,
+        r.cache.hit_rate(),
+        r.cache.bytes as f64 / 1e6
+    );
+    let lines = mdl.all_gather(line.as_bytes());
+    let total_work = mdl.sum_f64(work);
+    let records = mdl.all_gather(&mine.to_records());
+    if !rank0 {
+        return Ok(());
+    }
+    for l in lines {
+        println!("{}", String::from_utf8_lossy(&l));
+    }
+    println!(
+        "  ORB {orb_seconds:.3} s, tree + gravity {gravity_seconds:.3} s; {:.1} interactions per particle",
+        total_work / n as f64
+    );
+    let mut merged: Vec<ParticleRecord> = records.into_iter().flatten().collect();
+    merged.sort_by_key(|r| r.id);
+    let merged = Particles::from_records(&merged);
     let sample: Vec<usize> = (0..merged.len())
         .step_by((merged.len() / 2000).max(1))
         .collect();
-    let t0 = Instant::now();
+    let t2 = Instant::now();
     let (acc_d, _) = direct_gravity_rows(&sample, &merged.pos, &merged.mass, &merged.eps, 1.0);
-    let dt = t0.elapsed().as_secs_f64();
+    let dt = t2.elapsed().as_secs_f64();
     let mut sum2 = 0.0;
     let mut max: f64 = 0.0;
     for (k, &i) in sample.iter().enumerate() {
-        let d = merged.acc[i];
-        let e = acc_d[k];
+        let (d, e) = (merged.acc[i], acc_d[k]);
         let err = ((d[0] - e[0]).powi(2) + (d[1] - e[1]).powi(2) + (d[2] - e[2]).powi(2)).sqrt()
             / (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
         sum2 += err * err;
@@ -78,42 +118,57 @@ pub fn run(n: usize, ranks: usize) -> Result<()> {
     Ok(())
 }
 
-struct Report {
-    particles: Particles,
-    work: f64,
-    bytes_per_particle: f64,
-    cache: benzine_mdl::CacheStats,
-    orb_seconds: f64,
-    gravity_seconds: f64,
-    interactions_per_particle: f64,
-}
-
-fn rank_job(mdl: &ThreadsMdl, all: &Particles, opts: &GravityOptions) -> Result<Report, String> {
-    // Start from an arbitrary (round-robin) distribution; ORB sorts it out.
-    let (r, p) = (mdl.rank().0, mdl.size());
-    let mut mine = Particles::new();
-    for i in (r..all.len()).step_by(p) {
-        mine.push_record(&all.record(i));
+fn evolution_part<M: Mdl>(mdl: &M) -> Result<()> {
+    let rank0 = mdl.rank() == Rank(0);
+    let n = 20_000;
+    let mut params = Params::default();
+    params.run.n_steps = 24;
+    params.run.dt = 1.0 / 8.0;
+    params.run.max_rung = 6;
+    params.run.eta = 0.2;
+    params.run.eps_acc_step = true;
+    params.run.log_interval = 2;
+    params.run.output_interval = 0;
+    params.gravity.softening = Some(0.02);
+    if rank0 {
+        println!(
+            "\nbenzine default problem, part 2: a Plummer sphere of {n} particles evolved for t = {} (about one crossing time) \
+             with KDK on up to {} rungs (base step {}, eta {}, eps {})",
+            params.run.n_steps as f64 * params.run.dt,
+            params.run.max_rung + 1,
+            params.run.dt,
+            params.run.eta,
+            0.02
+        );
     }
+    // No snapshots: the demo writes nothing but its log.
+    params.run.output = std::env::temp_dir().join(format!("benzine-demo-{}", std::process::id()));
+    let all = plummer(n, 1.0, 1.0, 0.02, 7);
+    let mine = my_share(mdl, &all);
+    let mut sim = Simulation::new(params, mine)?;
+    let mut logger: Box<dyn Logger> = if rank0 {
+        Box::new(PlainLogger::new(std::io::stdout()))
+    } else {
+        Box::new(NullLogger)
+    };
     let t0 = Instant::now();
-    decompose(mdl, &mut mine, &OrbOptions::default()).map_err(|e| e.to_string())?;
-    let orb_seconds = t0.elapsed().as_secs_f64();
-    let t1 = Instant::now();
-    let res = gravity_collective(mdl, &mine.pos, &mine.mass, &mine.eps, None, opts)
-        .map_err(|e| e.to_string())?;
-    let gravity_seconds = t1.elapsed().as_secs_f64();
-    mine.acc = res.acc;
-    mine.pot = res.pot;
-    mine.work = res.interactions;
-    let work: f64 = mine.work.iter().sum();
-    let total = mdl.sum_f64(work);
-    Ok(Report {
-        particles: mine,
-        work,
-        bytes_per_particle: res.tree_bytes_per_particle,
-        cache: res.cache,
-        orb_seconds: mdl.max_f64(orb_seconds),
-        gravity_seconds: mdl.max_f64(gravity_seconds),
-        interactions_per_particle: total / mdl.sum_f64(all.len() as f64 / p as f64),
-    })
+    let out = sim.run(mdl, logger.as_mut(), None)?;
+    logger.finish();
+    for s in &out.snapshots {
+        let _ = std::fs::remove_file(s);
+    }
+    if rank0 {
+        let (first, last) = (
+            &out.records[0],
+            out.records.last().expect("at least the start record"),
+        );
+        let e0 = first.total;
+        println!(
+            "  {} base steps in {:.1} s: relative energy change {:.2e}",
+            out.records.len() - 1,
+            t0.elapsed().as_secs_f64(),
+            (last.total - e0) / e0.abs()
+        );
+    }
+    Ok(())
 }

@@ -3,20 +3,28 @@
 //!
 //! Commands:
 //! - `benzine` (no arguments): the built-in default problem;
+//! - `benzine run PARAMS` (TOML, or a GASOLINE `.param` file): a simulation;
+//!   `benzine run --restart CHECKPOINT` continues one;
+//! - `benzine params --explain`: every parameter with unit and default;
 //! - `benzine forces IN.tipsy -o OUT`: tree forces of a Tipsy file, written
 //!   as Tipsy ASCII arrays `OUT.acc` and `OUT.pot`.
 
 #![warn(missing_docs)]
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_io::tipsy_array::{VectorLayout, write_scalar_array, write_vector_array};
-use benzine_tree::gravity::{GravityOptions, gravity};
+use benzine_mdl::harness::{self, AnyMdl};
+use benzine_mdl::{Mdl, MdlExt, Rank};
+use benzine_particles::Particles;
+use benzine_tree::domain::{OrbOptions, decompose};
+use benzine_tree::gravity::{GravityOptions, gravity_collective};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::time::Instant;
 
 mod demo;
+mod run;
 
 /// benzine: parallel tree gravity and SPH.
 #[derive(Parser, Debug)]
@@ -68,10 +76,38 @@ pub enum Command {
         /// Rayon threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Periodic box side (code length): Ewald summation with replicas.
+        #[arg(long)]
+        periodic: Option<f64>,
+        /// Ranks of the threads backend (ignored under mpirun).
+        #[arg(long, default_value_t = 1)]
+        ranks: usize,
+    },
+    /// Run a simulation from a parameter file (TOML, or GASOLINE `.param`).
+    Run {
+        /// The parameter file (not needed with --restart).
+        params: Option<PathBuf>,
+        /// Continue from this checkpoint instead (bit for bit, same ranks).
+        #[arg(long)]
+        restart: Option<PathBuf>,
+        /// Ranks of the threads backend (overrides run.ranks).
+        #[arg(long)]
+        ranks: Option<usize>,
+        /// Rayon threads per rank (overrides run.threads; default all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// The parameters: `--explain` lists each with unit and default.
+    Params {
+        /// Print every parameter with its unit, range and default.
+        #[arg(long)]
+        explain: bool,
+        /// Check this parameter file and print the parameters in effect.
+        file: Option<PathBuf>,
     },
     /// The built-in default problem (what `cargo run --release` runs).
     Demo {
-        /// Number of particles of the Plummer sphere.
+        /// Number of particles of the Plummer sphere for the force check.
         #[arg(long, default_value_t = 200_000)]
         n: usize,
         /// Ranks (threads backend).
@@ -90,6 +126,13 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         None => demo::run(200_000, 2),
         Some(Command::Demo { n, ranks }) => demo::run(n, ranks),
+        Some(Command::Run {
+            params,
+            restart,
+            ranks,
+            threads,
+        }) => run::run(params.as_deref(), restart.as_deref(), ranks, threads),
+        Some(Command::Params { explain, file }) => run::params(explain, file.as_deref()),
         Some(Command::Forces {
             input,
             output,
@@ -100,20 +143,26 @@ pub fn run(cli: Cli) -> Result<()> {
             n_bucket,
             layout,
             threads,
+            periodic,
+            ranks,
         }) => {
             let opts = GravityOptions {
                 theta,
                 order,
                 g,
                 n_bucket,
+                periodic,
+                ..GravityOptions::default()
             };
-            with_threads(threads, || forces(&input, &output, soft, layout, &opts))
+            with_threads(threads, || {
+                forces(&input, &output, soft, layout, &opts, ranks)
+            })
         }
     }
 }
 
 /// Run `f` on a rayon pool of `threads` threads (the global pool if `None`).
-fn with_threads<R: Send>(
+pub(crate) fn with_threads<R: Send>(
     threads: Option<usize>,
     f: impl FnOnce() -> Result<R> + Send,
 ) -> Result<R> {
@@ -128,56 +177,164 @@ fn with_threads<R: Send>(
     }
 }
 
-/// `benzine forces`: read, compute, write.
+/// Run `job` on every rank: one rank per MPI process under `mpirun` (with
+/// the `mpi` feature), else `ranks` ranks of the threads backend. An error
+/// on any rank ends every rank; it is reported once, by the lowest failing
+/// rank (under MPI that rank prints it and every process exits 1).
+pub fn on_ranks<F>(ranks: usize, job: F) -> Result<()>
+where
+    F: Fn(&AnyMdl<'_>) -> Result<()> + Sync,
+{
+    if harness::launched_by_mpirun() && !cfg!(feature = "mpi") {
+        bail!(
+            "started by mpirun, but this benzine was built without MPI: build it with `cargo build --release --features mpi`"
+        );
+    }
+    if ranks == 0 {
+        bail!("the number of ranks must be at least 1");
+    }
+    let results = harness::run_ranks(ranks, |mdl| {
+        let r = job(mdl).map_err(|e| format!("{e:#}"));
+        let r = harness::first_error(mdl, r);
+        #[cfg(feature = "mpi")]
+        if let AnyMdl::Mpi(m) = mdl {
+            return Ok(m.exit_on_error(r));
+        }
+        r
+    });
+    match results.into_iter().next() {
+        Some(Err(e)) if e.failed > 0 => Err(anyhow!("{}", e.message)),
+        Some(Err(e)) => Err(anyhow!("{e}")),
+        _ => Ok(()),
+    }
+}
+
+/// `benzine forces`: rank 0 reads, ORB spreads the particles, every rank
+/// computes its domain's forces, rank 0 writes them in file order.
 pub fn forces(
     input: &std::path::Path,
     output: &std::path::Path,
     soft: Option<f64>,
     layout: Layout,
     opts: &GravityOptions,
+    ranks: usize,
 ) -> Result<()> {
     if let Some(eps) = soft
         && !(eps.is_finite() && eps >= 0.0)
     {
         bail!("--soft must be a non-negative number, got {eps}");
     }
-    let snap = read_tipsy(input, &TipsyReadOptions::default())
-        .with_context(|| format!("cannot read {}", input.display()))?;
-    let p = snap.particles;
-    let eps: Vec<f64> = match soft {
-        Some(e) => vec![e; p.len()],
-        None => p.eps.clone(),
+    opts.validate().context("bad gravity option")?;
+    on_ranks(ranks, |mdl| {
+        forces_rank(mdl, input, output, soft, layout, opts)
+    })
+}
+
+/// One particle's result on its way to rank 0.
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub(crate) struct ForceRecord {
+    pub(crate) id: u64,
+    pub(crate) acc: [f64; 3],
+    pub(crate) pot: f64,
+    pub(crate) interactions: f64,
+}
+
+fn forces_rank<M: Mdl>(
+    mdl: &M,
+    input: &std::path::Path,
+    output: &std::path::Path,
+    soft: Option<f64>,
+    layout: Layout,
+    opts: &GravityOptions,
+) -> Result<()> {
+    let rank0 = mdl.rank() == Rank(0);
+    let read = if rank0 {
+        read_tipsy(input, &TipsyReadOptions::default())
+            .map(|s| s.particles)
+            .with_context(|| format!("cannot read {}", input.display()))
+    } else {
+        Ok(Particles::new())
     };
+    // Every rank learns whether rank 0 could read the file before anyone
+    // leaves (on_ranks then reports rank 0's own message).
+    let ok = mdl.all_ok(read.is_ok());
+    let mut p = read?;
+    if !ok {
+        bail!("rank 0 could not read {}", input.display());
+    }
+    let n_total = mdl.sum_u64(p.len() as u64);
+    if let Some(e) = soft {
+        p.eps.iter_mut().for_each(|x| *x = e);
+    }
     let t0 = Instant::now();
-    let r = gravity(&p.pos, &p.mass, &eps, opts)
+    if mdl.size() > 1 {
+        // Domains over the particles' bounding box; with a periodic box the
+        // gravity calculation wraps positions itself.
+        decompose(mdl, &mut p, &OrbOptions::default()).context("domain decomposition")?;
+    }
+    let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, opts)
         .with_context(|| format!("gravity of {}", input.display()))?;
-    let dt = t0.elapsed().as_secs_f64();
-    // Tipsy arrays are in file order (id order), which is the store's order
-    // after reading.
+    let dt = mdl.max_f64(t0.elapsed().as_secs_f64());
+    let mine: Vec<ForceRecord> = (0..p.len())
+        .map(|i| ForceRecord {
+            id: p.id[i],
+            acc: r.acc[i],
+            pot: r.pot[i],
+            interactions: r.interactions[i],
+        })
+        .collect();
+    let all = mdl.all_gather(&mine);
+    let (reads, hits, bytes) = (
+        mdl.sum_u64(r.cache.requests),
+        mdl.sum_u64(r.cache.hits),
+        mdl.sum_u64(r.cache.bytes),
+    );
+    if !rank0 {
+        return Ok(());
+    }
+    // Tipsy arrays are in file order, which is id order after reading.
+    let mut all: Vec<ForceRecord> = all.into_iter().flatten().collect();
+    all.sort_by_key(|x| x.id);
+    debug_assert_eq!(all.len() as u64, n_total);
+    let acc: Vec<[f64; 3]> = all.iter().map(|x| x.acc).collect();
+    let pot: Vec<f64> = all.iter().map(|x| x.pot).collect();
+    let inter: f64 = all.iter().map(|x| x.interactions).sum();
     let acc_path = with_suffix(output, "acc");
     let pot_path = with_suffix(output, "pot");
     let layout = match layout {
         Layout::Blocked => VectorLayout::Blocked,
         Layout::Interleaved => VectorLayout::Interleaved,
     };
-    write_vector_array(&acc_path, &r.acc, layout)
+    write_vector_array(&acc_path, &acc, layout)
         .with_context(|| format!("cannot write {}", acc_path.display()))?;
-    write_scalar_array(&pot_path, &r.pot)
+    write_scalar_array(&pot_path, &pot)
         .with_context(|| format!("cannot write {}", pot_path.display()))?;
     eprintln!(
-        "benzine forces: {} particles, theta {}, order {}: {:.3} s, {:.1} interactions per particle; wrote {} and {}",
-        p.len(),
+        "benzine forces: {} particles on {} ranks, theta {}, order {}{}: {:.3} s, {:.1} interactions per particle; remote reads {} (hit rate {:.3}, {:.2} MB); wrote {} and {}",
+        n_total,
+        mdl.size(),
         opts.theta,
         opts.order,
+        opts.periodic
+            .map(|l| format!(", periodic {l}"))
+            .unwrap_or_default(),
         dt,
-        (r.stats.pp + r.stats.pc) as f64 / r.stats.targets.max(1) as f64,
+        inter / n_total.max(1) as f64,
+        reads,
+        if reads == 0 {
+            1.0
+        } else {
+            hits as f64 / reads as f64
+        },
+        bytes as f64 / 1e6,
         acc_path.display(),
         pot_path.display()
     );
     Ok(())
 }
 
-fn with_suffix(base: &std::path::Path, ext: &str) -> PathBuf {
+pub(crate) fn with_suffix(base: &std::path::Path, ext: &str) -> PathBuf {
     let mut s = base.as_os_str().to_owned();
     s.push(".");
     s.push(ext);

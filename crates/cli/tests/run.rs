@@ -1,0 +1,149 @@
+//! `benzine run` and `benzine params` end to end.
+
+use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
+use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
+use benzine_tree::gravity::{GravityOptions, gravity};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn reference(rel: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/reference")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("SKIPPED: reference data {} not found", p.display());
+        None
+    }
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("benzine-run-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn benzine(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn gasoline_lambs_param_with_no_steps_writes_the_forces() {
+    let (Some(tipsy), Some(param), Some(direct)) = (
+        reference("gasoline-tests/forces/lambs.00200_subsamp_30K"),
+        reference("gasoline-tests/forces/np/lambs_30K.param"),
+        reference("gasoline-tests/forces/np/direct.acc"),
+    ) else {
+        return;
+    };
+    // GASOLINE's layout: the .param names its input as ../lambs...; copy
+    // both (shared/ is read-only) and run in the param file's folder.
+    let dir = scratch("lambs");
+    std::fs::create_dir_all(dir.join("np")).unwrap();
+    std::fs::copy(&tipsy, dir.join("lambs.00200_subsamp_30K")).unwrap();
+    std::fs::copy(&param, dir.join("np/lambs_30K.param")).unwrap();
+    let o = benzine(&dir.join("np"), &["run", "lambs_30K.param"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let acc = read_vector_array(dir.join("np/lambs_30K.000000.acc")).unwrap();
+    let pot = read_scalar_array(dir.join("np/lambs_30K.000000.pot")).unwrap();
+    let snap = read_tipsy(
+        dir.join("np/lambs_30K.000000"),
+        &TipsyReadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(snap.particles.len(), 30_000);
+    // The same forces as the library call with dSoft = 0, bit for bit.
+    let p = read_tipsy(&tipsy, &TipsyReadOptions::default())
+        .unwrap()
+        .particles;
+    let lib = gravity(
+        &p.pos,
+        &p.mass,
+        &vec![0.0; p.len()],
+        &GravityOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        acc == lib.acc && pot == lib.pot,
+        "run and library forces differ"
+    );
+    // And within GASOLINE's bound of its direct sum.
+    let d = read_vector_array(direct).unwrap();
+    let rms = (acc
+        .iter()
+        .zip(&d)
+        .map(|(a, b)| {
+            let e2: f64 = (0..3).map(|k| (a[k] - b[k]).powi(2)).sum();
+            e2 / (0..3).map(|k| b[k] * b[k]).sum::<f64>()
+        })
+        .sum::<f64>()
+        / acc.len() as f64)
+        .sqrt();
+    assert!(rms <= 2e-3, "rms {rms}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn params_explain_lists_parameters_with_units_and_defaults() {
+    let o = benzine(&std::env::temp_dir(), &["params", "--explain"]);
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    for key in [
+        "theta",
+        "order",
+        "max_rung",
+        "eta",
+        "omega_matter",
+        "n_smooth",
+        "softening",
+    ] {
+        assert!(text.contains(key), "{key} missing from --explain");
+    }
+    assert!(text.contains("0.7"), "theta's default missing");
+}
+
+#[test]
+fn bad_parameters_and_inputs_are_errors_naming_the_key_or_offset() {
+    let dir = scratch("bad");
+    std::fs::write(dir.join("typo.toml"), "[gravity]\nthetta = 0.5\n").unwrap();
+    let o = benzine(&dir, &["run", "typo.toml"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("gravity.thetta") && err.contains("gravity.theta"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+
+    std::fs::write(dir.join("range.toml"), "[gravity]\ntheta = 3.0\n").unwrap();
+    let o = benzine(&dir, &["run", "range.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("gravity.theta"),
+        "{err}"
+    );
+
+    if let Some(tipsy) = reference("gasoline-tests/forces/lambs.00200_subsamp_30K") {
+        let bytes = std::fs::read(tipsy).unwrap();
+        std::fs::write(dir.join("cut.std"), &bytes[..1000]).unwrap();
+        std::fs::write(
+            dir.join("cut.toml"),
+            "[run]\ninput = \"cut.std\"\nn_steps = 1\ndt = 0.01\n",
+        )
+        .unwrap();
+        let o = benzine(&dir, &["run", "cut.toml"]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains("cut.std") && err.contains("byte"),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
