@@ -3,5 +3,10 @@
 //! outputs in `../shared/reference`, direct summation, conservation laws.
 
 mod common;
+mod comoving;
+mod kepler;
 mod lambs_forces;
+mod plummer_run;
+mod restart;
+mod rungs_binary;
 mod tree_gravity;

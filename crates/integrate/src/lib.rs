@@ -4,4 +4,17 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod checkpoint;
+pub mod cosmology;
+mod error;
+pub mod hydro;
+pub mod leapfrog;
+pub mod logger;
 pub mod params;
+pub mod rungs;
+pub mod simulation;
+pub mod stop;
+pub mod timestep;
+
+pub use error::IntegrateError;
+pub use simulation::{RunOutcome, Simulation, Start};
