@@ -97,4 +97,60 @@ for np in $(seq 1 "$max_np"); do
   done
 done
 
+# --- Physics under MPI: the same answers as the threads backend --------
+# Particles start on rank 0 in both backends and ORB runs the same
+# deterministic root finds over the same collectives, so the domains, the
+# trees and hence the outputs are identical: compared byte for byte.
+step "build benzine with --features mpi"
+cargo build --release -p benzine-cli --features mpi
+bin=${CARGO_TARGET_DIR:-target}/release/benzine
+[ -x "$bin" ] || fail "cannot find $bin"
+ref=../shared/reference/gasoline-tests/forces
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+passed=0
+failed=0
+check() { # name, then the two files that must be identical
+  if cmp -s "$2" "$3"; then passed=$((passed + 1)); echo "ok: $1";
+  else failed=$((failed + 1)); echo "FAILED: $1 ($2 and $3 differ)"; fi
+}
+cases_forces=()
+if [ -f "$ref/lambs.00200_subsamp_30K" ]; then
+  cases_forces+=("np|")
+  cases_forces+=("periodic|--periodic 1")
+else
+  echo "mpi-tests: reference data $ref not found: GASOLINE force parity skipped"
+fi
+"$bin" ic plummer --n 20000 --eps 0.01 --seed 3 -o "$work/plummer.std"
+cat >"$work/plummer.toml" <<TOML
+[run]
+input = "plummer.std"
+output = "out"
+n_steps = 4
+dt = 0.0625
+max_rung = 4
+eta = 0.1
+[gravity]
+softening = 0.01
+TOML
+for np in $(seq 1 "$max_np"); do
+  for entry in "${cases_forces[@]}"; do
+    IFS='|' read -r name extra <<<"$entry"
+    # shellcheck disable=SC2086
+    "$bin" forces "$ref/lambs.00200_subsamp_30K" --soft 0 $extra --ranks "$np" -o "$work/t$np$name" 2>/dev/null
+    # shellcheck disable=SC2086
+    timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" forces "$ref/lambs.00200_subsamp_30K" --soft 0 $extra -o "$work/m$np$name"
+    check "lambs $name forces, np $np = threads $np (acc)" "$work/t$np$name.acc" "$work/m$np$name.acc"
+    check "lambs $name forces, np $np = threads $np (pot)" "$work/t$np$name.pot" "$work/m$np$name.pot"
+  done
+  mkdir -p "$work/t$np" "$work/m$np"
+  cp "$work/plummer.std" "$work/plummer.toml" "$work/t$np/"
+  cp "$work/plummer.std" "$work/plummer.toml" "$work/m$np/"
+  (cd "$work/t$np" && "$bin" run plummer.toml --ranks "$np" >/dev/null)
+  (cd "$work/m$np" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run plummer.toml >/dev/null)
+  check "Plummer run with rungs, np $np = threads $np" "$work/t$np/out.000004" "$work/m$np/out.000004"
+done
+echo "mpi physics parity: $passed passed, $failed failed"
+[ "$failed" = 0 ] || fail "physics under MPI differs from the threads backend"
+
 step "MPI tests passed (np 1..$max_np)"

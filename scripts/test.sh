@@ -12,11 +12,15 @@ root=$(pwd)
 
 step() { printf '\n==> %s\n' "$*"; }
 
-# --- system packages (only what the checks need; none yet beyond a C
-# compiler and Python's venv module) ------------------------------------
+# --- system packages: a C compiler, Python's venv, OpenMPI and libclang
+# (for the MPI backend's bindings) ---------------------------------------
 need_apt=()
 command -v cc >/dev/null 2>&1 || need_apt+=(build-essential)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || need_apt+=(python3-venv)
+command -v mpirun >/dev/null 2>&1 || need_apt+=(openmpi-bin)
+[ -e /usr/include/x86_64-linux-gnu/openmpi/mpi.h ] || [ -e /usr/lib/x86_64-linux-gnu/openmpi/include/mpi.h ] \
+  || need_apt+=(libopenmpi-dev)
+ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1 || need_apt+=(libclang-dev)
 if ((${#need_apt[@]})); then
   if [ "$(id -u)" = 0 ]; then
     step "installing ${need_apt[*]}"
@@ -39,6 +43,9 @@ cargo test --workspace
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 
+step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
+bash scripts/mpi-tests.sh
+
 if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   step "Python package: build into .venv and run pytest"
   if [ ! -x .venv/bin/python ]; then
@@ -47,6 +54,10 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   .venv/bin/python -m pip install -q --upgrade pip
   .venv/bin/python -m pip install -q maturin pytest numpy mypy
   .venv/bin/python -m pip install -q "$root/python"
+  # The CLI-equality tests use the release binary (built by the MPI step,
+  # with MPI; outside mpirun it runs on threads).
+  export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/benzine"
+  [ -x "$BENZINE_BIN" ] || cargo build --release -p benzine-cli --quiet
   (cd python && "$root/.venv/bin/python" -m pytest -q tests)
 fi
 

@@ -105,6 +105,25 @@ pub enum Command {
         /// Check this parameter file and print the parameters in effect.
         file: Option<PathBuf>,
     },
+    /// Write seeded initial conditions as a Tipsy standard file.
+    Ic {
+        /// The distribution: `plummer` (G = M = a = 1, virial equilibrium) or
+        /// `uniform` (the unit cube [-0.5, 0.5)^3, at rest).
+        #[arg(value_parser = ["plummer", "uniform"])]
+        kind: String,
+        /// Number of particles.
+        #[arg(long, default_value_t = 10_000)]
+        n: usize,
+        /// Softening eps of every particle (code length).
+        #[arg(long, default_value_t = 0.01)]
+        eps: f64,
+        /// Random seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Output file.
+        #[arg(short = 'o', long = "output")]
+        output: PathBuf,
+    },
     /// The built-in default problem (what `cargo run --release` runs).
     Demo {
         /// Number of particles of the Plummer sphere for the force check.
@@ -133,6 +152,23 @@ pub fn run(cli: Cli) -> Result<()> {
             threads,
         }) => run::run(params.as_deref(), restart.as_deref(), ranks, threads),
         Some(Command::Params { explain, file }) => run::params(explain, file.as_deref()),
+        Some(Command::Ic {
+            kind,
+            n,
+            eps,
+            seed,
+            output,
+        }) => {
+            if n == 0 || !(eps.is_finite() && eps >= 0.0) {
+                bail!("--n must be positive and --eps a non-negative number");
+            }
+            let p = match kind.as_str() {
+                "plummer" => benzine_particles::plummer::plummer(n, 1.0, 1.0, eps, seed),
+                _ => benzine_particles::plummer::uniform_cube(n, 1.0, -0.5, 1.0, eps, seed),
+            };
+            benzine_io::tipsy::write_tipsy(&output, 0.0, &p, &Default::default())
+                .with_context(|| format!("cannot write {}", output.display()))
+        }
         Some(Command::Forces {
             input,
             output,
