@@ -6,6 +6,7 @@ mod common;
 mod comoving;
 mod kepler;
 mod lambs_forces;
+mod periodic_forces;
 mod plummer_run;
 mod restart;
 mod rungs_binary;

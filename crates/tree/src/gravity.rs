@@ -12,12 +12,30 @@
 //! a Newtonian pair); `pot` the potential per unit mass, zero at infinity,
 //! excluding the particle's own self-energy (as GASOLINE's `direct.pot`).
 //! Softening is pairwise symmetrised (see [`crate::softening::pair_eps`]).
+//!
+//! Periodic boxes ([`GravityOptions::periodic`]): the walk visits the
+//! replicas `n L`, `n` in `[-R, R]^3`, of the whole tree and every target
+//! adds the Ewald correction for the other images ([`crate::ewald`]). The
+//! calculation runs on copies of the positions wrapped into a frame
+//! `[o, o + L)^3` whose faces cut the least mass
+//! ([`crate::ewald::frame_origin`], chosen from every rank's particles):
+//! the caller's positions are not modified, any image of a particle may
+//! be passed, and the accuracy does not depend on where the caller's
+//! origin lies. (Ranks' domains are best cut in that frame too; a domain
+//! it splits stays correct, with its local root less compact.) The
+//! potential is the zero-mean periodic one (uniform neutralising
+//! background), excluding the particle's own images, as GASOLINE's
+//! periodic `direct.pot`.
 
 use crate::TreeError;
+use crate::ewald::{
+    Ewald, EwaldParams, frame_histogram, frame_origin, own_images_potential, wrap_position,
+};
 use crate::kdtree::{Cell, Tree};
 use crate::walk::{Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
 use benzine_mdl::threads::ThreadsMdl;
-use benzine_mdl::{CacheStats, Mdl, MdlExt};
+use benzine_mdl::{CacheStats, Mdl, MdlExt, ReduceOp};
+use rayon::prelude::*;
 
 /// Options of a gravity calculation.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,6 +49,18 @@ pub struct GravityOptions {
     pub g: f64,
     /// Bucket size: the most particles in a leaf cell (default 8).
     pub n_bucket: usize,
+    /// Side `L` of a cubic periodic box (code length, the positions' frame:
+    /// comoving for cosmology), or `None` (default) for vacuum boundaries.
+    pub periodic: Option<f64>,
+    /// Periodic only: replica layers `R` walked, `n L` for `n` in `[-R,
+    /// R]^3` (default 1: 27 images; 1 to 3).
+    pub n_replicas: usize,
+    /// Periodic only: Ewald real-space cut-off in units of `L` (default
+    /// 2.6, GASOLINE's).
+    pub ewald_cut: f64,
+    /// Periodic only: Ewald k-space cut-off in units of `2 pi / L`
+    /// (default 2.8, GASOLINE's).
+    pub ewald_k_cut: f64,
 }
 
 impl Default for GravityOptions {
@@ -40,6 +70,10 @@ impl Default for GravityOptions {
             order: 4,
             g: 1.0,
             n_bucket: 8,
+            periodic: None,
+            n_replicas: 1,
+            ewald_cut: 2.6,
+            ewald_k_cut: 2.8,
         }
     }
 }
@@ -75,7 +109,23 @@ impl GravityOptions {
                 reason: "the bucket size must be between 1 and 256",
             });
         }
+        if let Some(p) = self.ewald_params() {
+            p.validate()?;
+        }
         Ok(())
+    }
+
+    /// The Ewald options of a periodic calculation (`None` without a box):
+    /// the box, replicas and cut-offs from these options, the correction's
+    /// expansion order and grid at [`EwaldParams::new`]'s defaults.
+    #[must_use]
+    pub fn ewald_params(&self) -> Option<EwaldParams> {
+        self.periodic.map(|l| EwaldParams {
+            n_replicas: self.n_replicas,
+            ewald_cut: self.ewald_cut,
+            ewald_k_cut: self.ewald_k_cut,
+            ..EwaldParams::new(l)
+        })
     }
 }
 
@@ -84,7 +134,8 @@ impl GravityOptions {
 pub struct GravityResult {
     /// Acceleration, code units.
     pub acc: Vec<[f64; 3]>,
-    /// Potential per unit mass, code units (zero at infinity).
+    /// Potential per unit mass, code units (zero at infinity; in a periodic
+    /// box, the zero-mean periodic potential, see the module docs).
     pub pot: Vec<f64>,
     /// Interactions (particle–particle plus particle–cell) of each particle:
     /// the work weight for ORB. Zero for inactive particles.
@@ -186,12 +237,53 @@ pub fn gravity_collective<M: Mdl>(
             found: a.len(),
         });
     }
+    let ewald_params = opts.ewald_params();
+    if check.is_ok()
+        && let Some(p) = ewald_params
+        && let Some(i) = eps.iter().position(|&e| 2.0 * e >= p.box_size)
+    {
+        // The correction treats every image beyond the replicas as a
+        // Newtonian point, and no softening may reach a particle's images.
+        check = Err(TreeError::BadOption {
+            name: "softening",
+            value: format!("{} (particle {i})", eps[i]),
+            reason: "a softening must be below half the periodic box side",
+        });
+    }
     if !mdl.all_ok(check.is_ok()) {
         check?;
         return Err(TreeError::OtherRank);
     }
 
+    // Periodic: the frame [origin, origin + L)^3 whose faces cut the least
+    // mass (from every rank's particles), and the positions wrapped into it.
+    let ewald_params = ewald_params.map(|p| {
+        let mut hist = frame_histogram(pos, mass, p.box_size);
+        mdl.all_reduce(&mut hist, ReduceOp::Sum);
+        EwaldParams {
+            origin: frame_origin(&hist, p.box_size),
+            ..p
+        }
+    });
+    let wrapped: Option<Vec<[f64; 3]>> = ewald_params.map(|p| {
+        pos.par_iter()
+            .map(|&x| wrap_position(x, p.origin, p.box_size))
+            .collect()
+    });
+    let pos = wrapped.as_deref().unwrap_or(pos);
     let tree = Tree::build(pos, mass, eps, opts.n_bucket);
+    // The Ewald grid moments of every rank's particles, summed in rank order.
+    let ewald = match ewald_params {
+        Some(p) => {
+            let mut moments = Ewald::source_moments(&p, pos, mass)?;
+            mdl.all_reduce(&mut moments, ReduceOp::Sum);
+            Some(Ewald::from_moments(&p, &moments)?)
+        }
+        None => None,
+    };
+    let replicas = ewald_params
+        .map(|p| p.replica_offsets())
+        .unwrap_or_default();
     let root: Vec<Cell> = tree.cells.first().copied().into_iter().collect();
     let roots: Vec<Option<Cell>> = mdl
         .all_gather(&root)
@@ -213,6 +305,7 @@ pub fn gravity_collective<M: Mdl>(
             top: &top,
             remote_cells: None,
             remote_sources: None,
+            replicas: &replicas,
         };
         let (i, s) = walk(&src, &params, active_tree.as_deref());
         (i, s, CacheStats::default())
@@ -228,6 +321,7 @@ pub fn gravity_collective<M: Mdl>(
                     top: &top,
                     remote_cells: Some(cells),
                     remote_sources: Some(sources),
+                    replicas: &replicas,
                 };
                 walk(&src, &params, active_tree.as_deref())
             })
@@ -237,17 +331,40 @@ pub fn gravity_collective<M: Mdl>(
         (i, s, c)
     };
 
+    // Periodic: every target adds the images beyond the replicas (in tree
+    // order), less its own images' potential (excluded by convention).
+    let correction: Option<Vec<(f64, [f64; 3])>> = ewald.as_ref().map(|ew| {
+        let own = own_images_potential(ew.box_size());
+        tree.sources
+            .par_iter()
+            .enumerate()
+            .map(|(k, s)| match &active_tree {
+                Some(a) if !a[k] => (0.0, [0.0; 3]),
+                _ => {
+                    let (p, a) = ew.correction(s.pos);
+                    (p - s.mass * own, a)
+                }
+            })
+            .collect()
+    });
+
     let n = pos.len();
     let mut acc = vec![[0.0; 3]; n];
     let mut pot = vec![0.0; n];
     let mut interactions = vec![0.0; n];
     for (k, it) in inter.iter().enumerate() {
         let Interaction {
-            acc: a,
-            pot: p,
+            acc: mut a,
+            pot: mut p,
             n_pp,
             n_pc,
         } = *it;
+        if let Some(c) = &correction {
+            p += c[k].0;
+            for d in 0..3 {
+                a[d] += c[k].1[d];
+            }
+        }
         let i = tree.order[k] as usize;
         acc[i] = [opts.g * a[0], opts.g * a[1], opts.g * a[2]];
         pot[i] = opts.g * p;

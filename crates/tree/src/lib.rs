@@ -25,6 +25,7 @@
 pub mod direct;
 pub mod domain;
 mod error;
+pub mod ewald;
 pub mod gravity;
 pub mod kdtree;
 pub mod moments;

@@ -204,12 +204,19 @@ pub struct WalkSources<'a> {
     pub remote_cells: Option<&'a dyn ReadCache<Cell>>,
     /// Other ranks' particles (`None` on one rank).
     pub remote_sources: Option<&'a dyn ReadCache<Source>>,
+    /// Periodic replicas: the whole global tree is visited once per offset
+    /// (code length, e.g. `n L` for `n` in `[-1, 1]^3`, see
+    /// [`crate::ewald::EwaldParams::replica_offsets`]), its cells and
+    /// particles shifted by it; a target skips itself only at the zero
+    /// offset. Empty for a non-periodic walk (the tree once, unshifted).
+    pub replicas: &'a [[f64; 3]],
 }
 
 /// Scratch space of one worker, reused from bucket to bucket.
 #[derive(Default)]
 struct Workspace {
-    stack: Vec<Node>,
+    /// Nodes to visit, each with the index of its replica offset.
+    stack: Vec<(Node, u32)>,
     pp: Vec<Source>,
     pc_com: Vec<[f64; 3]>,
     pc_mom: Vec<Moments>,
@@ -272,11 +279,22 @@ fn walk_bucket(
     // Where the bucket's own particles start in the pp list (self-pairs are
     // skipped there).
     let mut own_start = usize::MAX;
+    let offsets: &[[f64; 3]] = if src.replicas.is_empty() {
+        &[[0.0; 3]]
+    } else {
+        src.replicas
+    };
     if !src.top.cells.is_empty() {
-        ws.stack.push(Node::Top(0));
+        // Pushed in reverse, so the replicas are walked in list order.
+        for oi in (0..offsets.len() as u32).rev() {
+            ws.stack.push((Node::Top(0), oi));
+        }
     }
     let mut remote_cell;
-    while let Some(node) = ws.stack.pop() {
+    while let Some((node, oi)) = ws.stack.pop() {
+        // Unshifted (the non-periodic walk's bits) unless o is a replica.
+        let o = &offsets[oi as usize];
+        let shifted = *o != [0.0; 3];
         let (c, is_top) = match node {
             Node::Top(i) => (&src.top.cells[i as usize], true),
             Node::Local(r, i) if r == me => (&tree.cells[i as usize], false),
@@ -287,17 +305,22 @@ fn walk_bucket(
             }
         };
         stats.cells_opened += 1;
-        let d2 = b.dist2_to_box(c.com);
+        let com = if shifted {
+            [c.com[0] + o[0], c.com[1] + o[1], c.com[2] + o[2]]
+        } else {
+            c.com
+        };
+        let d2 = b.dist2_to_box(com);
         let r_open = (c.b_max * inv_theta).max(c.b_max + b.eps_max + c.eps_max);
         if d2 >= r_open * r_open && d2 > c.b_max * c.b_max {
             match node {
                 // A cell of a few particles costs less as particle–particle
                 // interactions than as one multipole (and is then exact).
                 Node::Local(r, _) if c.count <= small_cell(params.order) => {
-                    push_particles(src, &mut ws.pp, r, c);
+                    push_particles(src, &mut ws.pp, r, c, shifted.then_some(o));
                 }
                 _ => {
-                    ws.pc_com.push(c.com);
+                    ws.pc_com.push(com);
                     ws.pc_mom.push(c.moments);
                 }
             }
@@ -306,22 +329,23 @@ fn walk_bucket(
         match node {
             Node::Top(i) => {
                 if c.is_leaf() {
-                    ws.stack.push(Node::Local(src.top.rank[i as usize], 0));
+                    ws.stack
+                        .push((Node::Local(src.top.rank[i as usize], 0), oi));
                 } else {
-                    ws.stack.push(Node::Top(c.right));
-                    ws.stack.push(Node::Top(i + 1));
+                    ws.stack.push((Node::Top(c.right), oi));
+                    ws.stack.push((Node::Top(i + 1), oi));
                 }
             }
             Node::Local(r, i) => {
                 let _ = is_top;
                 if c.is_leaf() {
-                    if r == me && i == bucket {
+                    if r == me && i == bucket && !shifted {
                         own_start = ws.pp.len();
                     }
-                    push_particles(src, &mut ws.pp, r, c);
+                    push_particles(src, &mut ws.pp, r, c, shifted.then_some(o));
                 } else {
-                    ws.stack.push(Node::Local(r, c.right));
-                    ws.stack.push(Node::Local(r, i + 1));
+                    ws.stack.push((Node::Local(r, c.right), oi));
+                    ws.stack.push((Node::Local(r, i + 1), oi));
                 }
             }
         }
@@ -396,15 +420,30 @@ fn small_cell(order: u8) -> u32 {
 /// [`small_cell`] at order 4.
 const SMALL_CELL_ORDER4: u32 = 4;
 
-/// Append the particles of cell `c` of rank `r` to `pp`.
+/// Append the particles of cell `c` of rank `r` to `pp`, shifted by the
+/// replica offset if there is one.
 #[inline]
-fn push_particles(src: &WalkSources<'_>, pp: &mut Vec<Source>, r: u32, c: &Cell) {
+fn push_particles(
+    src: &WalkSources<'_>,
+    pp: &mut Vec<Source>,
+    r: u32,
+    c: &Cell,
+    offset: Option<&[f64; 3]>,
+) {
+    let start = pp.len();
     if r as usize == src.me.0 {
         pp.extend_from_slice(&src.local.sources[c.first as usize..(c.first + c.count) as usize]);
     } else {
         let cache = src.remote_sources.expect("remote particle without a cache");
         for k in c.first..c.first + c.count {
             pp.push(cache.get(Rank(r as usize), k as usize));
+        }
+    }
+    if let Some(o) = offset {
+        for s in &mut pp[start..] {
+            for k in 0..3 {
+                s.pos[k] += o[k];
+            }
         }
     }
 }
