@@ -197,17 +197,17 @@ fn layzer_irvine_energy_is_conserved() {
 }
 
 #[test]
-#[ignore = "needs periodic gravity"]
 fn uniform_lattice_stays_put_in_a_periodic_eds_box() {
     // 8^3 particles on a cubic lattice in a unit periodic box, Omega_m = 1
     // (total mass 1 = critical density times volume), at rest: every
     // force vanishes by symmetry, so nothing may move from z = 19 to 0.
+    // On one rank and on two (ORB cuts the periodic box).
     let n = 8;
-    let mut p = Particles::new();
+    let mut lattice = Particles::new();
     for i in 0..n * n * n {
         let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
         let c = |k: usize| (k as f64 + 0.5) / n as f64 - 0.5;
-        p.push(
+        lattice.push(
             Kind::Dark,
             i as u64,
             [c(x), c(y), c(z)],
@@ -216,7 +216,6 @@ fn uniform_lattice_stays_put_in_a_periodic_eds_box() {
             0.01,
         );
     }
-    let start = p.pos.clone();
     let mut params = comoving_params(0.0, 16);
     params.gravity.periodic = Some(1.0);
     // On a lattice every true pair force cancels, so what is left is the
@@ -224,35 +223,48 @@ fn uniform_lattice_stays_put_in_a_periodic_eds_box() {
     // max |acc| 1.1e-2, 6.8e-4, 2.3e-6 of the scale below at theta 0.7,
     // 0.4, 0.2. Theta 0.2 makes it small enough to see the integrator.
     params.gravity.theta = 0.2;
-    let mdl = ThreadsMdl::single();
-    let mut sim = Simulation::new_at(params, p, Start::Expansion(0.05)).unwrap();
-    sim.start(&mdl).unwrap();
-    let acc_max = sim
-        .particles()
-        .acc
-        .iter()
-        .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
-        .fold(0.0f64, f64::max);
-    for _ in 0..16 {
-        sim.step(&mdl).unwrap();
+    for ranks in [1, 2] {
+        let res = ThreadsMdl::run(ranks, |mdl| {
+            let all = lattice.to_records();
+            let (r, p) = (benzine_mdl::Mdl::rank(mdl).0, ranks);
+            let len = all.len();
+            let mine = Particles::from_records(&all[len * r / p..len * (r + 1) / p]);
+            let mut sim = Simulation::new_at(params.clone(), mine, Start::Expansion(0.05)).unwrap();
+            sim.start(mdl).unwrap();
+            let acc_max = sim
+                .particles()
+                .acc
+                .iter()
+                .map(|a| (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt())
+                .fold(0.0f64, f64::max);
+            for _ in 0..16 {
+                sim.step(mdl).unwrap();
+            }
+            let q = sim.particles();
+            let mut moved = 0.0f64;
+            for i in 0..q.len() {
+                let j = q.id[i] as usize;
+                for k in 0..3 {
+                    let mut d = q.pos[i][k] - lattice.pos[j][k];
+                    d -= d.round();
+                    moved = moved.max(d.abs());
+                }
+            }
+            (acc_max, moved, sim.expansion().unwrap())
+        });
+        let acc_max = res.iter().map(|r| r.0).fold(0.0, f64::max);
+        let moved = res.iter().map(|r| r.1).fold(0.0, f64::max);
+        assert!(rel(res[0].2, 1.0) < 1e-14, "ended at a = {}", res[0].2);
+        // The natural force scale is G m / spacing^2 = 1/512 * 64 = 0.125.
+        // Bounds: the residual of the tree at theta 0.2 (measured 2.3e-6,
+        // i.e. 2e-5 of the scale; bound 1e-4 of it), and no motion beyond
+        // what that residual explains: with p = 0 initially the
+        // displacement is about acc * int (int dt / a) dt / a^2 ~ acc
+        // (measured 1.8e-6 for acc 2.3e-6), so 1e-4 of the spacing.
+        eprintln!(
+            "lattice on {ranks} rank(s): largest |acc| {acc_max:.3e}, largest displacement {moved:.3e}"
+        );
+        assert!(acc_max < 1e-4 * 0.125, "lattice feels {acc_max:e}");
+        assert!(moved < 1e-4 * 0.125, "lattice moved by {moved:e}");
     }
-    let q = sim.particles();
-    let mut moved = 0.0f64;
-    for i in 0..q.len() {
-        let j = q.id[i] as usize;
-        for k in 0..3 {
-            let mut d = q.pos[i][k] - start[j][k];
-            d -= d.round();
-            moved = moved.max(d.abs());
-        }
-    }
-    // The natural force scale is G m / spacing^2 = 1/512 * 64 = 0.125.
-    // Bounds: the residual of the tree at theta 0.2 (measured 2.3e-6, i.e.
-    // 2e-5 of the scale; bound 1e-4 of it), and no motion beyond what that
-    // residual explains: with p = 0 initially the displacement is about
-    // acc * int (int dt / a) dt / a^2 ~ acc (measured 1.8e-6 for acc
-    // 2.3e-6), so 1e-4 of the spacing.
-    eprintln!("lattice: largest |acc| {acc_max:.3e}, largest displacement {moved:.3e}");
-    assert!(acc_max < 1e-4 * 0.125, "lattice feels {acc_max:e}");
-    assert!(moved < 1e-4 * 0.125, "lattice moved by {moved:e}");
 }

@@ -87,8 +87,6 @@
 //! - GravStep (`run.grav_step`): the tree walk does not report the minimum
 //!   of `r^3 / (m_i + m_j)` over a particle's particle–particle
 //!   interactions; [`Simulation::new_at`] refuses the parameter.
-//! - Periodic gravity (`gravity.periodic`): waits for Ewald summation in
-//!   benzine-tree; refused until then (see [`gravity_options`]).
 //! - SPH (`gas.enabled`): needs a [`Hydro`] that evolves gas.
 
 use std::path::PathBuf;
@@ -127,27 +125,18 @@ pub enum Start {
 }
 
 /// The gravity options of `params` (validated by the tree itself):
-/// opening angle, order, G and bucket size.
-///
-/// Periodic boundaries wait for Ewald summation in benzine-tree: when
-/// `GravityOptions` gains `periodic` and `n_replicas`, they are filled here
-/// (`periodic: g.periodic, n_replicas: g.n_replicas`) and the refusal
-/// goes; the rest of the driver (wrapping, the ORB box) is ready.
-// The struct update gives options added to the tree later their defaults.
-#[allow(clippy::needless_update)]
+/// opening angle, order, G, bucket size, and the periodic box with its
+/// replica layers (Ewald cut-offs at the tree's defaults, GASOLINE's).
 pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError> {
     let g = &params.gravity;
-    if g.periodic.is_some() {
-        return Err(IntegrateError::Unsupported {
-            what: "periodic gravity (gravity.periodic)",
-            reason: "Ewald summation is not in benzine-tree yet",
-        });
-    }
     Ok(GravityOptions {
         theta: g.theta,
         order: g.order,
         g: g.g,
         n_bucket: g.n_bucket,
+        periodic: g.periodic,
+        n_replicas: g.n_replicas,
+        // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })
 }
