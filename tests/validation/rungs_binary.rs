@@ -175,3 +175,32 @@ fn rungs_match_the_smallest_step_with_far_fewer_forces() {
     eprintln!("energy difference to the all-smallest run: {de:.3e}");
     assert!(de.abs() < 1e-4, "energy differs by {de:e}");
 }
+
+/// GravStep alone (EpsAccStep off) puts the binary deep and the cloud
+/// shallow: the binary's eta sqrt(r^3 / (m_1 + m_2)) = 0.2 sqrt(0.008^3 /
+/// 0.02) = 1.01e-3, the cloud's closest pairs ~1e-2 or more.
+#[test]
+fn grav_step_puts_the_binary_on_a_deep_rung() {
+    let mut params = Params::default();
+    params.gravity.theta = 0.5;
+    params.run.dt = DT;
+    params.run.max_rung = MAX_RUNG;
+    params.run.eta = 0.2;
+    params.run.eps_acc_step = false;
+    params.run.grav_step = true;
+    let mdl = ThreadsMdl::single();
+    let mut sim = Simulation::new(params, system()).unwrap();
+    let rec = sim.step(&mdl).unwrap();
+    let p = sim.particles();
+    let rung_of = |id: u64| p.rung[p.id.iter().position(|&x| x == id).unwrap()].0;
+    // 1.01e-3 lies between DT / 2^7 = 9.8e-4 and DT / 2^6: rung 7 (the
+    // pair's separation changes by ~1e-6 in the step, not enough to move it).
+    assert_eq!(rung_of(1000), 7);
+    assert_eq!(rung_of(1001), 7);
+    let shallow = rec.rung_counts.iter().take(4).sum::<u64>();
+    assert!(
+        shallow as f64 > 0.9 * 1000.0,
+        "rung counts {:?}",
+        rec.rung_counts
+    );
+}

@@ -84,9 +84,12 @@
 //!
 //! # Not yet available
 //!
-//! - GravStep (`run.grav_step`): the tree walk does not report the minimum
-//!   of `r^3 / (m_i + m_j)` over a particle's particle–particle
-//!   interactions; [`Simulation::new_at`] refuses the parameter.
+//! - GravStep (`run.grav_step`) uses the walk's minimum of
+//!   `r^3 / (m_i + m_j)` over a particle's particle–particle interactions,
+//!   kept from the force calculation to the rung adjustment that follows
+//!   it; after a restart the first adjustment has no GravStep value (the
+//!   checkpoint does not store it), so a GravStep run restarted from a
+//!   checkpoint is not guaranteed bit-identical to the uninterrupted one.
 //! - SPH (`gas.enabled`): needs a [`Hydro`] that evolves gas.
 
 use std::path::PathBuf;
@@ -136,6 +139,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         n_bucket: g.n_bucket,
         periodic: g.periodic,
         n_replicas: g.n_replicas,
+        grav_step: params.run.grav_step,
         // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })
@@ -163,13 +167,6 @@ fn check_params(p: &Params) -> Result<(), IntegrateError> {
     let any_criterion = r.eps_acc_step || r.density_step || r.grav_step || p.gas.enabled;
     if any_criterion && !(r.eta.is_finite() && r.eta > 0.0) {
         return Err(param_err("run.eta", r.eta, "must be positive and finite"));
-    }
-    if r.grav_step {
-        return Err(IntegrateError::Unsupported {
-            what: "GravStep (run.grav_step)",
-            reason: "the tree walk does not yet report each particle's minimum of \
-                     r^3 / (m_i + m_j) over its particle-particle interactions",
-        });
     }
     if let Some(s) = p.gravity.softening
         && !(s.is_finite() && s >= 0.0)
@@ -221,6 +218,10 @@ pub struct Simulation<H: Hydro = NoHydro> {
     started: bool,
     cosmic: CosmicEnergy,
     stats: StepStats,
+    /// GravStep's `min r^3 / (m_i + m_j)` of each particle from the last
+    /// force calculation (NaN where none was computed), indexed like the
+    /// particles until the next domain decomposition.
+    grav_r3: Vec<f64>,
 }
 
 impl Simulation<NoHydro> {
@@ -367,6 +368,7 @@ impl<H: Hydro> Simulation<H> {
             started: false,
             cosmic: CosmicEnergy::default(),
             stats: StepStats::default(),
+            grav_r3: Vec::new(),
         })
     }
 
@@ -408,6 +410,7 @@ impl<H: Hydro> Simulation<H> {
             started: true,
             cosmic: ck.cosmic,
             stats: StepStats::default(),
+            grav_r3: Vec::new(),
         })
     }
 
@@ -869,6 +872,11 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             {
                 dt = timestep::min_dt(dt, timestep::density_dt(eta, g, gf.rho[i], a));
             }
+            if run.grav_step
+                && let Some(&r3) = sim.grav_r3.get(i)
+            {
+                dt = timestep::min_dt(dt, timestep::grav_dt(eta, g, r3, a));
+            }
             if p.kind[i] == Kind::Gas {
                 dt = timestep::min_dt(dt, sim.hydro.courant_dt(p, i, &ctx));
             }
@@ -953,11 +961,14 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         let p = &mut sim.particles;
         if sim.params.gravity.enabled {
             let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, Some(&active), &sim.gravity)?;
+            sim.grav_r3 = r.min_r3_over_m;
             for i in 0..p.len() {
                 if active[i] {
                     p.acc[i] = r.acc[i];
                     p.pot[i] = r.pot[i];
                     p.work[i] = r.interactions[i].max(1.0);
+                } else if let Some(x) = sim.grav_r3.get_mut(i) {
+                    *x = f64::NAN;
                 }
             }
         } else {

@@ -32,10 +32,9 @@
 //!   Dark matter and stars have none until benzine-tree gains the
 //!   n_smooth-neighbour search that GASOLINE's `smooth` gives them, so for
 //!   them the criterion sets no limit (documented limitation).
-//! - GravStep needs, per particle, the minimum of `r_ij^3 / (m_i + m_j)`
-//!   over the walk's particle–particle interactions, which the tree walk
-//!   does not report yet; the driver refuses `grav_step = true` until it
-//!   does (see [`crate::simulation`]).
+//! - GravStep takes, per particle, the minimum of `r_ij^3 / (m_i + m_j)`
+//!   over the walk's particle–particle interactions
+//!   (`GravityResult::min_r3_over_m` of `benzine-tree`), as GASOLINE does.
 
 /// EpsAccStep: `eta sqrt(eps a^3 / |acc|)` (code time), `None` where it
 /// is undefined (`eps <= 0` or `acc = 0`). `eps` is the softening (comoving

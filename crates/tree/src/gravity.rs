@@ -61,6 +61,10 @@ pub struct GravityOptions {
     /// Periodic only: Ewald k-space cut-off in units of `2 pi / L`
     /// (default 2.8, GASOLINE's).
     pub ewald_k_cut: f64,
+    /// Also return each particle's smallest `r^3 / (m_i + m_j)` over its
+    /// particle–particle interactions ([`GravityResult::min_r3_over_m`]),
+    /// for GravStep; off by default (it costs a little in the pair loop).
+    pub grav_step: bool,
 }
 
 impl Default for GravityOptions {
@@ -74,6 +78,7 @@ impl Default for GravityOptions {
             n_replicas: 1,
             ewald_cut: 2.6,
             ewald_k_cut: 2.8,
+            grav_step: false,
         }
     }
 }
@@ -140,6 +145,11 @@ pub struct GravityResult {
     /// Interactions (particle–particle plus particle–cell) of each particle:
     /// the work weight for ORB. Zero for inactive particles.
     pub interactions: Vec<f64>,
+    /// With [`GravityOptions::grav_step`]: each particle's smallest
+    /// `r_ij^3 / (m_i + m_j)` over its particle–particle interactions
+    /// (length^3 / mass, for GASOLINE's GravStep `eta sqrt(r^3 / (G (m_i +
+    /// m_j)))`); infinite where it had none. Empty otherwise.
+    pub min_r3_over_m: Vec<f64>,
     /// Walk statistics of this rank.
     pub stats: WalkStats,
     /// Read-cache statistics of this rank (cells and particles together).
@@ -294,6 +304,7 @@ pub fn gravity_collective<M: Mdl>(
     let params = WalkParams {
         theta: opts.theta,
         order: opts.order,
+        grav_step: opts.grav_step,
     };
     let active_tree: Option<Vec<bool>> =
         active.map(|a| tree.order.iter().map(|&i| a[i as usize]).collect());
@@ -352,12 +363,18 @@ pub fn gravity_collective<M: Mdl>(
     let mut acc = vec![[0.0; 3]; n];
     let mut pot = vec![0.0; n];
     let mut interactions = vec![0.0; n];
+    let mut min_r3_over_m = if opts.grav_step {
+        vec![f64::INFINITY; n]
+    } else {
+        Vec::new()
+    };
     for (k, it) in inter.iter().enumerate() {
         let Interaction {
             acc: mut a,
             pot: mut p,
             n_pp,
             n_pc,
+            pair_rho_max,
         } = *it;
         if let Some(c) = &correction {
             p += c[k].0;
@@ -369,11 +386,15 @@ pub fn gravity_collective<M: Mdl>(
         acc[i] = [opts.g * a[0], opts.g * a[1], opts.g * a[2]];
         pot[i] = opts.g * p;
         interactions[i] = f64::from(n_pp) + f64::from(n_pc);
+        if opts.grav_step {
+            min_r3_over_m[i] = 1.0 / pair_rho_max;
+        }
     }
     Ok(GravityResult {
         acc,
         pot,
         interactions,
+        min_r3_over_m,
         stats,
         cache,
         tree_bytes_per_particle: tree.bytes_per_particle(),
@@ -432,6 +453,28 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn grav_step_finds_the_closest_pair() {
+        // Three particles: the pair (0, 1) at distance 0.01 is the tightest
+        // for both of them; particle 2 is 1 away from particle 1.
+        let pos = [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [1.01, 0.0, 0.0]];
+        let mass = [1.0, 2.0, 3.0];
+        let opts = GravityOptions {
+            grav_step: true,
+            ..GravityOptions::default()
+        };
+        let r = gravity(&pos, &mass, &[0.0; 3], &opts).unwrap();
+        let close = 0.01f64.powi(3) / 3.0;
+        assert!((r.min_r3_over_m[0] - close).abs() < 1e-12 * close);
+        assert!((r.min_r3_over_m[1] - close).abs() < 1e-12 * close);
+        // Particle 2: to 1 at distance 1 (mass 5) or to 0 at 1.01 (mass 4).
+        assert!((r.min_r3_over_m[2] - 1.0 / 5.0).abs() < 1e-12);
+        // The forces do not change when it is requested.
+        let plain = gravity(&pos, &mass, &[0.0; 3], &GravityOptions::default()).unwrap();
+        assert_eq!(plain.acc, r.acc);
+        assert!(plain.min_r3_over_m.is_empty());
     }
 
     #[test]

@@ -154,6 +154,9 @@ pub struct WalkParams {
     pub theta: f64,
     /// Multipole order, 1 (monopole) to 4 (hexadecapole).
     pub order: u8,
+    /// Also find each target's largest `(m_i + m_j) / r_ij^3` over its
+    /// particle–particle interactions (for GravStep).
+    pub grav_step: bool,
 }
 
 /// What the walk produces per target particle, in local tree order.
@@ -167,6 +170,10 @@ pub struct Interaction {
     pub n_pp: u32,
     /// Particle–cell interactions.
     pub n_pc: u32,
+    /// Largest `(m_i + m_j) / r_ij^3` over the particle–particle
+    /// interactions (mass / length^3, G = 1); 0 when not requested or when
+    /// there were none.
+    pub pair_rho_max: f64,
 }
 
 /// Walk statistics summed over targets.
@@ -369,9 +376,14 @@ fn walk_bucket(
             t.y[l] = s.pos[1];
             t.z[l] = s.pos[2];
             t.eps[l] = s.eps;
+            t.m[l] = s.mass;
         }
         let mut acc = Accumulators::default();
-        eval_pp(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+        if params.grav_step {
+            eval_pp::<true>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+        } else {
+            eval_pp::<false>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+        }
         match params.order {
             1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
             2 => eval_pc::<2>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
@@ -394,6 +406,7 @@ fn walk_bucket(
                 pot: acc.pp_phi[l] + acc.pc_phi[l],
                 n_pp,
                 n_pc,
+                pair_rho_max: acc.pp_rho[l],
             };
             stats.targets += 1;
             stats.pp += u64::from(n_pp);
@@ -459,6 +472,7 @@ struct Lanes {
     y: [f64; LANES],
     z: [f64; LANES],
     eps: [f64; LANES],
+    m: [f64; LANES],
 }
 
 /// Per-lane sums, kept apart for particle–particle and particle–cell terms
@@ -469,6 +483,7 @@ struct Accumulators {
     pp_y: [f64; LANES],
     pp_z: [f64; LANES],
     pp_phi: [f64; LANES],
+    pp_rho: [f64; LANES],
     pc_x: [f64; LANES],
     pc_y: [f64; LANES],
     pc_z: [f64; LANES],
@@ -476,9 +491,10 @@ struct Accumulators {
 }
 
 /// Particle–particle sums over `pp` for every lane; the pair
-/// `(lane l, pp[skip + l])` is the target itself and is masked out.
+/// `(lane l, pp[skip + l])` is the target itself and is masked out. With
+/// `GRAV`, also the largest `(m_i + m_j) / r^3` per lane.
 #[inline]
-fn eval_pp(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
+fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
     for (j, s) in pp.iter().enumerate() {
         for l in 0..LANES {
             let dx = t.x[l] - s.pos[0];
@@ -492,6 +508,13 @@ fn eval_pp(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
             acc.pp_x[l] -= w * g * dx;
             acc.pp_y[l] -= w * g * dy;
             acc.pp_z[l] -= w * g * dz;
+            if GRAV {
+                // Coincident particles (r = 0) give no time-step limit here:
+                // their softened force is finite.
+                let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
+                let rho = w * (t.m[l] + s.mass) * rinv * rinv * rinv;
+                acc.pp_rho[l] = acc.pp_rho[l].max(rho);
+            }
         }
     }
 }
