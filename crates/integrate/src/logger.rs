@@ -80,6 +80,9 @@ pub struct LogRecord {
     pub force_evaluations: u64,
     /// Force calculations (substeps) during the step.
     pub force_calculations: u64,
+    /// Remote reads of the step's force calculations, summed over ranks
+    /// (zero on one rank): requests, hits, lines fetched, bytes moved.
+    pub cache: benzine_mdl::CacheStats,
     /// Kinetic energy, code units (see the module docs for comoving runs).
     pub kinetic: f64,
     /// Potential energy.
@@ -133,6 +136,14 @@ impl LogRecord {
             self.wall.gravity,
             self.wall.domain
         );
+        if self.cache.requests > 0 {
+            s += &format!(
+                " cache {} reads, hit rate {:.4}, {:.3} MB",
+                self.cache.requests,
+                self.cache.hit_rate(),
+                self.cache.bytes as f64 / 1e6
+            );
+        }
         s
     }
 }

@@ -98,7 +98,7 @@ use std::time::Instant;
 use benzine_io::tipsy::{
     TemperatureUnits, TipsyReadOptions, TipsyWriteOptions, read_tipsy, write_tipsy,
 };
-use benzine_mdl::{Mdl, MdlExt, Rank, ReduceOp};
+use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReduceOp};
 use benzine_particles::{Kind, ParticleRecord, Particles, Rung};
 use benzine_tree::domain::{Aabb, OrbOptions, decompose};
 use benzine_tree::gravity::{GravityOptions, gravity_collective};
@@ -189,6 +189,8 @@ struct StepStats {
     force_evaluations: u64,
     force_calculations: u64,
     times: PhaseTimes,
+    /// This rank's read-cache traffic in the step's force calculations.
+    cache: CacheStats,
 }
 
 /// What [`Simulation::run`] did.
@@ -567,6 +569,9 @@ impl<H: Hydro> Simulation<H> {
             t.kick, t.drift, t.domain, t.gravity, t.hydro, t.timestep, t.output, t.total,
         ];
         mdl.all_reduce(&mut wall, ReduceOp::Max);
+        let c = self.stats.cache;
+        let mut cache = [c.requests, c.hits, c.misses, c.bytes];
+        mdl.all_reduce(&mut cache, ReduceOp::Sum);
         let a = self.expansion()?;
         let (kinetic, potential, thermal, cosmic) = if self.frame.is_comoving() {
             (sums[0], a * sums[1], a * a * sums[2], self.cosmic.integral)
@@ -581,6 +586,12 @@ impl<H: Hydro> Simulation<H> {
             rung_counts: counts,
             force_evaluations: self.stats.force_evaluations,
             force_calculations: self.stats.force_calculations,
+            cache: CacheStats {
+                requests: cache[0],
+                hits: cache[1],
+                misses: cache[2],
+                bytes: cache[3],
+            },
             kinetic,
             potential,
             thermal,
@@ -962,6 +973,7 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         if sim.params.gravity.enabled {
             let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, Some(&active), &sim.gravity)?;
             sim.grav_r3 = r.min_r3_over_m;
+            sim.stats.cache.merge(&r.cache);
             for i in 0..p.len() {
                 if active[i] {
                     p.acc[i] = r.acc[i];
