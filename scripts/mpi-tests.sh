@@ -105,7 +105,8 @@ step "build benzine with --features mpi"
 cargo build --release -p benzine-cli --features mpi
 bin=${CARGO_TARGET_DIR:-target}/release/benzine
 [ -x "$bin" ] || fail "cannot find $bin"
-ref=../shared/reference/gasoline-tests/forces
+bin=$(realpath "$bin")
+ref=$(realpath -m ../shared/reference/gasoline-tests/forces)
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 passed=0
