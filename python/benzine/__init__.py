@@ -8,7 +8,10 @@ parameter, 1 by default):
 - :func:`direct_gravity`: the O(N^2) direct-summation reference;
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
   :class:`Snapshot` objects of per-particle arrays;
-- :func:`plummer`: a seeded Plummer sphere, for tests and examples.
+- :func:`plummer`: a seeded Plummer sphere, for tests and examples;
+- :class:`Simulation`: whole runs (the ``benzine run`` command as an
+  object), stepped from Python with particles, energies and the log as
+  arrays, snapshots, checkpoints and restarts.
 
 Arrays: C-contiguous float64 arrays are read in place; other layouts are
 copied; float32 and integer arrays are converted to float64; other dtypes
@@ -24,12 +27,23 @@ default every core); results do not depend on the thread count.
 >>> acc, pot = benzine.gravity(p.pos, p.mass, eps=0.01)
 >>> acc.shape, pot.shape
 ((1000, 3), (1000,))
+>>> sim = benzine.Simulation(p, {"run": {"n_steps": 2, "dt": 0.05}})
+>>> sim.run(progress=False)
+>>> sim.log["total"].shape
+(3,)
 """
 
 from __future__ import annotations
 
 from . import _benzine
-from ._errors import BenzineError, FileError, FormatError, InputError, ParameterError
+from ._errors import (
+    BenzineError,
+    FileError,
+    FormatError,
+    InputError,
+    ParameterError,
+    ParameterWarning,
+)
 from ._gravity import GravityStats, direct_gravity, gravity
 from ._snapshot import (
     DARK,
@@ -40,6 +54,7 @@ from ._snapshot import (
     read_tipsy,
     write_tipsy,
 )
+from ._simulation import LogRecord, Simulation, params_toml
 
 __version__: str = _benzine.__version__
 
@@ -49,6 +64,7 @@ __all__ = [
     "ParameterError",
     "FileError",
     "FormatError",
+    "ParameterWarning",
     "GravityStats",
     "gravity",
     "direct_gravity",
@@ -59,6 +75,9 @@ __all__ = [
     "DARK",
     "GAS",
     "STAR",
+    "Simulation",
+    "LogRecord",
+    "params_toml",
     "default_threads",
     "__version__",
 ]

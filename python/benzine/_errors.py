@@ -18,6 +18,7 @@ __all__ = [
     "ParameterError",
     "FileError",
     "FormatError",
+    "ParameterWarning",
 ]
 
 
@@ -60,3 +61,10 @@ class FormatError(FileError):
     """A file's contents are not valid for its format: a bad header, a
     truncated file, trailing bytes, or an unusable value (the message names
     the particle, field and byte offset)."""
+
+
+class ParameterWarning(UserWarning):
+    """A parameter benzine reads but does not act on: a GASOLINE key it
+    does not implement or that is harmless (verbosity, I/O knobs), a file
+    read as TOML for want of a ``.toml`` or ``.param`` name, or a value
+    that applies only to the ``benzine`` command (``run.ranks``)."""

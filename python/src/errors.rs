@@ -9,9 +9,9 @@
 //! | Rust error | Python exception |
 //! | --- | --- |
 //! | bad array values, lengths, shapes, dtypes | `InputError` (`ValueError`) |
-//! | an option out of range | `ParameterError` (`ValueError`) |
+//! | an option out of range, a bad run parameter | `ParameterError` (`ValueError`) |
 //! | the OS refused a read or write | `FileError` (`OSError`, `errno` and `filename` set) |
-//! | a file that is not valid Tipsy | `FormatError` (a `FileError`) |
+//! | a file that is not valid Tipsy, a damaged checkpoint | `FormatError` (a `FileError`) |
 //! | anything else | `BenzineError` |
 
 use std::path::Path;

@@ -14,9 +14,8 @@
 //! length is checked before the crates, whose own checks name the
 //! particle, run).
 //!
-//! Adding a whole-run driver (`benzine.Simulation` over
-//! `benzine_integrate`) is one more module with a `#[pyclass]` that uses
-//! the same three helpers.
+//! Whole runs (`benzine.Simulation` over `benzine_integrate`) are the
+//! `#[pyclass]` of `simulation`, which uses the same three helpers.
 
 #![warn(missing_docs)]
 
@@ -24,6 +23,7 @@ mod arrays;
 mod errors;
 mod gravity;
 mod plummer;
+mod simulation;
 mod threads;
 mod tipsy;
 
@@ -40,6 +40,7 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;
+    m.add_class::<simulation::PySimulation>()?;
     Ok(())
 }
 

@@ -39,14 +39,35 @@ def test_stub_signatures_match_runtime_text_signatures():
     ns: dict[str, object] = {}
     src = stub.read_text().replace("...", "pass")
     exec(compile(src, str(stub), "exec"), ns)
+    classes = 0
     for name in ext.__all__:
         obj = getattr(ext, name)
+        if inspect.isclass(obj):
+            # A class: every public method and property of the runtime
+            # class is in the stub's, methods with the same parameters.
+            classes += 1
+            stub_cls = ns[name]
+            public = [m for m in vars(obj) if not m.startswith("_")] + ["__len__"]
+            for m in public:
+                if not hasattr(obj, m):
+                    continue
+                assert m in vars(stub_cls), f"{name}.{m}"
+                runtime_attr = inspect.getattr_static(obj, m)
+                stub_attr = inspect.getattr_static(stub_cls, m)
+                if not callable(getattr(obj, m)) or isinstance(runtime_attr, property):
+                    assert isinstance(stub_attr, property), f"{name}.{m}"
+                    continue
+                stub_params = list(inspect.signature(getattr(stub_cls, m)).parameters)
+                runtime_params = list(inspect.signature(getattr(obj, m)).parameters)
+                assert stub_params == runtime_params, f"{name}.{m}"
+            continue
         if not callable(obj):
             assert name in ns.get("__annotations__", {}) or name in ns, name
             continue
         stub_params = list(inspect.signature(ns[name]).parameters)  # type: ignore[arg-type]
         runtime_params = list(inspect.signature(obj).parameters)
         assert stub_params == runtime_params, name
+    assert classes >= 1  # benzine._benzine.Simulation
 
 
 def test_package_typed_marker_and_public_names():
@@ -61,8 +82,9 @@ def test_mypy_strict_package(tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-def test_mypy_strict_example(tmp_path):
-    example = REPO / "examples/plot_plummer.py"
+@pytest.mark.parametrize("name", ["plot_plummer.py", "run_plummer.py"])
+def test_mypy_strict_example(tmp_path, name):
+    example = REPO / "examples" / name
     if not example.is_file():
         pytest.skip(f"{example} not found (not a full checkout)")
     r = run(["mypy", "--strict", "--cache-dir", str(tmp_path / "cache"), str(example)], tmp_path)
