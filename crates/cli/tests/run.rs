@@ -147,3 +147,67 @@ fn bad_parameters_and_inputs_are_errors_naming_the_key_or_offset() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
+    let dir = scratch("term");
+    let ic = benzine(
+        &dir,
+        &[
+            "ic", "plummer", "--n", "20000", "--eps", "0.02", "-o", "pl.std",
+        ],
+    );
+    assert!(ic.status.success());
+    // Long enough that the signal arrives mid-run.
+    std::fs::write(
+        dir.join("pl.toml"),
+        "[run]\ninput = \"pl.std\"\noutput = \"pl\"\nn_steps = 100000\ndt = 0.01\nmax_rung = 2\n[gravity]\nsoftening = 0.02\n",
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .current_dir(&dir)
+        .args(["run", "pl.toml"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait for the first logged steps, then send SIGTERM with kill(1).
+    std::thread::sleep(std::time::Duration::from_secs(3));
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}: {err}", out.status);
+    assert!(err.contains("stopped by a signal"), "{err}");
+    let ck = dir.join("pl.chk");
+    assert!(ck.exists(), "no checkpoint after SIGTERM: {err}");
+    // No temporary file is left behind, and the checkpoint restarts.
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains("tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .current_dir(&dir)
+        .args(["run", "--restart", "pl.chk"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(2));
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "restart: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
