@@ -130,19 +130,23 @@ const UP2: [[usize; 2]; 6] = raise::<6>(2);
 const UP3: [[usize; 2]; 10] = raise::<10>(3);
 
 /// Contract a symmetric rank-(n+1) tensor `t` (M components) with `r` on
-/// one index, giving the rank-n tensor (N components): 5N flops.
+/// one index, giving the rank-n tensor (N components): 5N flops, as one
+/// multiply and two fused multiply-adds per component. `mul_add` rounds
+/// once, identically on every machine (in hardware where the CPU has FMA,
+/// in software otherwise), so the bits do not depend on the build target.
 #[inline(always)]
 fn contract<const N: usize, const M: usize>(
     t: &[f64; M],
     up: &[[usize; 2]; N],
     r: [f64; 3],
 ) -> [f64; N] {
-    std::array::from_fn(|k| t[k] * r[0] + t[up[k][0]] * r[1] + t[up[k][1]] * r[2])
+    std::array::from_fn(|k| t[up[k][1]].mul_add(r[2], t[up[k][0]].mul_add(r[1], t[k] * r[0])))
 }
 
+/// `a · b` with fused multiply-adds (see [`contract`]).
 #[inline(always)]
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))
 }
 
 const fn binom(n: usize, k: usize) -> f64 {
@@ -432,7 +436,9 @@ pub fn m2p(r: [f64; 3], mom: &Moments, order: u8) -> (f64, [f64; 3]) {
 /// Each order n adds the vector `V_n = Q_n:r^(n-1)`, formed by n-1
 /// successive one-index contractions of the stored components (5 flops per
 /// output component), and the scalar `S_n = V_n·r`.
-#[inline]
+// Always inlined: the tree walk's lane loops vectorise only with the
+// kernel's body inside them.
+#[inline(always)]
 #[must_use]
 pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3]) {
     const {

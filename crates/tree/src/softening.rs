@@ -87,7 +87,9 @@ pub fn p2p(r2: f64, m_j: f64, eps: f64) -> (f64, f64) {
 /// the softened values are computed and the right one selected, so the
 /// result is bit for bit that of [`p2p`] (the same expressions, evaluated in
 /// the same order) at the cost of always evaluating the kernel polynomial.
-#[inline]
+// Always inlined: the tree walk's lane loops vectorise only with the
+// kernel's body inside them.
+#[inline(always)]
 #[must_use]
 pub fn p2p_select(r2: f64, m_j: f64, eps: f64) -> (f64, f64) {
     let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };

@@ -493,7 +493,9 @@ struct Accumulators {
 /// Particle–particle sums over `pp` for every lane; the pair
 /// `(lane l, pp[skip + l])` is the target itself and is masked out. With
 /// `GRAV`, also the largest `(m_i + m_j) / r^3` per lane.
-#[inline]
+// Not inlined into the walk: compiled on its own, the lane loop keeps its
+// vector code generation whatever the walk around it grows into.
+#[inline(never)]
 fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
     for (j, s) in pp.iter().enumerate() {
         for l in 0..LANES {
@@ -520,7 +522,7 @@ fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Ac
 }
 
 /// Particle–cell sums for every lane at a fixed multipole order.
-#[inline]
+#[inline(never)]
 fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], acc: &mut Accumulators) {
     for (c, m) in com.iter().zip(mom) {
         for l in 0..LANES {
