@@ -85,8 +85,11 @@ fn restart_is_bit_identical(ranks: usize) {
         "P = {ranks}: restarted snapshot differs from the uninterrupted one"
     );
     // The logs agree too (energies, momenta, rungs, force counts).
+    // Wall times and cache traffic depend on scheduling (each rayon worker
+    // keeps its own memo of remote cells), not on the physics.
     let strip = |r: &LogRecord| LogRecord {
         wall: Default::default(),
+        cache: Default::default(),
         ..r.clone()
     };
     for (x, y) in o.records[k as usize + 1..]

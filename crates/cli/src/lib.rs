@@ -234,7 +234,8 @@ where
         let r = harness::first_error(mdl, r);
         #[cfg(feature = "mpi")]
         if let AnyMdl::Mpi(m) = mdl {
-            return Ok(m.exit_on_error(r));
+            m.exit_on_error(r);
+            return Ok(());
         }
         r
     });
@@ -303,12 +304,14 @@ fn forces_rank<M: Mdl>(
     if let Some(e) = soft {
         p.eps.iter_mut().for_each(|x| *x = e);
     }
-    let t0 = Instant::now();
+    let t_orb = Instant::now();
     if mdl.size() > 1 {
         // Domains over the particles' bounding box; with a periodic box the
         // gravity calculation wraps positions itself.
         decompose(mdl, &mut p, &OrbOptions::default()).context("domain decomposition")?;
     }
+    let orb_seconds = mdl.max_f64(t_orb.elapsed().as_secs_f64());
+    let t0 = Instant::now();
     let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, opts)
         .with_context(|| format!("gravity of {}", input.display()))?;
     let dt = mdl.max_f64(t0.elapsed().as_secs_f64());
@@ -347,7 +350,7 @@ fn forces_rank<M: Mdl>(
     write_scalar_array(&pot_path, &pot)
         .with_context(|| format!("cannot write {}", pot_path.display()))?;
     eprintln!(
-        "benzine forces: {} particles on {} ranks, theta {}, order {}{}: {:.3} s, {:.1} interactions per particle; remote reads {} (hit rate {:.3}, {:.2} MB); wrote {} and {}",
+        "benzine forces: {} particles on {} ranks, theta {}, order {}{}: gravity {:.3} s (domains {:.3} s), {:.1} interactions per particle; remote reads {} (hit rate {:.3}, {:.2} MB); wrote {} and {}",
         n_total,
         mdl.size(),
         opts.theta,
@@ -356,6 +359,7 @@ fn forces_rank<M: Mdl>(
             .map(|l| format!(", periodic {l}"))
             .unwrap_or_default(),
         dt,
+        orb_seconds,
         inter / n_total.max(1) as f64,
         reads,
         if reads == 0 {

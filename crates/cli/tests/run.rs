@@ -164,7 +164,7 @@ fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
         "[run]\ninput = \"pl.std\"\noutput = \"pl\"\nn_steps = 100000\ndt = 0.01\nmax_rung = 2\n[gravity]\nsoftening = 0.02\n",
     )
     .unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_benzine"))
+    let child = Command::new(env!("CARGO_BIN_EXE_benzine"))
         .current_dir(&dir)
         .args(["run", "pl.toml"])
         .stdout(std::process::Stdio::piped())
@@ -191,7 +191,7 @@ fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
         .filter(|e| e.file_name().to_string_lossy().contains("tmp"))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_benzine"))
+    let child = Command::new(env!("CARGO_BIN_EXE_benzine"))
         .current_dir(&dir)
         .args(["run", "--restart", "pl.chk"])
         .stdout(std::process::Stdio::null())

@@ -82,6 +82,8 @@ pub struct LogRecord {
     pub force_calculations: u64,
     /// Remote reads of the step's force calculations, summed over ranks
     /// (zero on one rank): requests, hits, lines fetched, bytes moved.
+    /// Communication statistics, not physics: they depend on how rayon
+    /// schedules buckets (each worker keeps its own memo of remote cells).
     pub cache: benzine_mdl::CacheStats,
     /// Kinetic energy, code units (see the module docs for comoving runs).
     pub kinetic: f64,

@@ -224,7 +224,7 @@ const REQUEST_BYTES: usize = 16;
 
 /// Idle polls of a communication thread that only yield before it starts
 /// sleeping.
-const IDLE_SPINS: u32 = 64;
+const IDLE_SPINS: u32 = 16;
 
 /// The first sleep of an idle communication thread (or waiting
 /// collective); sleeps double from here.
@@ -1176,8 +1176,12 @@ fn serve<T: Pod + Send + Sync>(
             continue;
         }
         idle += 1;
-        if outstanding > 0 || idle < IDLE_SPINS {
-            // A reply is due (or work was just seen): stay responsive.
+        if idle < IDLE_SPINS {
+            // Work was just seen: stay responsive for a few polls. Then
+            // sleep even while a reply is due: on a machine with fewer
+            // cores than threads, yielding in a loop takes the core from
+            // the ranks' own workers (measured: 2 ranks on 2 cores ran a
+            // 10^6-particle walk at the speed of one).
             std::thread::yield_now();
         } else {
             match rx.recv_timeout(sleep) {

@@ -219,11 +219,51 @@ pub struct WalkSources<'a> {
     pub replicas: &'a [[f64; 3]],
 }
 
+/// A small direct-mapped memo of remote elements in front of the MDL read
+/// cache, private to one rayon worker: the buckets a worker walks in turn
+/// read mostly the same remote cells, and a memo hit costs a compare and a
+/// copy instead of the shared cache's lock and hash lookup. It only ever
+/// holds exact copies of the owner's data, so results do not change.
+struct Memo<T: Copy> {
+    keys: Vec<u64>,
+    values: Vec<T>,
+}
+
+/// Entries of a [`Memo`] (a power of two).
+const MEMO_SIZE: usize = 1 << 12;
+
+impl<T: Copy + Default> Default for Memo<T> {
+    fn default() -> Self {
+        Memo {
+            keys: vec![u64::MAX; MEMO_SIZE],
+            values: vec![T::default(); MEMO_SIZE],
+        }
+    }
+}
+
+impl<T: bytemuck::Pod + Default> Memo<T> {
+    /// Element `index` of rank `rank`, through the memo.
+    #[inline]
+    fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
+        let key = (u64::from(rank) << 32) | u64::from(index);
+        // Fibonacci hashing of the key onto the table.
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - 12)) as usize;
+        if self.keys[slot] != key {
+            self.values[slot] = cache.get(Rank(rank as usize), index as usize);
+            self.keys[slot] = key;
+        }
+        self.values[slot]
+    }
+}
+
 /// Scratch space of one worker, reused from bucket to bucket.
 #[derive(Default)]
 struct Workspace {
     /// Nodes to visit, each with the index of its replica offset.
     stack: Vec<(Node, u32)>,
+    /// This worker's memo of remote cells and particles (see [`Memo`]).
+    memo_cells: Memo<Cell>,
+    memo_sources: Memo<Source>,
     pp: Vec<Source>,
     pc_com: Vec<[f64; 3]>,
     pc_mom: Vec<Moments>,
@@ -307,7 +347,7 @@ fn walk_bucket(
             Node::Local(r, i) if r == me => (&tree.cells[i as usize], false),
             Node::Local(r, i) => {
                 let cache = src.remote_cells.expect("remote cell without a cache");
-                remote_cell = cache.get(Rank(r as usize), i as usize);
+                remote_cell = ws.memo_cells.get(cache, r, i);
                 (&remote_cell, false)
             }
         };
@@ -324,7 +364,14 @@ fn walk_bucket(
                 // A cell of a few particles costs less as particle–particle
                 // interactions than as one multipole (and is then exact).
                 Node::Local(r, _) if c.count <= small_cell(params.order) => {
-                    push_particles(src, &mut ws.pp, r, c, shifted.then_some(o));
+                    push_particles(
+                        src,
+                        &mut ws.memo_sources,
+                        &mut ws.pp,
+                        r,
+                        c,
+                        shifted.then_some(o),
+                    );
                 }
                 _ => {
                     ws.pc_com.push(com);
@@ -349,7 +396,14 @@ fn walk_bucket(
                     if r == me && i == bucket && !shifted {
                         own_start = ws.pp.len();
                     }
-                    push_particles(src, &mut ws.pp, r, c, shifted.then_some(o));
+                    push_particles(
+                        src,
+                        &mut ws.memo_sources,
+                        &mut ws.pp,
+                        r,
+                        c,
+                        shifted.then_some(o),
+                    );
                 } else {
                     ws.stack.push((Node::Local(r, c.right), oi));
                     ws.stack.push((Node::Local(r, i + 1), oi));
@@ -438,6 +492,7 @@ const SMALL_CELL_ORDER4: u32 = 4;
 #[inline]
 fn push_particles(
     src: &WalkSources<'_>,
+    memo: &mut Memo<Source>,
     pp: &mut Vec<Source>,
     r: u32,
     c: &Cell,
@@ -449,7 +504,7 @@ fn push_particles(
     } else {
         let cache = src.remote_sources.expect("remote particle without a cache");
         for k in c.first..c.first + c.count {
-            pp.push(cache.get(Rank(r as usize), k as usize));
+            pp.push(memo.get(cache, r, k));
         }
     }
     if let Some(o) = offset {
