@@ -52,6 +52,7 @@ def main() -> None:
     ap.add_argument("--target", type=float, default=1e-3, help="RMS relative force error to match")
     ap.add_argument("--sample", type=int, default=1000, help="particles checked against the direct sum")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--order", type=int, default=4, help="benzine's multipole order")
     args = ap.parse_args()
 
     ic = benzine.plummer(args.n, eps=args.eps, seed=1)
@@ -62,22 +63,24 @@ def main() -> None:
 
     rng = np.random.default_rng(2)
     rows = rng.choice(args.n, size=min(args.sample, args.n), replace=False)
-    ref = pytreegrav.AccelTarget(pos[rows], pos, mass, h_source=h, h_target=h[rows], method="bruteforce", G=1.0)
+    ref = pytreegrav.AccelTarget(
+        pos[rows], pos, mass, softening_target=h[rows], softening_source=h, method="bruteforce", G=1.0
+    )
     # The brute-force target sum includes no self term for a softened
     # particle at zero distance (the kernel force vanishes there).
 
     def benzine_acc(theta: float, threads: int) -> np.ndarray:
-        acc, _ = benzine.gravity(pos, mass, eps=eps, theta=theta, order=4, threads=threads)
+        acc, _ = benzine.gravity(pos, mass, eps=eps, theta=theta, order=args.order, threads=threads)
         return acc
 
     def ptg_acc(theta: float, threads: int) -> np.ndarray:
         numba.set_num_threads(threads)
-        return pytreegrav.Accel(pos, mass, h, theta=theta, G=1.0, method="tree", parallel=threads > 1)
+        return pytreegrav.Accel(pos, mass, softening=h, theta=theta, G=1.0, method="tree", parallel=threads > 1)
 
     results = {}
     for name, f, thetas in [
-        ("benzine", benzine_acc, [1.0, 0.9, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4]),
-        ("pytreegrav", ptg_acc, [1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2]),
+        ("benzine", benzine_acc, [1.0, 0.95, 0.9, 0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3]),
+        ("pytreegrav", ptg_acc, [1.0, 0.9, 0.8, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2]),
     ]:
         chosen = None
         for theta in thetas:
@@ -95,7 +98,7 @@ def main() -> None:
         results[name] = (theta, e, t1, t2)
 
     print()
-    print(f"Plummer N = {args.n}, eps = {args.eps}, target RMS {args.target:g}")
+    print(f"Plummer N = {args.n}, eps = {args.eps}, target RMS {args.target:g}, benzine order {args.order}")
     print("| code | theta | RMS | 1 thread: s (us/particle) | 2 threads: s (us/particle) |")
     print("| --- | --- | --- | --- | --- |")
     for name, (theta, e, t1, t2) in results.items():
