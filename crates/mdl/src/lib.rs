@@ -10,7 +10,9 @@
 //!   everyday case). Ranks are never rayon tasks, so a rank blocked in a
 //!   collective never holds a rayon worker; rayon provides data parallelism
 //!   *inside* a rank.
-//! - `mpi` (cargo feature `mpi`, a later issue): one rank per MPI process.
+//! - `mpi` (cargo feature `mpi`): one rank per MPI process, over rsmpi;
+//! - `harness`: run a job on whichever backend the process was started
+//!   for (`mpirun` or not), so one test or driver serves both.
 //!
 //! # Determinism
 //!
