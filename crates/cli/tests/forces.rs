@@ -2,28 +2,17 @@
 //! the same forces as the library call, in the reference files' layout, and
 //! bad input ends with an error naming the file.
 
+mod common;
+
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_io::tipsy_array::{VectorLayout, read_scalar_array, read_vector_array_with_layout};
 use benzine_tree::gravity::{GravityOptions, gravity};
+use common::reference;
 use std::path::PathBuf;
 use std::process::Command;
 
-fn reference(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: reference data {} not found", p.display());
-        None
-    }
-}
-
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("benzine-cli-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("cli", name)
 }
 
 #[test]

@@ -1,28 +1,16 @@
 //! `benzine run` and `benzine params` end to end.
 
+mod common;
+
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
 use benzine_tree::gravity::{GravityOptions, gravity};
+use common::reference;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn reference(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: reference data {} not found", p.display());
-        None
-    }
-}
-
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("benzine-run-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("run", name)
 }
 
 fn benzine(dir: &Path, args: &[&str]) -> Output {
