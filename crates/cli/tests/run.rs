@@ -199,3 +199,76 @@ fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The largest step `k` of the snapshots `base.%06d` in `dir`.
+fn last_snapshot(dir: &Path, base: &str) -> Option<u64> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            name.strip_prefix(&format!("{base}."))?.parse::<u64>().ok()
+        })
+        .max()
+}
+
+/// Run `args` in `dir` and stop it with SIGTERM after `seconds`.
+fn run_and_stop(dir: &Path, args: &[&str], seconds: u64) -> Output {
+    let child = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .current_dir(dir)
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(seconds));
+    Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn a_checkpoint_restarts_on_another_rank_count() {
+    let dir = scratch("reranks");
+    let ic = benzine(
+        &dir,
+        &[
+            "ic", "plummer", "--n", "3000", "--eps", "0.02", "-o", "pl.std",
+        ],
+    );
+    assert!(ic.status.success());
+    std::fs::write(
+        dir.join("pl.toml"),
+        "[run]\ninput = \"pl.std\"\noutput = \"pl\"\nn_steps = 1000000\ndt = 0.001\nmax_rung = 2\n\
+         output_interval = 5\n[gravity]\nsoftening = 0.02\n",
+    )
+    .unwrap();
+    // Two ranks write the checkpoint; one and then three ranks continue it.
+    let o = run_and_stop(&dir, &["run", "pl.toml", "--ranks", "2"], 3);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut last = last_snapshot(&dir, "pl").expect("no snapshot before the signal");
+    for ranks in ["1", "3"] {
+        let o = run_and_stop(&dir, &["run", "--restart", "pl.chk", "--ranks", ranks], 3);
+        assert!(
+            o.status.success(),
+            "{ranks} ranks: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let now = last_snapshot(&dir, "pl").unwrap();
+        assert!(now > last, "{ranks} ranks took no step after the restart");
+        last = now;
+        let snap = read_tipsy(
+            dir.join(format!("pl.{now:06}")),
+            &TipsyReadOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(snap.particles.len(), 3000);
+        assert!(
+            snap.particles.id.windows(2).all(|w| w[0] < w[1]),
+            "ids lost or repeated"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
