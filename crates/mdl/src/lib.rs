@@ -243,4 +243,5 @@ impl<M: Mdl + ?Sized> MdlExt for M {}
 pub mod harness;
 #[cfg(feature = "mpi")]
 pub mod mpi;
+mod pending;
 pub mod threads;

@@ -146,7 +146,7 @@
 //! copy of each line until its reply has been sent.
 
 use std::any::type_name;
-use std::collections::{BTreeMap, HashMap, VecDeque, btree_map::Entry};
+use std::collections::{HashMap, VecDeque};
 use std::fmt::Display;
 use std::io::Write;
 use std::mem::size_of;
@@ -165,6 +165,7 @@ use ::mpi::request::{Request, Scope, scope};
 use ::mpi::topology::SimpleCommunicator;
 use ::mpi::traits::*;
 
+use crate::pending::PendingCombiner;
 use crate::{CacheStats, Combiner, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
 
 /// Why MPI could not be set up.
@@ -886,15 +887,9 @@ impl Mdl for MpiMdl {
                     .collect()
             }
         };
-        let mut combiner = MpiCombiner {
-            me: self.rank,
-            lens,
-            pending: BTreeMap::new(),
-            combine: &combine,
-            stats: CacheStats::default(),
-        };
+        let mut combiner = PendingCombiner::new(self.rank, lens, &combine);
         let out = f(&mut combiner);
-        let MpiCombiner {
+        let PendingCombiner {
             pending, mut stats, ..
         } = combiner;
 
@@ -1302,56 +1297,5 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
             misses: self.misses.load(Ordering::Relaxed),
             bytes: self.bytes.load(Ordering::Relaxed),
         }
-    }
-}
-
-/// The combiner of one rank during [`MpiMdl::with_combiner`].
-struct MpiCombiner<'c, T, C> {
-    me: usize,
-    /// Every rank's number of elements, by rank.
-    lens: Vec<usize>,
-    /// Contributions merged per target (rank, index), in add order.
-    pending: BTreeMap<(usize, usize), T>,
-    combine: &'c C,
-    /// Bytes are added at close.
-    stats: CacheStats,
-}
-
-impl<T: Pod, C: Fn(&mut T, &T)> Combiner<T> for MpiCombiner<'_, T, C> {
-    fn add(&mut self, rank: Rank, index: usize, value: T) {
-        let len = *self.lens.get(rank.0).unwrap_or_else(|| {
-            panic!(
-                "benzine-mdl: combiner of {}: no {rank} in a world of {} ranks",
-                Rank(self.me),
-                self.lens.len()
-            )
-        });
-        assert!(
-            index < len,
-            "benzine-mdl: combiner of {}: index {index} out of range for {rank}, which has {len} elements",
-            Rank(self.me)
-        );
-        let hit = match self.pending.entry((rank.0, index)) {
-            Entry::Occupied(mut e) => {
-                (self.combine)(e.get_mut(), &value);
-                true
-            }
-            Entry::Vacant(e) => {
-                e.insert(value);
-                false
-            }
-        };
-        if rank.0 != self.me {
-            self.stats.requests += 1;
-            if hit {
-                self.stats.hits += 1;
-            } else {
-                self.stats.misses += 1;
-            }
-        }
-    }
-
-    fn stats(&self) -> CacheStats {
-        self.stats
     }
 }

@@ -95,12 +95,13 @@
 //!   (own rank included), then the same data once more in transit at close.
 
 use std::any::{Any, TypeId, type_name};
-use std::collections::{BTreeMap, HashMap, btree_map::Entry};
+use std::collections::HashMap;
 use std::mem::size_of;
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 
+use crate::pending::PendingCombiner;
 use crate::{CacheStats, Combiner, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
 
 /// One rank's typed contribution to an exchange.
@@ -652,15 +653,9 @@ impl Mdl for ThreadsMdl {
                 .copied()
                 .collect()
         };
-        let mut combiner = ThreadsCombiner {
-            me: self.rank,
-            lens,
-            pending: BTreeMap::new(),
-            combine: &combine,
-            stats: CacheStats::default(),
-        };
+        let mut combiner = PendingCombiner::new(self.rank, lens, &combine);
         let out = f(&mut combiner);
-        let ThreadsCombiner {
+        let PendingCombiner {
             pending, mut stats, ..
         } = combiner;
 
@@ -775,57 +770,5 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
             misses: self.misses.load(Ordering::Relaxed),
             bytes: self.bytes.load(Ordering::Relaxed),
         }
-    }
-}
-
-/// The combiner of one rank during [`ThreadsMdl::with_combiner`].
-struct ThreadsCombiner<'c, T, C> {
-    me: usize,
-    /// Every rank's number of elements, by rank.
-    lens: Vec<usize>,
-    /// Contributions merged per target (rank, index), in add order.
-    pending: BTreeMap<(usize, usize), T>,
-    combine: &'c C,
-    /// Bytes are added at close.
-    stats: CacheStats,
-}
-
-impl<T: Pod, C: Fn(&mut T, &T)> Combiner<T> for ThreadsCombiner<'_, T, C> {
-    fn add(&mut self, rank: Rank, index: usize, value: T) {
-        let len = *self.lens.get(rank.0).unwrap_or_else(|| {
-            panic!(
-                "benzine-mdl: combiner of {}: no {rank} in a world of {} ranks",
-                Rank(self.me),
-                self.lens.len()
-            )
-        });
-        assert!(
-            index < len,
-            "benzine-mdl: combiner of {}: index {index} out of range for {rank}, which has {len} elements",
-            Rank(self.me)
-        );
-        let remote = rank.0 != self.me;
-        let hit = match self.pending.entry((rank.0, index)) {
-            Entry::Occupied(mut e) => {
-                (self.combine)(e.get_mut(), &value);
-                true
-            }
-            Entry::Vacant(e) => {
-                e.insert(value);
-                false
-            }
-        };
-        if remote {
-            self.stats.requests += 1;
-            if hit {
-                self.stats.hits += 1;
-            } else {
-                self.stats.misses += 1;
-            }
-        }
-    }
-
-    fn stats(&self) -> CacheStats {
-        self.stats
     }
 }
