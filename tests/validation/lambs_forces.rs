@@ -2,33 +2,11 @@
 //! of a cosmological box at z = 0, no softening, non-periodic; reference
 //! accelerations by direct summation (`direct.acc`, blocked layout).
 
-use crate::common::{reference, relative_errors, summary};
-use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
-use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
+use crate::common::{Lambs, relative_errors, summary};
 use benzine_tree::gravity::{GravityOptions, gravity};
 
-struct Lambs {
-    pos: Vec<[f64; 3]>,
-    mass: Vec<f64>,
-    acc: Vec<[f64; 3]>,
-    pot: Vec<f64>,
-}
-
 fn lambs() -> Option<Lambs> {
-    let snap = read_tipsy(
-        reference("gasoline-tests/forces/lambs.00200_subsamp_30K")?,
-        &TipsyReadOptions::default(),
-    )
-    .unwrap();
-    let acc = read_vector_array(reference("gasoline-tests/forces/np/direct.acc")?).unwrap();
-    let pot = read_scalar_array(reference("gasoline-tests/forces/np/direct.pot")?).unwrap();
-    assert_eq!(acc.len(), snap.particles.len());
-    Some(Lambs {
-        pos: snap.particles.pos,
-        mass: snap.particles.mass,
-        acc,
-        pot,
-    })
+    crate::common::lambs("np")
 }
 
 fn run(l: &Lambs, theta: f64, order: u8) -> ((f64, f64, f64), f64) {

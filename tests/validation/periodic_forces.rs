@@ -2,9 +2,8 @@
 //! direct sums (`gasoline-tests/forces/periodic`), and the tree walk over
 //! the replicas plus the Ewald correction against that reference.
 
-use crate::common::{reference, relative_errors, summary};
-use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
-use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
+use crate::common::{Lambs, reference, relative_errors, summary};
+use benzine_io::tipsy_array::read_vector_array;
 use benzine_mdl::Mdl;
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_particles::plummer::plummer;
@@ -16,32 +15,8 @@ use benzine_tree::ewald::{
 use benzine_tree::gravity::{GravityOptions, GravityResult, gravity, gravity_collective};
 use rayon::prelude::*;
 
-struct Lambs {
-    pos: Vec<[f64; 3]>,
-    mass: Vec<f64>,
-    acc: Vec<[f64; 3]>,
-    pot: Vec<f64>,
-}
-
-/// GASOLINE's periodic lambs test: 30,000 particles in a unit box
-/// (positions in [-0.5, 0.5)), unsoftened; `direct.acc`/`direct.pot` from
-/// GASOLINE's Ewald-summed direct code.
 fn lambs() -> Option<Lambs> {
-    let snap = read_tipsy(
-        reference("gasoline-tests/forces/lambs.00200_subsamp_30K")?,
-        &TipsyReadOptions::default(),
-    )
-    .unwrap();
-    let acc = read_vector_array(reference("gasoline-tests/forces/periodic/direct.acc")?).unwrap();
-    let pot = read_scalar_array(reference("gasoline-tests/forces/periodic/direct.pot")?).unwrap();
-    assert_eq!(acc.len(), snap.particles.len());
-    assert_eq!(pot.len(), snap.particles.len());
-    Some(Lambs {
-        pos: snap.particles.pos,
-        mass: snap.particles.mass,
-        acc,
-        pot,
-    })
+    crate::common::lambs("periodic")
 }
 
 /// Every 30th particle: 1000 rows of the O(N^2) reference.
