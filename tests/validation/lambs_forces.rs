@@ -45,6 +45,10 @@ fn lambs_hexadecapole_theta_07_meets_gasoline() {
     assert!(rms <= 2e-3, "rms {rms}");
     assert!(max <= 0.2, "max {max}");
     assert!(p99 <= 1e-2, "p99 {p99}");
+    // Ours measured: RMS 9.04e-4, p99 2.70e-3, max 7.4e-2 (1.46e-3 /
+    // 5.4e-3 / 9.5e-2 before accepted buckets became pairs); the measured
+    // values plus ~10 percent, against regressions of the walk.
+    assert!(rms <= 1e-3 && p99 <= 3e-3, "rms {rms} p99 {p99}");
     // direct.pot is written with 7-8 significant digits; the tree potential
     // at theta 0.7 is good to ~1e-4.
     assert!(pot < 1e-3, "potential rms {pot}");

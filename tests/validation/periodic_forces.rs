@@ -198,40 +198,40 @@ fn lambs_periodic_theta_07_hexadecapole() {
             "lambs periodic theta 0.7, {name}: acc rms {rms_a:.3e} p99 {p99:.3e} max {max:.3e}; pot rms {prms:.2e} max {pmax:.2e} mean {pmean:.1e} (of rms pot); {:.0} interactions/particle",
             (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64
         );
-        // GASOLINE here: rms 6.1e-3, max 0.15. The issue asks for rms <=
-        // 2e-3, max <= 0.11; measured 2.31e-3 / 0.088 as given, 2.24e-3 /
-        // 0.045 clump at corner, 2.27e-3 / 0.055 arbitrary (without the
-        // quiet frame, 2.80e-3 / 0.104, 2.97e-3 / 0.118, 2.80e-3 / 0.076).
-        // The correction is good to 1e-6 (see below); the rest is the
-        // walk's error, whose absolute size is below the open-box walk's
-        // (lambs_periodic_error_is_the_walks): the relative rms is larger
-        // than the open box's 1.5e-3 because periodic forces on void
-        // particles are smaller. Bounds: the measured values plus ~10%.
-        assert!(rms_a < 2.6e-3, "{name}: rms {rms_a}");
-        assert!(max < 0.1, "{name}: max {max}");
-        assert!(p99 < 9.5e-3, "{name}: p99 {p99}");
-        // Potentials: measured rms 4.8e-4, max 2.9e-3 of the rms
+        // GASOLINE here: rms 6.1e-3, max 0.15. The issue's bounds, rms <=
+        // 2e-3 and max <= 0.11, hold: measured 1.20e-3 / 0.040 as given,
+        // 1.20e-3 / 0.043 clump at corner, 1.17e-3 / 0.032 arbitrary
+        // (p99 4.4-4.5e-3). Before accepted buckets became pairs and big
+        // replica cells were opened further (see the walk's docs): 2.31e-3
+        // / 0.088, 2.24e-3 / 0.045, 2.27e-3 / 0.055. The correction is good
+        // to 1e-8 here; the rest is the walk's error.
+        assert!(rms_a <= 2e-3, "{name}: rms {rms_a}");
+        assert!(max <= 0.11, "{name}: max {max}");
+        // The measured p99 plus ~10 percent, against regressions.
+        assert!(p99 < 5e-3, "{name}: p99 {p99}");
+        // Potentials: measured rms 1.5-1.6e-4, max 5.9-7.6e-4 of the rms
         // potential, mean 1e-5 (the zero point and the own-image
         // convention match GASOLINE's).
-        assert!(prms < 6e-4 && pmax < 3.5e-3, "{name}: pot {prms} {pmax}");
+        assert!(prms < 2e-4 && pmax < 1e-3, "{name}: pot {prms} {pmax}");
         assert!(pmean.abs() < 1e-4, "{name}: potential offset {pmean}");
         if shift == [0.0; 3] {
             unshifted_acc = r.acc;
         } else {
             // The same physics whatever the origin: the two calculations
             // differ by about as much as each differs from the truth
-            // (measured rms 1.5e-3 and 2.2e-3, max 0.104 and 0.100).
+            // (measured rms 8.0e-4 and 1.25e-3, max 0.023 and 0.040),
+            // within the issue's bound of 2e-3.
             let d = summary(&relative_errors(&r.acc, &unshifted_acc));
             eprintln!("  vs unshifted: rms {:.3e} max {:.3e}", d.0, d.2);
-            assert!(d.0 < 2.6e-3 && d.2 < 0.115, "{name}: {d:?}");
+            assert!(d.0 <= 2e-3 && d.2 <= 0.11, "{name}: {d:?}");
         }
     }
-    // Tighter theta converges: the issue's bounds hold from theta 0.5.
+    // Tighter theta converges.
     let r = periodic_gravity(&l.pos, &l.mass, 1.0, 0.5);
     let (rms_a, _, max) = summary(&relative_errors(&r.acc, &l.acc));
     eprintln!("lambs periodic theta 0.5: acc rms {rms_a:.3e} max {max:.3e}");
-    // Measured 3.2e-4 / 8.4e-3.
-    assert!(rms_a < 3.6e-4 && max < 1e-2, "theta 0.5: {rms_a} {max}");
+    // Measured 2.6e-4 / 8.3e-3.
+    assert!(rms_a < 3e-4 && max < 1e-2, "theta 0.5: {rms_a} {max}");
 }
 
 /// Where GASOLINE's error does not come from: with our walk, its
@@ -281,18 +281,17 @@ fn lambs_root_expansion_is_not_the_lambs_error() {
             "{name}: rms with our correction {e_ours:.3e}; with the root expansion at order 2 {:.3e}, order 4 {:.3e}",
             e_root[0], e_root[1]
         );
-        // Measured on the sample: ours 1.90e-3 / 2.02e-3, root order 4
-        // 1.91e-3 / 2.03e-3, order 2 2.59e-3 / 2.69e-3.
+        // Measured on the sample: ours 1.05e-3 / 1.14e-3, root order 4
+        // 1.05e-3 / 1.15e-3, order 2 2.12e-3 / 2.19e-3.
         assert!((e_root[1] / e_ours - 1.0).abs() < 0.05, "{name}: order 4");
         assert!(e_root[0] > 1.2 * e_ours, "{name}: order 2");
     }
 }
 
 /// A 16^3 lattice through the full path: the correction is exact here,
-/// so what remains is the walk's own error on a lattice, which is the
-/// same as for an open-boundary lattice against direct summation
-/// (measured max |da|: 0.095, 0.032, 1.9e-4 G m / d^2 at theta 0.7, 0.5,
-/// 0.3): the bound of 1e-3 G m / d^2 holds from theta 0.3.
+/// so what remains is the walk's own truncation error, which on a lattice
+/// does not cancel between neighbouring cells: the issue's bound of 1e-3
+/// G m / d^2 holds from theta 0.3 and NOT at theta 0.7 (measured 0.114).
 #[test]
 fn uniform_lattice_feels_no_force() {
     let n = 16;
@@ -304,7 +303,7 @@ fn uniform_lattice_feels_no_force() {
     for (offset, theta, bound, pot_bound) in [
         (0.5, 0.3, 1e-3, 1e-3),
         (0.13, 0.3, 1e-3, 1e-3),
-        (0.5, 0.7, 0.15, 0.2),
+        (0.5, 0.7, 0.13, 0.06),
     ] {
         let mut pos = Vec::new();
         for i in 0..n {
@@ -317,14 +316,13 @@ fn uniform_lattice_feels_no_force() {
         let r = periodic_gravity(&pos, &vec![m; pos.len()], l, theta);
         let worst = r.acc.iter().map(|a| norm(*a)).fold(0.0, f64::max) / pull;
         eprintln!("lattice offset {offset} theta {theta}: max |a| {worst:.3e} G m / d^2");
-        // Measured 3.6e-4 at theta 0.3 (both offsets), 0.121 at theta 0.7.
+        // Measured 3.5e-4 at theta 0.3 (both offsets), 0.114 at theta 0.7.
         assert!(worst < bound, "offset {offset} theta {theta}: {worst}");
         // Every particle has the lattice's Madelung potential,
         // -zeta m (1/d - 1/L), to the tree's accuracy: a small residual of
         // the replica block's gross potential (~2000 times larger), so the
         // relative error is that of the gross potential times 2000:
-        // measured 1.8e-4 at theta 0.3, 0.10 at theta 0.7 (3 times the
-        // open-boundary lattice's tree error in absolute terms).
+        // measured 1.7e-4 at theta 0.3, 0.046 at theta 0.7.
         let want = 2.837_297_479 * m * (1.0 / d - 1.0 / l);
         let dp = r.pot.iter().map(|p| (p - want).abs()).fold(0.0, f64::max) / want;
         eprintln!("  potential: max relative error {dp:.2e}");
@@ -390,13 +388,16 @@ fn random_and_clustered_boxes_against_ewald_direct() {
     for clustered in [false, true] {
         let (pos, mass) = test_box(10_000, l, clustered);
         let (acc, pot) = ewald_direct(&pos, &mass, l);
-        // At theta 0.7 the walk's error on these boxes (mostly uniform
-        // particles, whose periodic forces are small residuals of large
-        // cancelling pulls) exceeds the issue's 3e-3: measured rms 1.8-2.0e-2
-        // uniform, 2.9-4.0e-3 clustered; its absolute error is 1.4 times
-        // an open-boundary walk's on the same particles. From theta 0.5 the
-        // issue's bound holds: measured 2.0e-3 uniform, 3.3e-4 clustered.
-        for (theta, bound) in [(0.7, if clustered { 5e-3 } else { 2.5e-2 }), (0.5, 3e-3)] {
+        // The issue's bound is rms <= 3e-3 at theta 0.7. Clustered: met,
+        // measured 7.1-8.0e-4 (3.9e-3 before big replica cells were opened
+        // further). Uniform: NOT met, measured 6.9-7.1e-3 (1.8e-2 before):
+        // a uniform box's periodic forces are small residuals of large
+        // cancelling pulls, and the walk's truncation error on them is
+        // spread over cells of all sizes in the box itself; the bound
+        // below guards the measured value. From theta 0.5 the issue's
+        // bound holds for both: measured 1.4-1.5e-3 uniform, 2.0-2.7e-4
+        // clustered.
+        for (theta, bound) in [(0.7, if clustered { 3e-3 } else { 9e-3 }), (0.5, 3e-3)] {
             let mut first: Option<Vec<[f64; 3]>> = None;
             // (A shift by whole bins of the frame histogram reproduces the
             // unshifted bits to 1e-13: the frame moves with the particles.)
@@ -414,7 +415,10 @@ fn random_and_clustered_boxes_against_ewald_direct() {
                     Some(a0) => {
                         let d = summary(&relative_errors(&r.acc, a0));
                         line += &format!("; vs unshifted rms {:.3e} max {:.3e}", d.0, d.2);
-                        assert!(d.0 < 1.5 * bound, "shifted vs unshifted: {line}");
+                        // The issue: shifted and unshifted forces differ
+                        // by no more than the bound (measured 1.1e-3
+                        // clustered, 8.4-8.6e-3 uniform at theta 0.7).
+                        assert!(d.0 < bound, "shifted vs unshifted: {line}");
                     }
                 }
                 eprintln!("{line}");
@@ -551,8 +555,8 @@ fn ranks_agree_on_periodic_forces() {
     );
     // Different rank counts build different trees (each rank's local tree
     // under the rank tree), so they agree to within the tree's error at
-    // theta 0.7 on this box (measured: rms 3.8e-3 on 1 and on 3 ranks,
-    // 3.3e-3 between them); a wrong cross-rank sum of the Ewald moments
+    // theta 0.7 on this box (measured: rms 7.1e-4 on 1 and 6.8e-4 on 3
+    // ranks, 9.2e-4 between them); a wrong cross-rank sum of the Ewald moments
     // or a missed replica of another rank's cells would be O(1).
     assert!(e3.0 < 1.2 * e1.0, "3 ranks {e3:?} vs 1 rank {e1:?}");
     assert!(d.0 < 1.5 * e1.0, "3 ranks vs 1 rank {d:?}");
@@ -643,8 +647,9 @@ fn lambs_periodic_error_is_the_walks() {
         e_per[1],
         rms(&l.acc.iter().map(|a| norm(*a)).collect::<Vec<_>>())
     );
-    // Measured: 5.26e-2 open, 3.52e-2 periodic (both layers; 5.12e-2
-    // without the quiet frame).
+    // Measured: 9.97e-3 open, 9.34e-3 periodic (both layers). (Before
+    // accepted buckets became pairs and big replica cells were opened
+    // further: 5.26e-2 open, 3.52e-2 periodic.)
     assert!(
         e_per[0] < 1.1 * e_open,
         "periodic {} vs open {e_open}",

@@ -53,7 +53,7 @@ fn softened_plummer_halo_against_direct_summation() {
     eprintln!("net force / sum m|a| = {net:.3e}");
     // Multipole forces are not pairwise antisymmetric, so the net force is
     // the size of the force error averaged over the system, well below the
-    // RMS error: measured 2.6e-6 (theta 0.7, order 4).
+    // RMS error: measured 3.9e-6 (theta 0.7, order 4).
     assert!(net < 1e-4, "net force {net}");
 }
 

@@ -317,6 +317,7 @@ pub fn gravity_collective<M: Mdl>(
             remote_cells: None,
             remote_sources: None,
             replicas: &replicas,
+            box_size: ewald_params.map_or(0.0, |p| p.box_size),
         };
         let (i, s) = walk(&src, &params, active_tree.as_deref());
         (i, s, CacheStats::default())
@@ -333,6 +334,7 @@ pub fn gravity_collective<M: Mdl>(
                     remote_cells: Some(cells),
                     remote_sources: Some(sources),
                     replicas: &replicas,
+                    box_size: ewald_params.map_or(0.0, |p| p.box_size),
                 };
                 walk(&src, &params, active_tree.as_deref())
             })

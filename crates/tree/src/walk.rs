@@ -36,6 +36,25 @@
 //! ever evaluated as a Newtonian multipole where the kernel is not
 //! Newtonian. The third keeps the expansion convergent when theta >= 1.
 //!
+//! Two refinements, both measured on GASOLINE's lambs particles (the
+//! figures in docs/gravity.md):
+//!
+//! - An accepted cell of at most [`SMALL_CELL_ORDER4`] particles (order 4)
+//!   is evaluated particle by particle, exactly. A hexadecapole of a
+//!   bucket's few particles, most of them near its `b_max`, is the least
+//!   accurate expansion the walk makes (its error is close to the full
+//!   `(b/d)^5` bound, where a big cell's mass sits well inside `b_max`),
+//!   and these are the nearest, strongest cells: they carried 1.0e-3 of the
+//!   lambs RMS error of 1.4e-3 at theta 0.7. As pairs they cost about 5
+//!   percent more flops and the RMS falls to 9e-4.
+//! - In a periodic walk, a cell of a *replica* with `b > L` times
+//!   [`REPLICA_BIG_CELL`] is accepted only at `theta` at most
+//!   [`REPLICA_BIG_THETA`]. The biggest cells of the 26 nearest replicas sit
+//!   about one box away, at the edge of acceptance, and their errors are
+//!   coherent over the whole box: they were most of the periodic error
+//!   (1.7e-3 of lambs' 1.9e-3; 3.6e-3 of 3.7e-3 for a clustered box),
+//!   while the Ewald part contributes 1e-8.
+//!
 //! # Determinism
 //!
 //! Each target's sum runs over its lists in the order the (deterministic)
@@ -50,6 +69,15 @@ use rayon::prelude::*;
 
 /// `k` of the opening criterion (see the module docs): 2 / sqrt(3).
 pub const OPENING_CALIBRATION: f64 = 1.154_700_538_379_251_5;
+
+/// Replica cells with `b_max` above this fraction of the box side are
+/// accepted only at theta [`REPLICA_BIG_THETA`] or smaller (see the module
+/// docs). 0.4 L reaches the cells of an eighth of the box and bigger.
+pub const REPLICA_BIG_CELL: f64 = 0.4;
+
+/// The largest theta at which a big replica cell (see [`REPLICA_BIG_CELL`])
+/// is accepted.
+pub const REPLICA_BIG_THETA: f64 = 0.5;
 
 /// A node of the global tree.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -217,6 +245,10 @@ pub struct WalkSources<'a> {
     /// particles shifted by it; a target skips itself only at the zero
     /// offset. Empty for a non-periodic walk (the tree once, unshifted).
     pub replicas: &'a [[f64; 3]],
+    /// The periodic box side `L` the replicas are offset by (it sets which
+    /// replica cells count as big, see [`REPLICA_BIG_CELL`]); unused when
+    /// `replicas` is empty.
+    pub box_size: f64,
 }
 
 /// A small direct-mapped memo of remote elements in front of the MDL read
@@ -318,6 +350,8 @@ fn walk_bucket(
     let tree = src.local;
     let b = tree.cells[bucket as usize];
     let inv_theta = OPENING_CALIBRATION / params.theta;
+    let inv_theta_big = OPENING_CALIBRATION / params.theta.min(REPLICA_BIG_THETA);
+    let big_cell = REPLICA_BIG_CELL * src.box_size;
     ws.stack.clear();
     ws.pp.clear();
     ws.pc_com.clear();
@@ -358,7 +392,12 @@ fn walk_bucket(
             c.com
         };
         let d2 = b.dist2_to_box(com);
-        let r_open = (c.b_max * inv_theta).max(c.b_max + b.eps_max + c.eps_max);
+        let inv = if shifted && c.b_max > big_cell {
+            inv_theta_big
+        } else {
+            inv_theta
+        };
+        let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
         if d2 >= r_open * r_open && d2 > c.b_max * c.b_max {
             match node {
                 // A cell of a few particles costs less as particle–particle
@@ -471,9 +510,9 @@ fn walk_bucket(
 }
 
 /// Accepted cells with at most this many particles are evaluated particle
-/// by particle: at order 4 a multipole costs about 220 flops and a softened
-/// pair about 45, so below ~4 particles the pairs are cheaper; measured
-/// on the 65,536-particle Plummer sphere (see the benches).
+/// by particle: at order 1 to 3 where the pairs cost less than the
+/// multipole (a softened pair costs about 45 flops), at order 4 up to
+/// [`SMALL_CELL_ORDER4`] for accuracy (see the module docs).
 #[inline]
 fn small_cell(order: u8) -> u32 {
     match order {
@@ -484,8 +523,14 @@ fn small_cell(order: u8) -> u32 {
     }
 }
 
-/// [`small_cell`] at order 4.
-const SMALL_CELL_ORDER4: u32 = 4;
+/// The largest accepted cell evaluated as particle–particle interactions
+/// at order 4. A hexadecapole costs about 220 flops and a softened pair
+/// about 45, so pairs are cheaper below about 4 particles; at 8 (a full
+/// bucket) they cost 5 percent more flops in all and cut the lambs RMS
+/// error from 1.46e-3 to 9.0e-4 (at 16: 40 percent more time, 5.1e-4).
+/// Measured on GASOLINE's lambs particles and the 65,536-particle Plummer
+/// sphere at theta 0.7 (0.29 s -> 0.31 s, within the machine's noise).
+pub const SMALL_CELL_ORDER4: u32 = 8;
 
 /// Append the particles of cell `c` of rank `r` to `pp`, shifted by the
 /// replica offset if there is one.
