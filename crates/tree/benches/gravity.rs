@@ -1,13 +1,18 @@
 //! Criterion benches of tree build and the gravity walk (Plummer and
-//! uniform, N = 10^5 and 10^6), and the 65,536-particle Plummer step.
+//! uniform, N = 10^5 and 10^6), the 65,536-particle Plummer step,
+//! and a periodic force calculation at N = 10^6 beside its Ewald part
+//! alone (the periodic group).
 //!
 //! `cargo bench -p benzine-tree --bench gravity -- --quick`
+//! (`-- periodic` for the periodic group only).
 
 use benzine_particles::Particles;
 use benzine_particles::plummer::{plummer, uniform_cube};
+use benzine_tree::ewald::{Ewald, EwaldParams};
 use benzine_tree::gravity::{GravityOptions, gravity};
 use benzine_tree::kdtree::Tree;
 use criterion::{Criterion, criterion_group, criterion_main};
+use rayon::prelude::*;
 use std::hint::black_box;
 
 fn cases() -> Vec<(&'static str, Particles)> {
@@ -45,5 +50,40 @@ fn bench(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench);
+/// A periodic force calculation on 10^6 particles in the unit box (uniform,
+/// and a third of them in a Plummer clump), and the Ewald part of it alone:
+/// the box moments, the cube-pair step and one correction per particle,
+/// the work gravity does for the correction. The ratio of the two is the
+/// Ewald share of the periodic calculation.
+fn bench_periodic(c: &mut Criterion) {
+    let mut group = c.benchmark_group("periodic");
+    group.sample_size(10);
+    let n = 1_000_000;
+    let uniform = uniform_cube(n, 1.0, 0.0, 1.0, 0.0, 1);
+    let mut clustered = uniform.clone();
+    let clump = plummer(n / 3, 1.0, 0.02, 0.0, 2);
+    for (k, x) in clump.pos.iter().enumerate() {
+        clustered.pos[k] = [0, 1, 2].map(|a| (0.3 + x[a]).rem_euclid(1.0));
+    }
+    let opts = GravityOptions {
+        periodic: Some(1.0),
+        ..GravityOptions::default()
+    };
+    for (name, p) in [("uniform_1e6", &uniform), ("clustered_1e6", &clustered)] {
+        let eps = vec![0.0; p.len()];
+        group.bench_function(format!("force/{name}"), |b| {
+            b.iter(|| black_box(gravity(&p.pos, &p.mass, &eps, &opts).unwrap()))
+        });
+        group.bench_function(format!("ewald_part/{name}"), |b| {
+            b.iter(|| {
+                let ew = Ewald::new(&EwaldParams::new(1.0), &p.pos, &p.mass).unwrap();
+                let acc: Vec<[f64; 3]> = p.pos.par_iter().map(|&x| ew.correction(x).1).collect();
+                black_box(acc)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_periodic);
 criterion_main!(benches);
