@@ -34,7 +34,8 @@
 //! (i in B, j in C) is at least `eps_i + eps_j` apart — outside the
 //! softening kernel's support (see [`crate::softening`]) — so no cell is
 //! ever evaluated as a Newtonian multipole where the kernel is not
-//! Newtonian. The third keeps the expansion convergent when theta >= 1.
+//! Newtonian, and the pairs of accepted small cells (below) are summed with
+//! the Newtonian kernel alone, without the spline's branches. The third keeps the expansion convergent when theta >= 1.
 //!
 //! Two refinements, both measured on GASOLINE's lambs particles (the
 //! figures in docs/gravity.md):
@@ -296,7 +297,13 @@ struct Workspace {
     /// This worker's memo of remote cells and particles (see [`Memo`]).
     memo_cells: Memo<Cell>,
     memo_sources: Memo<Source>,
+    /// Particles of opened buckets (softened pairs; the bucket's own
+    /// particles among them).
     pp: Vec<Source>,
+    /// Particles of accepted small cells: the opening criterion puts every
+    /// such pair at least `eps_i + eps_j` apart, outside the softening
+    /// kernel, so they are summed with the Newtonian kernel alone.
+    pp_far: Vec<Source>,
     pc_com: Vec<[f64; 3]>,
     pc_mom: Vec<Moments>,
 }
@@ -354,6 +361,7 @@ fn walk_bucket(
     let big_cell = REPLICA_BIG_CELL * src.box_size;
     ws.stack.clear();
     ws.pp.clear();
+    ws.pp_far.clear();
     ws.pc_com.clear();
     ws.pc_mom.clear();
     let mut stats = WalkStats::default();
@@ -406,7 +414,7 @@ fn walk_bucket(
                     push_particles(
                         src,
                         &mut ws.memo_sources,
-                        &mut ws.pp,
+                        &mut ws.pp_far,
                         r,
                         c,
                         shifted.then_some(o),
@@ -453,7 +461,7 @@ fn walk_bucket(
     debug_assert!(own_start != usize::MAX, "a bucket always opens itself");
 
     let mut out = vec![Interaction::default(); b.count as usize];
-    let n_pp = (ws.pp.len() - 1) as u32;
+    let n_pp = (ws.pp.len() - 1 + ws.pp_far.len()) as u32;
     let n_pc = ws.pc_com.len() as u32;
     // Targets in chunks of LANES: each lane is one target particle, so the
     // lane loops below are independent per lane (no reassociated sums) and
@@ -474,8 +482,10 @@ fn walk_bucket(
         let mut acc = Accumulators::default();
         if params.grav_step {
             eval_pp::<true>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+            eval_pp_far::<true>(&t, &ws.pp_far, &mut acc);
         } else {
             eval_pp::<false>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
+            eval_pp_far::<false>(&t, &ws.pp_far, &mut acc);
         }
         match params.order {
             1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
@@ -615,6 +625,36 @@ fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Ac
                 // their softened force is finite.
                 let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
                 let rho = w * (t.m[l] + s.mass) * rinv * rinv * rinv;
+                acc.pp_rho[l] = acc.pp_rho[l].max(rho);
+            }
+        }
+    }
+}
+
+/// Newtonian particle–particle sums over `pp` (particles of accepted
+/// cells, all outside every lane's softening kernel, none the target
+/// itself) for every lane; with `GRAV`, also the largest
+/// `(m_i + m_j) / r^3`. Added to the same accumulators as [`eval_pp`],
+/// after it, so each lane's sum runs in a fixed order.
+#[inline(never)]
+fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], acc: &mut Accumulators) {
+    for s in pp {
+        for l in 0..LANES {
+            let dx = t.x[l] - s.pos[0];
+            let dy = t.y[l] - s.pos[1];
+            let dz = t.z[l] - s.pos[2];
+            let r2 = dx * dx + dy * dy + dz * dz;
+            // r2 > 0: the criterion keeps these pairs at least b_max apart
+            // from the cell's centre of mass plus the softenings.
+            let rinv = 1.0 / r2.sqrt();
+            let mr = s.mass * rinv;
+            let g = mr * rinv * rinv;
+            acc.pp_phi[l] -= mr;
+            acc.pp_x[l] -= g * dx;
+            acc.pp_y[l] -= g * dy;
+            acc.pp_z[l] -= g * dz;
+            if GRAV {
+                let rho = (t.m[l] + s.mass) * rinv * rinv * rinv;
                 acc.pp_rho[l] = acc.pp_rho[l].max(rho);
             }
         }
