@@ -69,7 +69,8 @@
 //! the moments and the evaluation plus `O(G^6 C(P+6, 6))` for step 2,
 //! independent of `N`: measured on 2 cores, 0.57 s of a 5.4 s periodic
 //! force calculation at N = 10^6 (11 percent), 0.11 of 0.46 s at 10^5
-//! (24 percent, mostly the fixed step 2).
+//! (24 percent, mostly the fixed step 2); the criterion bench's `periodic`
+//! group measures the split at 10^6 (docs/gravity.md).
 //!
 //! # Where the periodic error lives: the frame
 //!
@@ -83,6 +84,11 @@
 //! agree on it ([`EwaldParams::origin`]) — so [`crate::gravity`] wraps into
 //! a frame whose faces cut the least mass ([`frame_origin`]); the
 //! accuracy then follows the particles, not the caller's origin.
+//!
+//! Within that frame, the rest of the periodic error was the biggest
+//! cells of the 26 nearest replicas, accepted about one box away at the
+//! edge of the opening criterion; the walk now accepts replica cells
+//! larger than 0.4 L only at theta 0.5 or below (see [`crate::walk`]).
 //!
 //! # Conventions
 //!
