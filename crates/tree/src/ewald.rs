@@ -88,7 +88,7 @@
 //! Within that frame, the rest of the periodic error was the biggest
 //! cells of the 26 nearest replicas, accepted about one box away at the
 //! edge of the opening criterion; the walk now accepts replica cells
-//! larger than 0.4 L only at theta 0.5 or below (see [`crate::walk`]).
+//! larger than 0.4 L only at theta 0.55 or below (see [`crate::walk`]).
 //!
 //! # Conventions
 //!

@@ -54,7 +54,8 @@
 //!   about one box away, at the edge of acceptance, and their errors are
 //!   coherent over the whole box: they were most of the periodic error
 //!   (1.7e-3 of lambs' 1.9e-3; 3.6e-3 of 3.7e-3 for a clustered box),
-//!   while the Ewald part contributes 1e-8.
+//!   while the Ewald part contributes 1e-8. With the rule: 1.24e-3 and
+//!   1.1e-3, for 40 percent more flops on lambs.
 //!
 //! # Determinism
 //!
@@ -78,7 +79,7 @@ pub const REPLICA_BIG_CELL: f64 = 0.4;
 
 /// The largest theta at which a big replica cell (see [`REPLICA_BIG_CELL`])
 /// is accepted.
-pub const REPLICA_BIG_THETA: f64 = 0.5;
+pub const REPLICA_BIG_THETA: f64 = 0.55;
 
 /// A node of the global tree.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
