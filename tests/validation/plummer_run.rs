@@ -15,8 +15,26 @@ fn diff(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
-#[test]
-fn plummer_ten_crossing_times_on_rungs() {
+/// What one run measured.
+struct Run {
+    /// max |dE/E| over the run.
+    max_de: f64,
+    /// Final dE/E, and its change over the first and the second half.
+    final_de: f64,
+    first_half: f64,
+    second_half: f64,
+    /// max |dL| / (M r_h v_rms).
+    max_dl: f64,
+    /// max |P| / (M v_rms).
+    max_dp: f64,
+    /// Deepest rung used.
+    deepest: usize,
+}
+
+/// The issue's Plummer sphere (10^4 particles, G = M = a = 1, eps 0.05)
+/// for 10 crossing times on rungs (base step 1/8, up to rung 6,
+/// EpsAccStep with `eta`), tree gravity at `theta`, order 4.
+fn run(theta: f64, eta: f64) -> Run {
     // G = M = a = 1: crossing time 2 sqrt(2) = 2.83 (see plummer's docs),
     // half-mass radius 1.305, 3-d velocity dispersion sqrt(3 pi / 32) =
     // 0.54 (virial: 2K = -W, W = -3 pi / 32).
@@ -24,8 +42,9 @@ fn plummer_ten_crossing_times_on_rungs() {
     let mut params = Params::default();
     params.run.dt = 0.125;
     params.run.max_rung = 6;
-    params.run.eta = 0.12;
+    params.run.eta = eta;
     params.run.eps_acc_step = true;
+    params.gravity.theta = theta;
     let steps = (10.0 * t_cross / params.run.dt).ceil() as u64;
     let start = std::time::Instant::now();
     let mdl = ThreadsMdl::single();
@@ -57,16 +76,31 @@ fn plummer_ten_crossing_times_on_rungs() {
         .max()
         .unwrap();
     eprintln!(
-        "plummer 1e4, {steps} base steps to t = {:.2}: max |dE/E| {max_de:.3e}, final \
-         {:+.3e} (first half {first_half:+.3e}, second {second_half:+.3e}); max |dL| / (M r_h \
-         v_rms) {max_dl:.3e}; max |P| / (M v_rms) {max_dp:.3e}; rungs 0..={deepest}, final \
-         {:?}; {evals} force evaluations; wall {wall:.1}s",
+        "plummer 1e4, theta {theta}, eta {eta}, {steps} base steps to t = {:.2}: max |dE/E| \
+         {max_de:.3e}, final {:+.3e} (first half {first_half:+.3e}, second {second_half:+.3e}); \
+         max |dL| / (M r_h v_rms) {max_dl:.3e}; max |P| / (M v_rms) {max_dp:.3e}; rungs \
+         0..={deepest}, final {:?}; {evals} force evaluations; wall {wall:.1}s",
         recs.last().unwrap().time,
         de[de.len() - 1],
         recs.last().unwrap().rung_counts
     );
+    Run {
+        max_de,
+        final_de: de[de.len() - 1],
+        first_half,
+        second_half,
+        max_dl,
+        max_dp,
+        deepest,
+    }
+}
+
+/// GASOLINE's usual accuracy (theta 0.7, eta 0.12): energy.
+#[test]
+fn plummer_ten_crossing_times_on_rungs() {
+    let r = run(0.7, 0.12);
     // The rungs must be in use (the test is about them).
-    assert!(deepest >= 2, "deepest rung {deepest}");
+    assert!(r.deepest >= 2, "deepest rung {}", r.deepest);
     // Energy. On one fixed step the leapfrog's error would oscillate
     // (measured 3e-6 at dt = 1/32 on one rung); rung changes break exact
     // symplecticity, so a slow drift of order eta^2 remains (measured
@@ -74,24 +108,51 @@ fn plummer_ten_crossing_times_on_rungs() {
     // the issue's 1e-3 at every step, the total drift within 3e-4, and
     // no acceleration (the second half drifts no more than the first plus
     // the oscillation amplitude).
-    assert!(max_de < 1e-3, "energy error {max_de:e}");
+    assert!(r.max_de < 1e-3, "energy error {:e}", r.max_de);
+    assert!(r.final_de.abs() < 3e-4, "energy drift {:e}", r.final_de);
     assert!(
-        de[de.len() - 1].abs() < 3e-4,
-        "energy drift {:e}",
-        de[de.len() - 1]
+        r.second_half.abs() <= r.first_half.abs() + 3e-5,
+        "energy drift accelerates: {:e} then {:e}",
+        r.first_half,
+        r.second_half
     );
+    // Momenta. The integrator conserves both to round-off for direct
+    // (antisymmetric) forces on one rung. Two things move them here, of
+    // similar size (measured with an experiment driver bit-identical to
+    // Simulation): the tree's force error, which is not antisymmetric
+    // (alone, on one rung of 1/32 at theta 0.7: 9.7e-6 for L), and the
+    // rungs, which kick the two particles of a pair on different step
+    // grids, so their impulses differ by the trapezoid rule's O(h^2) error
+    // (alone, with theta 0.3: 3.8e-6; it falls as eta^2.2). At this
+    // accuracy L moves by 8.2e-6 of M r_h v_rms, NOT within the issue's
+    // 1e-6 (that holds at theta 0.4, eta 0.06: the next test); P by
+    // 2.1e-5 of M v_rms. Bounds: guards on these figures.
     assert!(
-        second_half.abs() <= first_half.abs() + 3e-5,
-        "energy drift accelerates: {first_half:e} then {second_half:e}"
+        r.max_dl < 2e-5,
+        "angular momentum changed by {:e} of its scale",
+        r.max_dl
     );
-    // Momenta. The integrator conserves both exactly for antisymmetric
-    // pair forces on one rung (see the Kepler test); what moves them here
-    // is the tree's force error, which is not antisymmetric (rms 2.6e-3 at
-    // theta 0.7, order 4): its net force and torque random-walk. Measured
-    // 7e-6 of M r_h v_rms for L and 1e-5 of M v_rms for P: a 3x margin.
+    assert!(r.max_dp < 4e-5, "momentum changed by {:e} of its scale", r.max_dp);
+}
+
+/// The issue's angular-momentum bound, 1e-6 of M r_h v_rms, at the
+/// accuracy where both of its causes (tree error, rung asymmetry; see
+/// above) are small enough: theta 0.4, eta 0.06.
+#[test]
+fn plummer_angular_momentum_to_1e6() {
+    let r = run(0.4, 0.06);
+    assert!(r.deepest >= 2, "deepest rung {}", r.deepest);
+    // Measured 5.3e-7 (4.4e-7 before accepted buckets became pairs; 1.06e-6
+    // at theta 0.5, eta 0.06, so theta 0.4 is needed). The experiments
+    // behind the causes, with an experiment driver bit-identical to
+    // Simulation, are on the branch lmom-investigation
+    // (tests/validation/lmom_experiments.rs).
     assert!(
-        max_dl < 2e-5,
-        "angular momentum changed by {max_dl:e} of its scale"
+        r.max_dl <= 1e-6,
+        "angular momentum changed by {:e} of its scale",
+        r.max_dl
     );
-    assert!(max_dp < 3e-5, "momentum changed by {max_dp:e} of its scale");
+    // Measured P 2.4e-6 of M v_rms, energy 2.1e-5.
+    assert!(r.max_dp < 5e-6, "momentum changed by {:e} of its scale", r.max_dp);
+    assert!(r.max_de < 1e-4, "energy error {:e}", r.max_de);
 }

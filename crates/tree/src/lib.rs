@@ -10,7 +10,9 @@
 //! - [`moments`]: trace-free multipole moments, their shift and evaluation;
 //! - [`softening`]: GASOLINE's cubic-spline softened pair interaction;
 //! - [`direct`]: the O(N^2) reference sum with the same kernel;
-//! - [`domain`]: orthogonal recursive bisection over ranks (GASOLINE's PST).
+//! - [`domain`]: orthogonal recursive bisection over ranks (GASOLINE's PST);
+//! - [`neighbours`]: the `n_smooth` nearest neighbours, smoothing lengths
+//!   and kernel densities (GASOLINE's `smooth`).
 //!
 //! ```
 //! use benzine_tree::gravity::{gravity, GravityOptions};
@@ -29,6 +31,7 @@ pub mod ewald;
 pub mod gravity;
 pub mod kdtree;
 pub mod moments;
+pub mod neighbours;
 pub mod softening;
 pub mod walk;
 
