@@ -132,7 +132,11 @@ fn plummer_ten_crossing_times_on_rungs() {
         "angular momentum changed by {:e} of its scale",
         r.max_dl
     );
-    assert!(r.max_dp < 4e-5, "momentum changed by {:e} of its scale", r.max_dp);
+    assert!(
+        r.max_dp < 4e-5,
+        "momentum changed by {:e} of its scale",
+        r.max_dp
+    );
 }
 
 /// The angular-momentum bound, 1e-6 of M r_h v_rms, at the
@@ -153,6 +157,10 @@ fn plummer_angular_momentum_to_1e6() {
         r.max_dl
     );
     // Measured P 2.4e-6 of M v_rms, energy 2.1e-5.
-    assert!(r.max_dp < 5e-6, "momentum changed by {:e} of its scale", r.max_dp);
+    assert!(
+        r.max_dp < 5e-6,
+        "momentum changed by {:e} of its scale",
+        r.max_dp
+    );
     assert!(r.max_de < 1e-4, "energy error {:e}", r.max_de);
 }
