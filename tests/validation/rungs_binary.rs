@@ -204,3 +204,62 @@ fn grav_step_puts_the_binary_on_a_deep_rung() {
         rec.rung_counts
     );
 }
+
+/// DensityStep for dark matter (no SPH density): the driver estimates each
+/// particle's density from its n_smooth nearest neighbours (GASOLINE's
+/// smooth), and a Plummer sphere's particles land on the rungs that
+/// eta / sqrt(G rho) of the analytic Plummer density gives them.
+#[test]
+fn density_step_follows_the_plummer_density() {
+    let mut params = Params::default();
+    params.run.dt = 0.25;
+    params.run.max_rung = 8;
+    params.run.eta = 0.01;
+    params.run.eps_acc_step = false;
+    params.run.density_step = true;
+    let mdl = ThreadsMdl::single();
+    let mut sim = Simulation::new(params, plummer(20_000, 1.0, 1.0, 0.01, 3)).unwrap();
+    sim.step(&mdl).unwrap();
+    let p = sim.particles();
+    // rho(r) = 3 M / (4 pi a^3) (1 + r^2 / a^2)^(-5/2), G = M = a = 1.
+    let rho = |x: [f64; 3]| {
+        let r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2];
+        3.0 / (4.0 * std::f64::consts::PI) * (1.0 + r2).powf(-2.5)
+    };
+    // The estimator's expected value on randomly sampled particles: the
+    // particle's own kernel weight adds 32 / (3 (n_smooth - 2)) = 36
+    // percent at n_smooth 32 (derived in benzine_tree::neighbours' tests).
+    let bias = 1.0 + 32.0 / (3.0 * 30.0);
+    let mut diffs = Vec::new();
+    for i in 0..p.len() {
+        let dt = 0.01 / (bias * rho(p.pos[i])).sqrt();
+        // The shallowest rung whose step dt_max / 2^r is at most dt.
+        let mut want = 0u8;
+        while want < 8 && 0.25 / f64::from(1u32 << want) > dt {
+            want += 1;
+        }
+        diffs.push(i32::from(p.rung[i].0) - i32::from(want));
+    }
+    let within1 = diffs.iter().filter(|d| d.abs() <= 1).count() as f64 / diffs.len() as f64;
+    let mean = diffs.iter().sum::<i32>() as f64 / diffs.len() as f64;
+    let spread = (0..=8)
+        .map(|r| p.rung.iter().filter(|x| x.0 == r).count())
+        .collect::<Vec<_>>();
+    eprintln!(
+        "density step: {:.1} % within one rung of the analytic density's, mean difference {mean:+.3}; rungs {spread:?}",
+        100.0 * within1
+    );
+    // The estimator's scatter is ~1/sqrt(32) in rho, 9 percent in dt (0.13
+    // of a rung), and particles move up to ~0.1 a during the step (up to
+    // 0.2 of a rung where rho falls fastest): nearly all within one rung,
+    // and no bias beyond a small fraction of a rung. Measured: 100 percent
+    // within one rung, mean difference -0.015 (+0.17 without the bias
+    // correction, whose expected size is 0.22 of a rung).
+    assert!(within1 > 0.98, "{within1}");
+    assert!(mean.abs() < 0.1, "{mean}");
+    // The rungs are really in use (centre rung 4, outskirts 0).
+    assert!(
+        spread.iter().filter(|&&c| c > 100).count() >= 4,
+        "{spread:?}"
+    );
+}

@@ -99,7 +99,9 @@ pub struct RunParams {
     pub eps_acc_step: bool,
     /// Use eta sqrt(r_ij^3 / (m_i + m_j)) from the walk; GASOLINE `bGravStep`.
     pub grav_step: bool,
-    /// Use eta / sqrt(G rho); GASOLINE `bDensityStep`.
+    /// Use eta / sqrt(G rho); GASOLINE `bDensityStep`. Gas uses its SPH
+    /// density, other particles the M4 kernel density of their
+    /// `gas.n_smooth` nearest neighbours (GASOLINE's `smooth`).
     pub density_step: bool,
     /// Write a snapshot every this many base steps (0: only at the end);
     /// GASOLINE `iOutInterval`.
@@ -857,7 +859,7 @@ static META: &[ParamMeta] = &[
         gasoline: Some("bDensityStep"),
         gasoline_note: None,
         gasoline_default: None,
-        description: "time step eta / sqrt(G rho)",
+        description: "time step eta / sqrt(G rho); rho is the SPH density for gas, the kernel density of the gas.n_smooth nearest neighbours for other particles",
         kind: Kind::Bool {
             get: |p| p.run.density_step,
             set: |p, v| p.run.density_step = v,

@@ -102,6 +102,7 @@ use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReduceOp};
 use benzine_particles::{Kind, ParticleRecord, Particles, Rung};
 use benzine_tree::domain::{Aabb, OrbOptions, decompose};
 use benzine_tree::gravity::{GravityOptions, gravity_collective};
+use benzine_tree::neighbours::{NeighbourOptions, neighbours_collective};
 
 use crate::checkpoint::{Checkpoint, CosmicEnergy, read_checkpoint, write_checkpoint};
 use crate::cosmology::{Cosmology, Frame, redshift};
@@ -224,6 +225,11 @@ pub struct Simulation<H: Hydro = NoHydro> {
     /// force calculation (NaN where none was computed), indexed like the
     /// particles until the next domain decomposition.
     grav_r3: Vec<f64>,
+    /// DensityStep's kernel density of each particle from its `n_smooth`
+    /// nearest neighbours (of every kind) at the last force calculation
+    /// (NaN where none was computed), indexed like `grav_r3`; used for the
+    /// particles without an SPH density (dark matter, stars).
+    knn_rho: Vec<f64>,
 }
 
 impl Simulation<NoHydro> {
@@ -371,6 +377,7 @@ impl<H: Hydro> Simulation<H> {
             cosmic: CosmicEnergy::default(),
             stats: StepStats::default(),
             grav_r3: Vec::new(),
+            knn_rho: Vec::new(),
         })
     }
 
@@ -413,6 +420,7 @@ impl<H: Hydro> Simulation<H> {
             cosmic: ck.cosmic,
             stats: StepStats::default(),
             grav_r3: Vec::new(),
+            knn_rho: Vec::new(),
         })
     }
 
@@ -877,11 +885,15 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             if run.eps_acc_step {
                 dt = timestep::min_dt(dt, timestep::eps_acc_dt(eta, p.eps[i], p.acc[i], a));
             }
-            if run.density_step
-                && let Some(gf) = &p.gas
-                && p.kind[i] == Kind::Gas
-            {
-                dt = timestep::min_dt(dt, timestep::density_dt(eta, g, gf.rho[i], a));
+            if run.density_step {
+                // Gas has its SPH density; other kinds the neighbour one.
+                let rho = match &p.gas {
+                    Some(gf) if p.kind[i] == Kind::Gas => Some(gf.rho[i]),
+                    _ => sim.knn_rho.get(i).copied(),
+                };
+                if let Some(rho) = rho {
+                    dt = timestep::min_dt(dt, timestep::density_dt(eta, g, rho, a));
+                }
             }
             if run.grav_step
                 && let Some(&r3) = sim.grav_r3.get(i)
@@ -992,6 +1004,34 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             }
         }
         sim.stats.times.gravity += t0.elapsed().as_secs_f64();
+        // DensityStep for particles without an SPH density: GASOLINE's
+        // smooth density over the n_smooth nearest neighbours. (Every
+        // particle's, though only the active ones' are used.)
+        let needs_knn = sim.params.run.density_step
+            && mdl.sum_u64(
+                p.kind
+                    .iter()
+                    .filter(|&&k| k != Kind::Gas || p.gas.is_none())
+                    .count() as u64,
+            ) > 0;
+        if needs_knn {
+            let t0 = Instant::now();
+            let opts = NeighbourOptions {
+                n_smooth: sim.params.gas.n_smooth,
+                periodic: sim.gravity.periodic,
+                lists: false,
+                ..NeighbourOptions::default()
+            };
+            let r = neighbours_collective(mdl, &p.pos, &p.mass, &opts)?;
+            sim.stats.cache.merge(&r.cache);
+            sim.knn_rho = r.rho;
+            for (x, &a) in sim.knn_rho.iter_mut().zip(&active) {
+                if !a {
+                    *x = f64::NAN;
+                }
+            }
+            sim.stats.times.timestep += t0.elapsed().as_secs_f64();
+        }
         let t0 = Instant::now();
         let ctx = HydroContext {
             params: &sim.params,

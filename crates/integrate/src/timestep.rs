@@ -28,10 +28,11 @@
 //!   particle no time scale, so the criterion sets no limit there (such
 //!   particles need GravStep, or the base step must be chosen for them).
 //! - DensityStep needs a density: gas particles carry one
-//!   ([`GasFields::rho`](benzine_particles::GasFields::rho), filled by SPH).
-//!   Dark matter and stars have none until benzine-tree gains the
-//!   n_smooth-neighbour search that GASOLINE's `smooth` gives them, so for
-//!   them the criterion sets no limit (documented limitation).
+//!   ([`GasFields::rho`](benzine_particles::GasFields::rho), filled by SPH);
+//!   for dark matter and stars the driver computes GASOLINE's `smooth`
+//!   density (M4 kernel over the `n_smooth` nearest neighbours of every
+//!   kind, `benzine_tree::neighbours`) at each force calculation that
+//!   DensityStep needs it.
 //! - GravStep takes, per particle, the minimum of `r_ij^3 / (m_i + m_j)`
 //!   over the walk's particle–particle interactions
 //!   (`GravityResult::min_r3_over_m` of `benzine-tree`), as GASOLINE does.
