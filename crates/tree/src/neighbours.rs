@@ -68,8 +68,9 @@
 //!
 //! About `N log N`. Measured on a Plummer sphere with `n_smooth` 32 on two
 //! threads of this project's 2-core machine (`examples/neighbours.rs`):
-//! 0.24 s for 10^5 particles, 2.6 s for 10^6 (2.2 s without the lists),
-//! the tree build included. Memory: `16 n_smooth` bytes per particle for
+//! 0.25 s for 10^5 particles (0.19 s without the lists), 2.6 to 2.8 s
+//! for 10^6 (2.2 s without the lists), the tree build (0.3 to 0.45 s, most
+//! of it the multipole moments the search does not use) included. Memory: `16 n_smooth` bytes per particle for
 //! the lists when kept, plus the tree.
 //!
 //! # Example
@@ -578,7 +579,12 @@ impl Metric {
                     0.0
                 }
             } else {
-                (lo[k] - q[k]).max(0.0).max(q[k] - hi[k])
+                // Plain comparisons, not f64::max (whose NaN rule costs
+                // instructions; nothing here is NaN).
+                let below = lo[k] - q[k];
+                let above = q[k] - hi[k];
+                let g = if below > above { below } else { above };
+                if g > 0.0 { g } else { 0.0 }
             };
             d2 += g * g;
         }
@@ -687,8 +693,10 @@ struct Candidates {
 
 /// The candidate buffer holds up to this many times `k` before it is
 /// compacted. A search seeded by the previous particle's bound collects
-/// about 3.5 k (a ball 1.5 times the neighbour radius), so this is rare.
-const CANDIDATE_SLACK: usize = 4;
+/// about 2 k in all (measured at n_smooth 32 on a Plummer sphere), so
+/// about one compaction per search, which then tightens the bound for the
+/// rest; 2 and 4 measured the same within the machine's noise.
+const CANDIDATE_SLACK: usize = 2;
 
 impl Candidates {
     fn new(k: usize) -> Self {
@@ -1286,10 +1294,16 @@ mod tests {
             };
             let one = neighbours(pos, mass, &opts).unwrap();
             let n = pos.len();
-            for ranks in [2, 3] {
+            // Equal slabs on 2 and 3 ranks, and 3 ranks of which the middle
+            // one holds no particle.
+            for (ranks, empty_middle) in [(2, false), (3, false), (3, true)] {
                 let out = ThreadsMdl::run(ranks, |mdl| {
                     let r = mdl.rank().0;
-                    let (a, b) = (r * n / ranks, (r + 1) * n / ranks);
+                    let (a, b) = if empty_middle {
+                        [(0, n / 2), (n / 2, n / 2), (n / 2, n)][r]
+                    } else {
+                        (r * n / ranks, (r + 1) * n / ranks)
+                    };
                     let res = neighbours_collective(mdl, &pos[a..b], &mass[a..b], &opts).unwrap();
                     (a, res)
                 });
@@ -1308,13 +1322,20 @@ mod tests {
                     }
                     assert_eq!(res.rank_offsets.len(), ranks + 1);
                     // locate() maps a global id back to its rank and index.
-                    let id = res.of(0)[1].id;
-                    let (rk, li) = res.locate(id);
-                    assert_eq!(res.rank_offsets[rk.0] + li as u64, id);
+                    if let Some(first) = res.offsets.get(1).map(|_| res.of(0)) {
+                        for nb in first {
+                            let (rk, li) = res.locate(nb.id);
+                            assert_eq!(res.rank_offsets[rk.0] + li as u64, nb.id);
+                            assert!(li < out[rk.0].1.h.len());
+                        }
+                    }
                 }
                 // The slabs' neighbours across the cuts were read remotely.
                 assert!(requests > 0, "{name}: no remote reads on {ranks} ranks");
-                eprintln!("{name} on {ranks} ranks: identical bits, {requests} remote reads");
+                eprintln!(
+                    "{name} on {ranks} ranks (empty middle rank: {empty_middle}): identical \
+                     bits, {requests} remote reads"
+                );
             }
         }
     }
