@@ -43,8 +43,20 @@ fn share<M: Mdl>(mdl: &M) -> Particles {
     Particles::from_records(&all[n * r / p..n * (r + 1) / p])
 }
 
-fn restart_is_bit_identical(ranks: usize) {
-    let dir = scratch(&format!("p{ranks}"));
+/// `criteria`: also GravStep and DensityStep, whose per-particle inputs
+/// (the walk's closest pair, the neighbour density) are not in the
+/// checkpoint and are recomputed from its positions on restart.
+fn restart_is_bit_identical(ranks: usize, criteria: bool) {
+    let dir = scratch(&format!("p{ranks}-{criteria}"));
+    let params = |out: &Path, n, k| {
+        let mut p = params(out, n, k);
+        if criteria {
+            p.run.grav_step = true;
+            p.run.density_step = true;
+            p.run.eta = 0.05;
+        }
+        p
+    };
     let (n, k) = (6, 3);
     // The run that never stops (it writes a checkpoint at step 3 and goes on).
     let whole = dir.join("whole");
@@ -103,12 +115,18 @@ fn restart_is_bit_identical(ranks: usize) {
 
 #[test]
 fn restart_is_bit_identical_one_rank() {
-    restart_is_bit_identical(1);
+    restart_is_bit_identical(1, false);
+}
+
+#[test]
+fn restart_is_bit_identical_with_grav_and_density_steps() {
+    restart_is_bit_identical(1, true);
+    restart_is_bit_identical(2, true);
 }
 
 #[test]
 fn restart_is_bit_identical_two_ranks() {
-    restart_is_bit_identical(2);
+    restart_is_bit_identical(2, false);
 }
 
 #[test]

@@ -84,12 +84,6 @@
 //!
 //! # Not yet available
 //!
-//! - GravStep (`run.grav_step`) uses the walk's minimum of
-//!   `r^3 / (m_i + m_j)` over a particle's particle–particle interactions,
-//!   kept from the force calculation to the rung adjustment that follows
-//!   it; after a restart the first adjustment has no GravStep value (the
-//!   checkpoint does not store it), so a GravStep run restarted from a
-//!   checkpoint is not guaranteed bit-identical to the uninterrupted one.
 //! - SPH (`gas.enabled`): needs a [`Hydro`] that evolves gas.
 
 use std::path::PathBuf;
@@ -230,6 +224,12 @@ pub struct Simulation<H: Hydro = NoHydro> {
     /// (NaN where none was computed), indexed like `grav_r3`; used for the
     /// particles without an SPH density (dark matter, stars).
     knn_rho: Vec<f64>,
+    /// Set by [`Simulation::from_checkpoint`]: `grav_r3` and `knn_rho` are
+    /// not in the checkpoint, so the first step recomputes them from the
+    /// checkpoint's (synchronised) positions, as the uninterrupted run had
+    /// them from its last force calculation, where every particle was
+    /// active.
+    refresh_rung_data: bool,
 }
 
 impl Simulation<NoHydro> {
@@ -378,6 +378,7 @@ impl<H: Hydro> Simulation<H> {
             stats: StepStats::default(),
             grav_r3: Vec::new(),
             knn_rho: Vec::new(),
+            refresh_rung_data: false,
         })
     }
 
@@ -421,6 +422,7 @@ impl<H: Hydro> Simulation<H> {
             stats: StepStats::default(),
             grav_r3: Vec::new(),
             knn_rho: Vec::new(),
+            refresh_rung_data: true,
         })
     }
 
@@ -529,6 +531,17 @@ impl<H: Hydro> Simulation<H> {
         let t0 = Instant::now();
         self.start(mdl)?;
         self.stats = StepStats::default();
+        if self.refresh_rung_data {
+            self.refresh_rung_data = false;
+            if self.params.run.grav_step && self.params.gravity.enabled {
+                let p = &self.particles;
+                let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, &self.gravity)?;
+                self.grav_r3 = r.min_r3_over_m;
+            }
+            if let Some(rho) = knn_density(mdl, &self.params, &self.gravity, &self.particles)? {
+                self.knn_rho = rho;
+            }
+        }
         {
             let mut s = Stepper { sim: self, mdl };
             leapfrog::base_step(&mut s)?;
@@ -847,6 +860,35 @@ fn read_and_scatter<M: Mdl>(mdl: &M, params: &Params) -> Result<(Particles, f64)
     Ok((Particles::from_records(&mine), time[0]))
 }
 
+/// DensityStep's density for particles without an SPH one (every
+/// particle's entry filled): the M4 kernel density of the `n_smooth`
+/// nearest neighbours, or `None` when DensityStep is off or every particle
+/// is gas with an SPH density. Collective.
+fn knn_density<M: Mdl>(
+    mdl: &M,
+    params: &Params,
+    gravity: &GravityOptions,
+    p: &Particles,
+) -> Result<Option<Vec<f64>>, IntegrateError> {
+    let without = p
+        .kind
+        .iter()
+        .filter(|&&k| k != Kind::Gas || p.gas.is_none())
+        .count() as u64;
+    if !params.run.density_step || mdl.sum_u64(without) == 0 {
+        return Ok(None);
+    }
+    let opts = NeighbourOptions {
+        n_smooth: params.gas.n_smooth,
+        periodic: gravity.periodic,
+        lists: false,
+        ..NeighbourOptions::default()
+    };
+    Ok(Some(
+        neighbours_collective(mdl, &p.pos, &p.mass, &opts)?.rho,
+    ))
+}
+
 /// The driver's side of the hierarchical KDK recursion for one base step.
 struct Stepper<'a, M: Mdl, H: Hydro> {
     sim: &'a mut Simulation<H>,
@@ -1007,31 +1049,16 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         // DensityStep for particles without an SPH density: GASOLINE's
         // smooth density over the n_smooth nearest neighbours. (Every
         // particle's, though only the active ones' are used.)
-        let needs_knn = sim.params.run.density_step
-            && mdl.sum_u64(
-                p.kind
-                    .iter()
-                    .filter(|&&k| k != Kind::Gas || p.gas.is_none())
-                    .count() as u64,
-            ) > 0;
-        if needs_knn {
-            let t0 = Instant::now();
-            let opts = NeighbourOptions {
-                n_smooth: sim.params.gas.n_smooth,
-                periodic: sim.gravity.periodic,
-                lists: false,
-                ..NeighbourOptions::default()
-            };
-            let r = neighbours_collective(mdl, &p.pos, &p.mass, &opts)?;
-            sim.stats.cache.merge(&r.cache);
-            sim.knn_rho = r.rho;
+        let t0 = Instant::now();
+        if let Some(rho) = knn_density(mdl, &sim.params, &sim.gravity, p)? {
+            sim.knn_rho = rho;
             for (x, &a) in sim.knn_rho.iter_mut().zip(&active) {
                 if !a {
                     *x = f64::NAN;
                 }
             }
-            sim.stats.times.timestep += t0.elapsed().as_secs_f64();
         }
+        sim.stats.times.timestep += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let ctx = HydroContext {
             params: &sim.params,
