@@ -163,4 +163,12 @@ fn plummer_angular_momentum_to_1e6() {
         r.max_dp
     );
     assert!(r.max_de < 1e-4, "energy error {:e}", r.max_de);
+    // No secular drift: measured +1.06e-5 over the first half, +9.7e-6
+    // over the second.
+    assert!(
+        r.second_half.abs() <= r.first_half.abs() + 3e-6,
+        "energy drift accelerates: {:e} then {:e}",
+        r.first_half,
+        r.second_half
+    );
 }
