@@ -422,6 +422,14 @@ mod tests {
         ((s / a.len() as f64).sqrt(), mx)
     }
 
+    /// Largest relative potential error of `pot` against `want`.
+    fn max_pot_error(pot: &[f64], want: &[f64]) -> f64 {
+        pot.iter()
+            .zip(want)
+            .map(|(a, b)| ((a - b) / b).abs())
+            .fold(0.0, f64::max)
+    }
+
     #[test]
     fn plummer_against_direct_summation_every_order() {
         let p = plummer(4000, 1.0, 1.0, 0.01, 11);
@@ -434,12 +442,7 @@ mod tests {
             };
             let r = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
             let (rms, max) = errors(&r.acc, &acc_d);
-            let pot_err = r
-                .pot
-                .iter()
-                .zip(&pot_d)
-                .map(|(a, b)| ((a - b) / b).abs())
-                .fold(0.0, f64::max);
+            let pot_err = max_pot_error(&r.pot, &pot_d);
             eprintln!("order {order}: rms {rms:.3e} max {max:.3e} pot {pot_err:.3e}");
             // Each order must improve on the last (pytreegrav's lesson).
             assert!(rms < last, "order {order}: rms {rms} not below {last}");
@@ -471,12 +474,7 @@ mod tests {
         let (acc_d, pot_d) = direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
         let r = gravity(&p.pos, &p.mass, &p.eps, &GravityOptions::default()).unwrap();
         let (rms, max) = errors(&r.acc, &acc_d);
-        let pot_err = r
-            .pot
-            .iter()
-            .zip(&pot_d)
-            .map(|(a, b)| ((a - b) / b).abs())
-            .fold(0.0, f64::max);
+        let pot_err = max_pot_error(&r.pot, &pot_d);
         eprintln!("eps 0.05-0.30: rms {rms:.3e} max {max:.3e} pot {pot_err:.3e}");
         // Measured rms 1.3e-4, max 8.4e-4, potential 8.7e-5 (the multipole
         // error only). Without the softening term in the criterion (pairs

@@ -95,7 +95,7 @@ use crate::TreeError;
 use crate::ewald::wrap_position;
 use crate::gravity::validate_input;
 use crate::kdtree::{Cell, Tree};
-use crate::walk::TopTree;
+use crate::walk::{Memo, TopTree};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReadCache};
 use bytemuck::{Pod, Zeroable};
@@ -625,39 +625,6 @@ enum Node {
     Top(u32),
     /// Cell `.1` of rank `.0`'s tree.
     Local(u32, u32),
-}
-
-/// A small direct-mapped memo of remote elements in front of the MDL read
-/// cache, private to one rayon worker (as the gravity walk's): it only
-/// holds exact copies of the owner's data, so results do not change.
-struct Memo<T: Copy> {
-    keys: Vec<u64>,
-    values: Vec<T>,
-}
-
-/// log2 of the entries of a [`Memo`].
-const MEMO_BITS: u32 = 12;
-
-impl<T: Pod + Default> Memo<T> {
-    /// A memo, empty (no storage) when there is nothing remote to read.
-    fn new(enabled: bool) -> Self {
-        let n = if enabled { 1usize << MEMO_BITS } else { 0 };
-        Memo {
-            keys: vec![u64::MAX; n],
-            values: vec![T::default(); n],
-        }
-    }
-
-    #[inline]
-    fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
-        let key = (u64::from(rank) << 32) | u64::from(index);
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
-        if self.keys[slot] != key {
-            self.values[slot] = cache.get(Rank(rank as usize), index as usize);
-            self.keys[slot] = key;
-        }
-        self.values[slot]
-    }
 }
 
 /// A candidate neighbour.

@@ -258,30 +258,39 @@ pub struct WalkSources<'a> {
 /// read mostly the same remote cells, and a memo hit costs a compare and a
 /// copy instead of the shared cache's lock and hash lookup. It only ever
 /// holds exact copies of the owner's data, so results do not change.
-struct Memo<T: Copy> {
+pub(crate) struct Memo<T: Copy> {
     keys: Vec<u64>,
     values: Vec<T>,
 }
 
-/// Entries of a [`Memo`] (a power of two).
-const MEMO_SIZE: usize = 1 << 12;
+/// log2 of the entries of a [`Memo`].
+const MEMO_BITS: u32 = 12;
 
 impl<T: Copy + Default> Default for Memo<T> {
     fn default() -> Self {
+        Memo::new(true)
+    }
+}
+
+impl<T: Copy + Default> Memo<T> {
+    /// A memo, empty (no storage) when there is nothing remote to read.
+    pub(crate) fn new(enabled: bool) -> Self {
+        let n = if enabled { 1usize << MEMO_BITS } else { 0 };
         Memo {
-            keys: vec![u64::MAX; MEMO_SIZE],
-            values: vec![T::default(); MEMO_SIZE],
+            keys: vec![u64::MAX; n],
+            values: vec![T::default(); n],
         }
     }
 }
 
 impl<T: bytemuck::Pod + Default> Memo<T> {
-    /// Element `index` of rank `rank`, through the memo.
+    /// Element `index` of rank `rank`, through the memo (which must have
+    /// been made enabled).
     #[inline]
-    fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
+    pub(crate) fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
         let key = (u64::from(rank) << 32) | u64::from(index);
         // Fibonacci hashing of the key onto the table.
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - 12)) as usize;
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
         if self.keys[slot] != key {
             self.values[slot] = cache.get(Rank(rank as usize), index as usize);
             self.keys[slot] = key;
