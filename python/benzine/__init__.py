@@ -6,6 +6,8 @@ parameter, 1 by default):
 - :func:`gravity`: tree gravity (accelerations and potentials), as the
   ``benzine forces`` command computes it;
 - :func:`direct_gravity`: the O(N^2) direct-summation reference;
+- :func:`neighbours`: smoothing lengths and kernel densities from the
+  ``n_smooth`` nearest neighbours (GASOLINE's ``smooth``);
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
   :class:`Snapshot` objects of per-particle arrays;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
@@ -45,6 +47,7 @@ from ._errors import (
     ParameterWarning,
 )
 from ._gravity import GravityStats, direct_gravity, gravity
+from ._neighbours import neighbours
 from ._snapshot import (
     DARK,
     GAS,
@@ -68,6 +71,7 @@ __all__ = [
     "GravityStats",
     "gravity",
     "direct_gravity",
+    "neighbours",
     "Snapshot",
     "read_tipsy",
     "write_tipsy",

@@ -17,6 +17,7 @@ __all__ = [
     "MAX_THREADS",
     "gravity",
     "direct_gravity",
+    "neighbours",
     "read_tipsy",
     "write_tipsy",
     "plummer",
@@ -43,6 +44,13 @@ def direct_gravity(
     mass: NDArray[np.float64],
     eps: float | NDArray[np.float64],
     g: float,
+    threads: int | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def neighbours(
+    pos: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    n_smooth: int,
+    periodic: float | None,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
 def read_tipsy(

@@ -22,6 +22,7 @@
 mod arrays;
 mod errors;
 mod gravity;
+mod neighbours;
 mod plummer;
 mod simulation;
 mod threads;
@@ -36,6 +37,7 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_THREADS", threads::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(gravity::gravity, m)?)?;
     m.add_function(wrap_pyfunction!(gravity::direct_gravity, m)?)?;
+    m.add_function(wrap_pyfunction!(neighbours::neighbours, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
