@@ -53,6 +53,10 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   fi
   .venv/bin/python -m pip install -q --upgrade pip
   .venv/bin/python -m pip install -q maturin pytest numpy mypy
+  # pynbody reads benzine's Tipsy snapshots in tests/test_pynbody.py
+  # (wheels only: a source build would need a compiler toolchain for C
+  # extensions and minutes).
+  .venv/bin/python -m pip install -q --only-binary=:all: pynbody
   .venv/bin/python -m pip install -q "$root/python"
   # The CLI-equality tests use the release binary (built by the MPI step,
   # with MPI; outside mpirun it runs on threads).
