@@ -132,6 +132,20 @@ const ALPHA: f64 = 2.0;
 /// 2 / sqrt(pi).
 const TWO_OVER_SQRT_PI: f64 = std::f64::consts::FRAC_2_SQRT_PI;
 
+/// A periodic box side `l` must be positive and finite; the error names
+/// the option `name`.
+pub(crate) fn check_box_side(name: &'static str, l: f64) -> Result<(), TreeError> {
+    if l.is_finite() && l > 0.0 {
+        Ok(())
+    } else {
+        Err(TreeError::BadOption {
+            name,
+            value: l.to_string(),
+            reason: "the periodic box side must be positive and finite",
+        })
+    }
+}
+
 /// Options of the periodic (Ewald) part of a gravity calculation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EwaldParams {
@@ -183,13 +197,7 @@ impl EwaldParams {
 
     /// Check every field's range.
     pub fn validate(&self) -> Result<(), TreeError> {
-        if !(self.box_size.is_finite() && self.box_size > 0.0) {
-            return Err(TreeError::BadOption {
-                name: "box_size",
-                value: self.box_size.to_string(),
-                reason: "the periodic box side must be positive and finite",
-            });
-        }
+        check_box_side("box_size", self.box_size)?;
         if !(1..=3).contains(&self.n_replicas) {
             return Err(TreeError::BadOption {
                 name: "n_replicas",

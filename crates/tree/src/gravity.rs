@@ -31,7 +31,7 @@ use crate::TreeError;
 use crate::ewald::{
     Ewald, EwaldParams, frame_histogram, frame_origin, own_images_potential, wrap_position,
 };
-use crate::kdtree::{Cell, Tree};
+use crate::kdtree::{Tree, check_n_bucket};
 use crate::walk::{Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, ReduceOp};
@@ -107,13 +107,7 @@ impl GravityOptions {
                 reason: "the gravitational constant must be positive and finite",
             });
         }
-        if !(1..=256).contains(&self.n_bucket) {
-            return Err(TreeError::BadOption {
-                name: "n_bucket",
-                value: self.n_bucket.to_string(),
-                reason: "the bucket size must be between 1 and 256",
-            });
-        }
+        check_n_bucket(self.n_bucket)?;
         if let Some(p) = self.ewald_params() {
             p.validate()?;
         }
@@ -294,13 +288,7 @@ pub fn gravity_collective<M: Mdl>(
     let replicas = ewald_params
         .map(|p| p.replica_offsets())
         .unwrap_or_default();
-    let root: Vec<Cell> = tree.cells.first().copied().into_iter().collect();
-    let roots: Vec<Option<Cell>> = mdl
-        .all_gather(&root)
-        .into_iter()
-        .map(|v| v.first().copied())
-        .collect();
-    let top = TopTree::build(&roots);
+    let top = TopTree::gather(mdl, &tree);
     let params = WalkParams {
         theta: opts.theta,
         order: opts.order,

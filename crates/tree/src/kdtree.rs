@@ -35,6 +35,20 @@ const B_MAX_ROUND_UP: f64 = 1.0 + 1e-12;
 /// Marks a bucket (a leaf) in [`Cell::right`].
 pub const LEAF: u32 = u32::MAX;
 
+/// A bucket size option (gravity's and the neighbour search's) must lie
+/// in 1..=256.
+pub(crate) fn check_n_bucket(n_bucket: usize) -> Result<(), crate::TreeError> {
+    if (1..=256).contains(&n_bucket) {
+        Ok(())
+    } else {
+        Err(crate::TreeError::BadOption {
+            name: "n_bucket",
+            value: n_bucket.to_string(),
+            reason: "the bucket size must be between 1 and 256",
+        })
+    }
+}
+
 /// One cell of the tree. `Pod`, so other ranks can read it through the MDL
 /// cache.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]

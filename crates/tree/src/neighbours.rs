@@ -92,9 +92,9 @@
 //! ```
 
 use crate::TreeError;
-use crate::ewald::wrap_position;
+use crate::ewald::{check_box_side, wrap_position};
 use crate::gravity::validate_input;
-use crate::kdtree::{Cell, Tree};
+use crate::kdtree::{Cell, Tree, check_n_bucket};
 use crate::walk::{Memo, TopTree};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReadCache};
@@ -217,22 +217,10 @@ impl NeighbourOptions {
                          and one other, which sets h",
             });
         }
-        if let Some(l) = self.periodic
-            && !(l.is_finite() && l > 0.0)
-        {
-            return Err(TreeError::BadOption {
-                name: "periodic",
-                value: l.to_string(),
-                reason: "the periodic box side must be positive and finite",
-            });
+        if let Some(l) = self.periodic {
+            check_box_side("periodic", l)?;
         }
-        if !(1..=256).contains(&self.n_bucket) {
-            return Err(TreeError::BadOption {
-                name: "n_bucket",
-                value: self.n_bucket.to_string(),
-                reason: "the bucket size must be between 1 and 256",
-            });
-        }
+        check_n_bucket(self.n_bucket)?;
         Ok(())
     }
 }
@@ -381,13 +369,7 @@ pub fn neighbours_collective<M: Mdl>(
             id: id0 + u64::from(i),
         })
         .collect();
-    let root: Vec<Cell> = tree.cells.first().copied().into_iter().collect();
-    let roots: Vec<Option<Cell>> = mdl
-        .all_gather(&root)
-        .into_iter()
-        .map(|v| v.first().copied())
-        .collect();
-    let top = TopTree::build(&roots);
+    let top = TopTree::gather(mdl, &tree);
     // The scale of the absolute slack in the previous-particle bound: the
     // box, or the extent of every particle.
     let scale = opts.periodic.unwrap_or_else(|| {

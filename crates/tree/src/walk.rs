@@ -66,7 +66,7 @@
 use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children};
 use crate::moments::{Moments, m2p_order};
 use crate::softening::{p2p_select, pair_eps};
-use benzine_mdl::{Rank, ReadCache};
+use benzine_mdl::{Mdl, Rank, ReadCache};
 use rayon::prelude::*;
 
 /// `k` of the opening criterion (see the module docs): 2 / sqrt(3).
@@ -104,6 +104,18 @@ pub struct TopTree {
 }
 
 impl TopTree {
+    /// The top tree over every rank's local root (`tree`'s on this rank),
+    /// gathered from all ranks. Collective.
+    pub fn gather<M: Mdl>(mdl: &M, tree: &Tree) -> TopTree {
+        let root: Vec<Cell> = tree.cells.first().copied().into_iter().collect();
+        let roots: Vec<Option<Cell>> = mdl
+            .all_gather(&root)
+            .into_iter()
+            .map(|v| v.first().copied())
+            .collect();
+        TopTree::build(&roots)
+    }
+
     /// The top tree over `roots` (rank r's local root cell, `None` for a rank
     /// with no particles).
     pub fn build(roots: &[Option<Cell>]) -> TopTree {
