@@ -1,4 +1,5 @@
-//! Reduced (trace-free) Cartesian multipole moments to hexadecapole order:
+//! Reduced (trace-free) Cartesian multipole moments to hexadecapole order
+//! ([`Moments`]), and orders 5 and 6 beside them ([`HighMoments`]):
 //! particle-to-multipole (P2M), the shift of a child's moments to its
 //! parent's centre (M2M), and multipole-to-particle evaluation (M2P).
 //!
@@ -19,7 +20,8 @@
 //! (G = 1) is
 //!
 //! ```text
-//! phi(r) = -sum_n c_n (Q_n : r^n) / |r|^(2n+1),   c_0..c_4 = 1, 1, 3/2, 5/2, 35/8,
+//! phi(r) = -sum_n c_n (Q_n : r^n) / |r|^(2n+1),   c_n = (2n-1)!!/n!
+//!                                                 = 1, 1, 3/2, 5/2, 35/8, 63/8, 231/16,
 //! ```
 //!
 //! and, from `grad[(Q_n:r^n) |r|^-(2n+1)] = n (Q_n:r^(n-1)) |r|^-(2n+1)
@@ -51,7 +53,8 @@
 //! - rank 2: `xx, xy, xz, yy, yz, zz`;
 //! - rank 3: `xxx, xxy, xxz, xyy, xyz, xzz, yyy, yyz, yzz, zzz`;
 //! - rank 4: `xxxx, xxxy, xxxz, xxyy, xxyz, xxzz, xyyy, xyyz, xyzz, xzzz,
-//!   yyyy, yyyz, yyzz, yzzz, zzzz`.
+//!   yyyy, yyyz, yyzz, yzzz, zzzz`;
+//! - ranks 5 and 6 the same way (21 and 28 components).
 //!
 //! The component with `a` x's, `b` y's and `c` z's sits at index
 //! `(b+c)(b+c+1)/2 + c` (independent of the rank). Each stored value is
@@ -61,8 +64,12 @@
 //! frame of the positions given (comoving or physical); `Q_n` in mass ×
 //! length^n.
 
-/// The highest expansion order implemented (4 = hexadecapole).
+/// The highest expansion order of [`Moments`] (4 = hexadecapole).
 pub const MAX_ORDER: u8 = 4;
+
+/// The highest expansion order with [`HighMoments`] added (6 =
+/// tetrahexacontapole).
+pub const MAX_HIGH_ORDER: u8 = 6;
 
 /// Mass and trace-free multipole moments of a set of particles about a
 /// centre (normally their centre of mass), to hexadecapole order.
@@ -85,6 +92,29 @@ pub struct Moments {
     /// xxyz, xxzz, xyyy, xyyz, xyzz, xzzz, yyyy, yyyz, yyzz, yzzz, zzzz`
     /// (mass × length^4).
     pub q4: [f64; 15],
+}
+
+/// Trace-free moments of orders 5 and 6 about the same centre as the
+/// [`Moments`] they extend, for expansions beyond hexadecapole
+/// ([`m2p_high`]). Kept apart from [`Moments`] so that a tree evaluated at
+/// order 4 or below neither builds nor carries them.
+///
+/// Component order as for [`Moments`] (see the [module docs](self)):
+/// `(b+c)(b+c+1)/2 + c` for `b` y's and `c` z's. Plain old data (392
+/// bytes), so they can be sent between ranks.
+#[derive(Clone, Copy, Debug, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+pub struct HighMoments {
+    /// Trace-free order-5 moment `sum m TF(x^5)` (mass × length^5).
+    pub q5: [f64; 21],
+    /// Trace-free order-6 moment `sum m TF(x^6)` (mass × length^6).
+    pub q6: [f64; 28],
+}
+
+impl Default for HighMoments {
+    fn default() -> Self {
+        HighMoments::ZERO
+    }
 }
 
 /// Index of the component with `b` y's and `c` z's (any number of x's).
@@ -128,6 +158,8 @@ const fn raise<const N: usize>(n: usize) -> [[usize; 2]; N] {
 const UP1: [[usize; 2]; 3] = raise::<3>(1);
 const UP2: [[usize; 2]; 6] = raise::<6>(2);
 const UP3: [[usize; 2]; 10] = raise::<10>(3);
+const UP4: [[usize; 2]; 15] = raise::<15>(4);
+const UP5: [[usize; 2]; 21] = raise::<21>(5);
 
 /// Contract a symmetric rank-(n+1) tensor `t` (M components) with `r` on
 /// one index, giving the rank-n tensor (N components): 5N flops, as one
@@ -140,7 +172,15 @@ fn contract<const N: usize, const M: usize>(
     up: &[[usize; 2]; N],
     r: [f64; 3],
 ) -> [f64; N] {
-    std::array::from_fn(|k| t[up[k][1]].mul_add(r[2], t[up[k][0]].mul_add(r[1], t[k] * r[0])))
+    // Explicit loops, not `std::array::from_fn`: that is a generic std
+    // function whose inlining into the walk's kernels depended on how the
+    // crate happened to be split into codegen units (measured: a 4x slower
+    // walk when it was not inlined).
+    let mut out = [0.0; N];
+    for k in 0..N {
+        out[k] = t[up[k][1]].mul_add(r[2], t[up[k][0]].mul_add(r[1], t[k] * r[0]));
+    }
+    out
 }
 
 /// `a · b` with fused multiply-adds (see [`contract`]).
@@ -150,78 +190,124 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 const fn binom(n: usize, k: usize) -> f64 {
-    // Rows 0..=4 suffice for order 4.
-    const T: [[f64; 5]; 5] = [
-        [1.0, 0.0, 0.0, 0.0, 0.0],
-        [1.0, 1.0, 0.0, 0.0, 0.0],
-        [1.0, 2.0, 1.0, 0.0, 0.0],
-        [1.0, 3.0, 3.0, 1.0, 0.0],
-        [1.0, 4.0, 6.0, 4.0, 1.0],
+    // Rows 0..=6 suffice for order 6.
+    const T: [[f64; 7]; 7] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, 2.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, 3.0, 3.0, 1.0, 0.0, 0.0, 0.0],
+        [1.0, 4.0, 6.0, 4.0, 1.0, 0.0, 0.0],
+        [1.0, 5.0, 10.0, 10.0, 5.0, 1.0, 0.0],
+        [1.0, 6.0, 15.0, 20.0, 15.0, 6.0, 1.0],
     ];
     T[n][k]
 }
 
-/// `[1, v, v^2, v^3, v^4]` for each axis.
-fn powers(v: [f64; 3]) -> [[f64; 5]; 3] {
-    v.map(|a| [1.0, a, a * a, a * a * a, a * a * a * a])
+/// `(2k - 1)!!` for `k` in 0..=3 (`(-1)!! = 1`): the number of ways to
+/// pair `2k` indices.
+const fn pairings(k: usize) -> f64 {
+    const T: [f64; 4] = [1.0, 1.0, 3.0, 15.0];
+    T[k]
+}
+
+/// `[1, v, v^2, ..., v^6]` for each axis.
+fn powers(v: [f64; 3]) -> [[f64; 7]; 3] {
+    v.map(|a| {
+        [
+            1.0,
+            a,
+            a * a,
+            a * a * a,
+            a * a * a * a,
+            a * a * a * a * a,
+            a * a * a * a * a * a,
+        ]
+    })
 }
 
 fn index_of(alpha: [usize; 3]) -> usize {
     comp_index(alpha[1], alpha[2])
 }
 
-/// Remove the traces of a symmetric tensor of rank `n` (2..=4) given by its
+/// Remove the traces of a symmetric tensor of rank `n` (2..=6) given by its
 /// components `s`, in place.
 ///
-/// `TF(S) = S - 1/(2n-1) sum_(pairs) delta (tr S) + 1/((2n-1)(2n-3))
-/// sum_(pairings) delta delta (tr tr S)`; in components, the first sum at
-/// multi-index `alpha` is `sum_i C(alpha_i, 2) (tr S)_(alpha - 2 e_i)` and
-/// the second is `prod_i (alpha_i - 1)!!` (all `alpha_i` even) times
-/// `tr tr S`; for `n <= 4` no further terms exist.
-fn remove_traces(n: usize, s: &mut [f64]) {
-    debug_assert!((2..=4).contains(&n) && s.len() == (n + 1) * (n + 2) / 2);
-    let orig: [f64; 15] = std::array::from_fn(|k| s.get(k).copied().unwrap_or(0.0));
-    let trace_at = |gamma: [usize; 3]| -> f64 {
-        (0..3)
-            .map(|i| {
-                let mut a = gamma;
-                a[i] += 2;
-                orig[index_of(a)]
-            })
-            .sum()
-    };
-    let trtr: f64 = if n == 4 {
-        (0..3)
-            .map(|i| {
-                let mut g = [0; 3];
-                g[i] = 2;
-                trace_at(g)
-            })
-            .sum()
-    } else {
-        0.0
+/// `TF(S) = sum_k (-1)^k / ((2n-1)(2n-3)...(2n-2k+1)) sum_(k pairs)
+/// delta^k (tr^k S)`, the inner sum over the ways of choosing `k` disjoint
+/// index pairs (Applequist 1989). In components, at multi-index `alpha`
+/// the pairs that give a non-zero `delta^k` take `2 k_i` of the `alpha_i`
+/// indices of axis `i`, in `prod_i C(alpha_i, 2 k_i) (2 k_i - 1)!!` ways,
+/// and leave `(tr^k S)` at `alpha - 2 k`. For `n = 2, 3, 4` this is
+/// `S - 1/(2n-1) sum_i C(alpha_i, 2) (tr S)_(alpha - 2 e_i)`, plus
+/// `prod_i (alpha_i - 1)!! tr tr S / 35` at rank 4.
+// The rank is a constant so that every loop bound and coefficient is
+// known at compile time: this runs three times per cell in every tree
+// build.
+#[inline(always)]
+fn remove_traces<const N: usize>(s: &mut [f64]) {
+    let n = N;
+    debug_assert!((2..=6).contains(&n) && s.len() == (n + 1) * (n + 2) / 2);
+    let mut orig = [0.0; 28];
+    orig[..s.len()].copy_from_slice(s);
+    // (tr^k S) at multi-index gamma, as k nested single traces (x, y, z in
+    // turn at each level).
+    #[inline(always)]
+    fn tr1(orig: &[f64; 28], g: [usize; 3]) -> f64 {
+        orig[index_of([g[0] + 2, g[1], g[2]])]
+            + orig[index_of([g[0], g[1] + 2, g[2]])]
+            + orig[index_of([g[0], g[1], g[2] + 2])]
+    }
+    #[inline(always)]
+    fn tr2(orig: &[f64; 28], g: [usize; 3]) -> f64 {
+        tr1(orig, [g[0] + 2, g[1], g[2]])
+            + tr1(orig, [g[0], g[1] + 2, g[2]])
+            + tr1(orig, [g[0], g[1], g[2] + 2])
+    }
+    #[inline(always)]
+    fn tr3(orig: &[f64; 28], g: [usize; 3]) -> f64 {
+        tr2(orig, [g[0] + 2, g[1], g[2]])
+            + tr2(orig, [g[0], g[1] + 2, g[2]])
+            + tr2(orig, [g[0], g[1], g[2] + 2])
+    }
+    let trace = |orig: &[f64; 28], gamma: [usize; 3], k: usize| match k {
+        1 => tr1(orig, gamma),
+        2 => tr2(orig, gamma),
+        _ => tr3(orig, gamma),
     };
     let inv = 1.0 / (2 * n - 1) as f64;
     let mut k = 0;
     for sum in 0..=n {
         for c in 0..=sum {
             let alpha = [n - sum, sum - c, c];
-            let mut corr = 0.0;
-            for i in 0..3 {
-                if alpha[i] >= 2 {
-                    let mut gamma = alpha;
-                    gamma[i] -= 2;
-                    corr += binom(alpha[i], 2) * trace_at(gamma);
+            let mut t = orig[k];
+            let mut den = 1.0;
+            for kk in 1..=n / 2 {
+                den *= (2 * n - 2 * kk + 1) as f64;
+                let mut corr = 0.0;
+                // k_x, k_y, k_z with k_x + k_y + k_z = kk, x-major.
+                for kx in (0..=kk).rev() {
+                    for ky in (0..=kk - kx).rev() {
+                        let kz = kk - kx - ky;
+                        let kv = [kx, ky, kz];
+                        if (0..3).any(|i| 2 * kv[i] > alpha[i]) {
+                            continue;
+                        }
+                        let ways: f64 = (0..3)
+                            .map(|i| binom(alpha[i], 2 * kv[i]) * pairings(kv[i]))
+                            .product();
+                        let gamma = [0, 1, 2].map(|i| alpha[i] - 2 * kv[i]);
+                        corr += ways * trace(&orig, gamma, kk);
+                    }
                 }
-            }
-            let mut t = orig[k] - inv * corr;
-            if n == 4 && alpha.iter().all(|a| a % 2 == 0) {
-                // (a-1)!! for a = 0, 2, 4 is 1, 1, 3.
-                let pairings: f64 = alpha
-                    .iter()
-                    .map(|&a| if a == 4 { 3.0 } else { 1.0 })
-                    .product();
-                t += pairings * trtr / 35.0;
+                // The first correction by the rounded inverse, the rest by
+                // division: the expressions this code had at orders 2-4.
+                if kk == 1 {
+                    t -= inv * corr;
+                } else if kk % 2 == 0 {
+                    t += corr / den;
+                } else {
+                    t -= corr / den;
+                }
             }
             s[k] = t;
             k += 1;
@@ -315,9 +401,9 @@ impl Moments {
                 *q += mono(a);
             }
         }
-        remove_traces(2, &mut out.q2);
-        remove_traces(3, &mut out.q3);
-        remove_traces(4, &mut out.q4);
+        remove_traces::<2>(&mut out.q2);
+        remove_traces::<3>(&mut out.q3);
+        remove_traces::<4>(&mut out.q4);
         out
     }
 
@@ -351,51 +437,111 @@ impl Moments {
     #[must_use]
     pub fn shift_to(&self, d: [f64; 3]) -> Moments {
         let p = powers(d);
-        let src = |rank: usize, idx: usize| -> f64 {
-            match rank {
-                0 => self.m,
-                2 => self.q2[idx],
-                3 => self.q3[idx],
-                4 => self.q4[idx],
-                _ => 0.0, // the dipole about the centre of mass is zero
-            }
-        };
-        let shifted = |n: usize, out: &mut [f64]| {
-            let mut k = 0;
-            for s in 0..=n {
-                for c in 0..=s {
-                    let alpha = [n - s, s - c, c];
-                    let mut v = 0.0;
-                    for b0 in 0..=alpha[0] {
-                        for b1 in 0..=alpha[1] {
-                            for b2 in 0..=alpha[2] {
-                                let rank = b0 + b1 + b2;
-                                if rank == 1 {
-                                    continue;
-                                }
-                                let coef =
-                                    binom(alpha[0], b0) * binom(alpha[1], b1) * binom(alpha[2], b2);
-                                let dpow =
-                                    p[0][alpha[0] - b0] * p[1][alpha[1] - b1] * p[2][alpha[2] - b2];
-                                v += coef * src(rank, comp_index(b1, b2)) * dpow;
-                            }
-                        }
-                    }
-                    out[k] = v;
-                    k += 1;
-                }
-            }
-            remove_traces(n, out);
-        };
+        let m = [self.m];
+        let src: [&[f64]; 7] = [&m, &[], &self.q2, &self.q3, &self.q4, &[], &[]];
         let mut out = Moments {
             m: self.m,
             ..Moments::default()
         };
-        shifted(2, &mut out.q2);
-        shifted(3, &mut out.q3);
-        shifted(4, &mut out.q4);
+        shift_rank::<2>(&src, &p, &mut out.q2);
+        shift_rank::<3>(&src, &p, &mut out.q3);
+        shift_rank::<4>(&src, &p, &mut out.q4);
         out
     }
+
+    /// [`Moments::shift_to`] for the order-5 and order-6 moments `high`
+    /// that extend these: they take terms from every lower order.
+    #[must_use]
+    pub fn shift_high_to(&self, high: &HighMoments, d: [f64; 3]) -> HighMoments {
+        let p = powers(d);
+        let m = [self.m];
+        let src: [&[f64]; 7] = [&m, &[], &self.q2, &self.q3, &self.q4, &high.q5, &high.q6];
+        let mut out = HighMoments::ZERO;
+        shift_rank::<5>(&src, &p, &mut out.q5);
+        shift_rank::<6>(&src, &p, &mut out.q6);
+        out
+    }
+}
+
+impl HighMoments {
+    /// All components zero.
+    pub const ZERO: HighMoments = HighMoments {
+        q5: [0.0; 21],
+        q6: [0.0; 28],
+    };
+
+    /// Particle-to-multipole at orders 5 and 6 about `centre` (normally the
+    /// centre of mass, as for [`Moments::from_particles`]).
+    ///
+    /// # Panics
+    ///
+    /// If `pos` and `mass` differ in length (a caller's bug, not bad input).
+    #[must_use]
+    pub fn from_particles(centre: [f64; 3], pos: &[[f64; 3]], mass: &[f64]) -> HighMoments {
+        assert_eq!(
+            pos.len(),
+            mass.len(),
+            "HighMoments::from_particles: pos and mass lengths differ"
+        );
+        const C5: [[usize; 3]; 21] = counts::<21>(5);
+        const C6: [[usize; 3]; 28] = counts::<28>(6);
+        let mut out = HighMoments::ZERO;
+        for (x, &m) in pos.iter().zip(mass) {
+            let p = powers([x[0] - centre[0], x[1] - centre[1], x[2] - centre[2]]);
+            let mono = |a: &[usize; 3]| m * p[0][a[0]] * p[1][a[1]] * p[2][a[2]];
+            for (q, a) in out.q5.iter_mut().zip(&C5) {
+                *q += mono(a);
+            }
+            for (q, a) in out.q6.iter_mut().zip(&C6) {
+                *q += mono(a);
+            }
+        }
+        remove_traces::<5>(&mut out.q5);
+        remove_traces::<6>(&mut out.q6);
+        out
+    }
+
+    /// Add another set about the same centre, component by component.
+    pub fn add(&mut self, other: &HighMoments) {
+        for (a, b) in self.q5.iter_mut().zip(&other.q5) {
+            *a += b;
+        }
+        for (a, b) in self.q6.iter_mut().zip(&other.q6) {
+            *a += b;
+        }
+    }
+}
+
+/// The rank-`n` trace-free moment about a new centre (M2M, see the module
+/// docs): `S'_alpha = sum_(beta <= alpha) C(alpha, beta) Q_beta
+/// d^(alpha - beta)` over the source moments `src[rank][index]` (the
+/// dipole, rank 1, is zero about the centre of mass and skipped), then the
+/// traces removed; `p` holds the powers of `d = old - new`.
+fn shift_rank<const N: usize>(src: &[&[f64]; 7], p: &[[f64; 7]; 3], out: &mut [f64]) {
+    let n = N;
+    let mut k = 0;
+    for s in 0..=n {
+        for c in 0..=s {
+            let alpha = [n - s, s - c, c];
+            let mut v = 0.0;
+            for b0 in 0..=alpha[0] {
+                for b1 in 0..=alpha[1] {
+                    for b2 in 0..=alpha[2] {
+                        let rank = b0 + b1 + b2;
+                        if rank == 1 {
+                            continue;
+                        }
+                        let coef = binom(alpha[0], b0) * binom(alpha[1], b1) * binom(alpha[2], b2);
+                        let dpow = p[0][alpha[0] - b0] * p[1][alpha[1] - b1] * p[2][alpha[2] - b2];
+                        v += coef * src[rank][comp_index(b1, b2)] * dpow;
+                    }
+                }
+            }
+            out[k] = v;
+            k += 1;
+        }
+    }
+    remove_traces::<N>(out);
 }
 
 /// Multipole-to-particle at run-time order: the potential and acceleration
@@ -416,6 +562,111 @@ pub fn m2p(r: [f64; 3], mom: &Moments, order: u8) -> (f64, [f64; 3]) {
         2 => m2p_order::<2>(r, mom),
         3 => m2p_order::<3>(r, mom),
         _ => m2p_order::<4>(r, mom),
+    }
+}
+
+/// The order-5 and (at `ORDER` 6) order-6 terms of the expansion at `L`
+/// field points at once, offsets `r[axis][lane]` from the centre, added to
+/// `phi[lane]` and `acc[axis][lane]`. The same terms as [`m2p_high`]'s
+/// (to rounding: summed apart from the lower orders), computed component
+/// by component over all lanes, so each step is a short loop over lanes
+/// that vectorises and keeps few values live (one point at a time at
+/// order 6 has more intermediate values than there are vector registers).
+#[inline(always)]
+pub fn m2p_high_terms<const ORDER: u8, const L: usize>(
+    r: &[[f64; L]; 3],
+    high: &HighMoments,
+    phi: &mut [f64; L],
+    acc: &mut [[f64; L]; 3],
+) {
+    const {
+        assert!(
+            ORDER == 5 || ORDER == 6,
+            "m2p_high_terms: ORDER must be 5 or 6"
+        )
+    };
+    // One contraction of a stored tensor (the same for every lane) with r.
+    #[inline(always)]
+    fn first<const N: usize, const M: usize, const L: usize>(
+        t: &[f64; M],
+        up: &[[usize; 2]; N],
+        r: &[[f64; L]; 3],
+        out: &mut [[f64; L]; N],
+    ) {
+        for k in 0..N {
+            let (a, b, c) = (t[k], t[up[k][0]], t[up[k][1]]);
+            for l in 0..L {
+                out[k][l] = c.mul_add(r[2][l], b.mul_add(r[1][l], a * r[0][l]));
+            }
+        }
+    }
+    // One contraction of a per-lane tensor with r.
+    #[inline(always)]
+    fn next<const N: usize, const M: usize, const L: usize>(
+        t: &[[f64; L]; M],
+        up: &[[usize; 2]; N],
+        r: &[[f64; L]; 3],
+        out: &mut [[f64; L]; N],
+    ) {
+        for k in 0..N {
+            let (a, b, c) = (&t[k], &t[up[k][0]], &t[up[k][1]]);
+            for l in 0..L {
+                out[k][l] = c[l].mul_add(r[2][l], b[l].mul_add(r[1][l], a[l] * r[0][l]));
+            }
+        }
+    }
+    let mut t21 = [[0.0; L]; 21];
+    let mut t15 = [[0.0; L]; 15];
+    let mut t10 = [[0.0; L]; 10];
+    let mut t6 = [[0.0; L]; 6];
+    let mut v5 = [[0.0; L]; 3];
+    let mut v6 = [[0.0; L]; 3];
+    first(&high.q5, &UP4, r, &mut t15);
+    next(&t15, &UP3, r, &mut t10);
+    next(&t10, &UP2, r, &mut t6);
+    next(&t6, &UP1, r, &mut v5);
+    if ORDER >= 6 {
+        first(&high.q6, &UP5, r, &mut t21);
+        next(&t21, &UP4, r, &mut t15);
+        next(&t15, &UP3, r, &mut t10);
+        next(&t10, &UP2, r, &mut t6);
+        next(&t6, &UP1, r, &mut v6);
+    }
+    for l in 0..L {
+        let rl = [r[0][l], r[1][l], r[2][l]];
+        let r2 = dot(rl, rl);
+        let rinv2 = 1.0 / r2;
+        let rinv = rinv2.sqrt();
+        let r4 = rinv2 * rinv2;
+        // D_5 = |r|^-11, D_6 = |r|^-13; c_5 = 63/8, c_6 = 231/16.
+        let d5 = rinv * r4 * r4 * rinv2;
+        let cs5 = 7.875 * d5 * dot([v5[0][l], v5[1][l], v5[2][l]], rl);
+        let k5 = 39.375 * d5;
+        let (cs6, k6) = if ORDER >= 6 {
+            let d6 = d5 * rinv2;
+            (
+                14.4375 * d6 * dot([v6[0][l], v6[1][l], v6[2][l]], rl),
+                86.625 * d6,
+            )
+        } else {
+            (0.0, 0.0)
+        };
+        phi[l] -= cs5 + cs6;
+        let f = (11.0 * cs5 + 13.0 * cs6) * rinv2;
+        for i in 0..3 {
+            acc[i][l] += k5 * v5[i][l] + k6 * v6[i][l] - f * rl[i];
+        }
+    }
+}
+
+/// [`m2p`] to order 6 (values outside `1..=6` clamped into it), orders 5
+/// and 6 from `high`.
+#[must_use]
+pub fn m2p_with(r: [f64; 3], mom: &Moments, high: &HighMoments, order: u8) -> (f64, [f64; 3]) {
+    match order {
+        0..=4 => m2p(r, mom, order),
+        5 => m2p_high::<5>(r, mom, high),
+        _ => m2p_high::<6>(r, mom, high),
     }
 }
 
@@ -447,6 +698,29 @@ pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3])
             "m2p_order: ORDER must be 1..=4"
         )
     };
+    m2p_high::<ORDER>(r, mom, &HighMoments::ZERO)
+}
+
+/// [`m2p_order`] to order 6: orders 5 and 6 take their moments from
+/// `high` (unused at `ORDER <= 4`, where the result is [`m2p_order`]'s to
+/// the bit).
+///
+/// Cost per call beyond order 4's 220 flops: order 5 adds
+/// `(((Q5:r):r):r):r` 170, `·r` 5, scalars and vector update 13 (408 in
+/// all); order 6 adds `Q6:r^5` 275 and 18 more (701 in all).
+#[inline(always)]
+#[must_use]
+pub fn m2p_high<const ORDER: u8>(
+    r: [f64; 3],
+    mom: &Moments,
+    high: &HighMoments,
+) -> (f64, [f64; 3]) {
+    const {
+        assert!(
+            ORDER >= 1 && ORDER <= MAX_HIGH_ORDER,
+            "m2p_high: ORDER must be 1..=6"
+        )
+    };
     let r2 = dot(r, r);
     let rinv2 = 1.0 / r2;
     let rinv = rinv2.sqrt();
@@ -463,7 +737,7 @@ pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3])
         a += cs;
         b += 5.0 * cs;
         let k = 3.0 * dn;
-        t = v.map(|vi| k * vi);
+        t = [k * v[0], k * v[1], k * v[2]];
     }
     if ORDER >= 3 {
         dn *= rinv2; // D_3
@@ -472,7 +746,9 @@ pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3])
         a += cs;
         b += 7.0 * cs;
         let k = 7.5 * dn;
-        t = std::array::from_fn(|i| t[i] + k * v[i]);
+        for i in 0..3 {
+            t[i] += k * v[i];
+        }
     }
     if ORDER >= 4 {
         dn *= rinv2; // D_4
@@ -481,13 +757,50 @@ pub fn m2p_order<const ORDER: u8>(r: [f64; 3], mom: &Moments) -> (f64, [f64; 3])
         a += cs;
         b += 9.0 * cs;
         let k = 17.5 * dn;
-        t = std::array::from_fn(|i| t[i] + k * v[i]);
+        for i in 0..3 {
+            t[i] += k * v[i];
+        }
+    }
+    // c_5 = 9!!/5! = 63/8, c_6 = 11!!/6! = 231/16.
+    if ORDER >= 5 {
+        dn *= rinv2; // D_5
+        let v = contract(
+            &contract(&contract(&contract(&high.q5, &UP4, r), &UP3, r), &UP2, r),
+            &UP1,
+            r,
+        );
+        let cs = 7.875 * dn * dot(v, r);
+        a += cs;
+        b += 11.0 * cs;
+        let k = 39.375 * dn;
+        for i in 0..3 {
+            t[i] += k * v[i];
+        }
+    }
+    if ORDER >= 6 {
+        dn *= rinv2; // D_6
+        let v = contract(
+            &contract(
+                &contract(&contract(&contract(&high.q6, &UP5, r), &UP4, r), &UP3, r),
+                &UP2,
+                r,
+            ),
+            &UP1,
+            r,
+        );
+        let cs = 14.4375 * dn * dot(v, r);
+        a += cs;
+        b += 13.0 * cs;
+        let k = 86.625 * dn;
+        for i in 0..3 {
+            t[i] += k * v[i];
+        }
     }
     let f = b * rinv2;
     let acc = if ORDER == 1 {
         r.map(|ri| -(f * ri))
     } else {
-        std::array::from_fn(|i| t[i] - f * r[i])
+        [t[0] - f * r[0], t[1] - f * r[1], t[2] - f * r[2]]
     };
     (-a, acc)
 }
@@ -543,7 +856,7 @@ mod tests {
     /// RMS over the directions of the relative errors of phi and |acc|
     /// (|a - a_direct| / |a_direct|) at distance `dist` from the centre.
     fn rms_errors(
-        mom: &Moments,
+        (mom, high): (&Moments, &HighMoments),
         com: [f64; 3],
         pos: &[[f64; 3]],
         mass: &[f64],
@@ -556,7 +869,7 @@ mod tests {
             let r = d.map(|c| c * dist);
             let x = [com[0] + r[0], com[1] + r[1], com[2] + r[2]];
             let (p0, a0) = direct(x, pos, mass);
-            let (p, a) = m2p(r, mom, order);
+            let (p, a) = m2p_with(r, mom, high, order);
             ep += ((p - p0) / p0).powi(2);
             let da = [a[0] - a0[0], a[1] - a0[1], a[2] - a0[2]];
             ea += dot(da, da) / dot(a0, a0);
@@ -616,6 +929,78 @@ mod tests {
         }
     }
 
+    /// The largest trace `|(tr Q)_gamma|` of the rank-n tensor `q`, over
+    /// every multi-index `gamma` of rank n-2.
+    fn max_trace(n: usize, q: &[f64]) -> f64 {
+        let mut worst: f64 = 0.0;
+        for s in 0..=n - 2 {
+            for c in 0..=s {
+                let gamma = [n - 2 - s, s - c, c];
+                let t: f64 = (0..3)
+                    .map(|i| {
+                        let mut a = gamma;
+                        a[i] += 2;
+                        q[index_of(a)]
+                    })
+                    .sum();
+                worst = worst.max(t.abs());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn high_moments_are_trace_free_and_shift_exactly() {
+        let (pos, mass, com) = cluster(11, 50);
+        let d = [0.4, 0.7, -0.2];
+        for centre in [com, [0.1, -0.3, 0.2]] {
+            let mom = Moments::from_particles(centre, &pos, &mass);
+            let high = HighMoments::from_particles(centre, &pos, &mass);
+            let moved = [0, 1, 2].map(|a| centre[a] - d[a]);
+            for (q, about) in [(high, centre), (mom.shift_high_to(&high, d), moved)] {
+                for (n, v) in [(5, &q.q5[..]), (6, &q.q6[..])] {
+                    // Removing traces cancels terms up to sum m |x|^n, which
+                    // is ~100 times the trace-free components here: a few
+                    // ulps of that sum.
+                    let raw: f64 = pos
+                        .iter()
+                        .zip(&mass)
+                        .map(|(x, m)| {
+                            let r = [0, 1, 2].map(|a| x[a] - about[a]);
+                            m * dot(r, r).sqrt().powi(n as i32)
+                        })
+                        .sum();
+                    let t = max_trace(n, v);
+                    assert!(t < 1e-14 * raw, "rank {n}: trace {t:.3e} of {raw:.3e}");
+                }
+            }
+        }
+        // Children shifted to the parent's centre and summed equal P2M of
+        // the union (to rounding of O(1000) terms; a wrong coefficient
+        // would be O(1)).
+        let mut parent = HighMoments::ZERO;
+        for range in [0..7, 7..31, 31..50] {
+            let (_, c) = centre_of_mass(&pos[range.clone()], &mass[range.clone()]);
+            let lo = Moments::from_particles(c, &pos[range.clone()], &mass[range.clone()]);
+            let hi = HighMoments::from_particles(c, &pos[range.clone()], &mass[range]);
+            parent.add(&lo.shift_high_to(&hi, [c[0] - com[0], c[1] - com[1], c[2] - com[2]]));
+        }
+        let want = HighMoments::from_particles(com, &pos, &mass);
+        for (got, exp) in [
+            (&parent.q5[..], &want.q5[..]),
+            (&parent.q6[..], &want.q6[..]),
+        ] {
+            let scale = exp.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            for (g, e) in got.iter().zip(exp) {
+                assert!((g - e).abs() < 1e-12 * scale, "{got:?} vs {exp:?}");
+            }
+        }
+        // The trace removal at ranks 2-4 is the general formula's: the
+        // rank-2 trace of one particle's x x is |x|^2 / 3 per diagonal.
+        let q = Moments::from_particles([0.0; 3], &[[1.0, 2.0, 2.0]], &[1.0]);
+        assert_eq!(q.q2, [1.0 - 3.0, 2.0, 2.0, 4.0 - 3.0, 4.0, 4.0 - 3.0]);
+    }
+
     /// Children's moments shifted to the parent's centre of mass and summed
     /// equal P2M of the union about that centre.
     #[test]
@@ -651,12 +1036,13 @@ mod tests {
     fn error_falls_with_order_at_the_expected_rate() {
         let (pos, mass, com) = cluster(3, 50);
         let mom = Moments::from_particles(com, &pos, &mass);
+        let high = HighMoments::from_particles(com, &pos, &mass);
         let dirs = unit_dirs(4, 200);
         let dists = [3.0, 5.0, 10.0];
-        let mut table = [[(0.0, 0.0); 3]; 4];
+        let mut table = [[(0.0, 0.0); 3]; 6];
         for (o, row) in table.iter_mut().enumerate() {
             for (cell, &dist) in row.iter_mut().zip(&dists) {
-                *cell = rms_errors(&mom, com, &pos, &mass, &dirs, dist, o as u8 + 1);
+                *cell = rms_errors((&mom, &high), com, &pos, &mass, &dirs, dist, o as u8 + 1);
             }
         }
         for (o, row) in table.iter().enumerate() {
@@ -671,7 +1057,7 @@ mod tests {
                 row[2].1
             );
         }
-        for o in 0..3 {
+        for o in 0..5 {
             for k in 0..dists.len() {
                 assert!(
                     table[o + 1][k].0 < table[o][k].0,
@@ -751,7 +1137,9 @@ mod tests {
     fn acceleration_is_minus_gradient_of_potential() {
         let (pos, mass, com) = cluster(7, 50);
         let mom = Moments::from_particles(com, &pos, &mass);
-        for order in 1..=4u8 {
+        let high = HighMoments::from_particles(com, &pos, &mass);
+        let m2p = |r: [f64; 3], mom: &Moments, order: u8| m2p_with(r, mom, &high, order);
+        for order in 1..=6u8 {
             for d in unit_dirs(8, 20) {
                 let r = d.map(|c| c * 3.0);
                 let (_, acc) = m2p(r, &mom, order);
@@ -787,6 +1175,13 @@ mod tests {
         assert_eq!(m2p(r, &mom, 4), m2p_order::<4>(r, &mom));
         assert_eq!(m2p(r, &mom, 0), m2p_order::<1>(r, &mom));
         assert_eq!(m2p(r, &mom, 9), m2p_order::<4>(r, &mom));
+        let high = HighMoments::from_particles(com, &pos, &mass);
+        for order in 1..=4 {
+            assert_eq!(m2p_with(r, &mom, &high, order), m2p(r, &mom, order));
+        }
+        assert_eq!(m2p_with(r, &mom, &high, 5), m2p_high::<5>(r, &mom, &high));
+        assert_eq!(m2p_with(r, &mom, &high, 6), m2p_high::<6>(r, &mom, &high));
+        assert_eq!(m2p_with(r, &mom, &high, 200), m2p_high::<6>(r, &mom, &high));
         // A point mass is exactly Newtonian at every order.
         let (phi, acc) = m2p(r, &Moments::point(3.0), 4);
         let d = dot(r, r).sqrt();
