@@ -32,9 +32,10 @@ use crate::ewald::{
     Ewald, EwaldParams, frame_histogram, frame_origin, own_images_potential, wrap_position,
 };
 use crate::kdtree::{Tree, check_n_bucket};
-use crate::walk::{Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
+use crate::moments::{HighMoments, MAX_HIGH_ORDER};
+use crate::walk::{HighSources, Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
 use benzine_mdl::threads::ThreadsMdl;
-use benzine_mdl::{CacheStats, Mdl, MdlExt, ReduceOp};
+use benzine_mdl::{CacheStats, Mdl, MdlExt, ReadCache, ReduceOp};
 use rayon::prelude::*;
 
 /// Options of a gravity calculation.
@@ -43,7 +44,10 @@ pub struct GravityOptions {
     /// Opening angle theta (0 < theta <= 1.5; 0.7 GASOLINE's default).
     pub theta: f64,
     /// Multipole order: 1 monopole, 2 quadrupole, 3 octupole, 4
-    /// hexadecapole (default).
+    /// hexadecapole (default), 5 and 6 beyond (GASOLINE, PKDGRAV3 and
+    /// GADGET-4 stop at 4). Order 6 costs about twice order 4's time and
+    /// removes the error term that dominates in nearly uniform particle
+    /// sets (see docs/gravity.md).
     pub order: u8,
     /// Gravitational constant in code units (1 by default).
     pub g: f64,
@@ -93,11 +97,11 @@ impl GravityOptions {
                 reason: "the opening angle must lie in (0, 1.5]",
             });
         }
-        if !(1..=4).contains(&self.order) {
+        if !(1..=MAX_HIGH_ORDER).contains(&self.order) {
             return Err(TreeError::BadOption {
                 name: "order",
                 value: self.order.to_string(),
-                reason: "the multipole order must be 1, 2, 3 or 4",
+                reason: "the multipole order must be 1 to 6",
             });
         }
         if !(self.g.is_finite() && self.g > 0.0) {
@@ -289,6 +293,14 @@ pub fn gravity_collective<M: Mdl>(
         .map(|p| p.replica_offsets())
         .unwrap_or_default();
     let top = TopTree::gather(mdl, &tree);
+    // Beyond hexadecapole: the cells' order-5 and order-6 moments.
+    let (high_local, high_top) = if opts.order > 4 {
+        let local = tree.high_moments();
+        let top_high = top.gather_high(mdl, &local);
+        (local, top_high)
+    } else {
+        (Vec::new(), Vec::new())
+    };
     let params = WalkParams {
         theta: opts.theta,
         order: opts.order,
@@ -306,6 +318,7 @@ pub fn gravity_collective<M: Mdl>(
             remote_sources: None,
             replicas: &replicas,
             box_size: ewald_params.map_or(0.0, |p| p.box_size),
+            high: high_sources(opts.order, &high_local, &high_top, None),
         };
         let (i, s) = walk(&src, &params, active_tree.as_deref());
         (i, s, CacheStats::default())
@@ -313,22 +326,28 @@ pub fn gravity_collective<M: Mdl>(
         // Lines of 8 cells (about 3 KB) and 32 particles (1.3 KB): siblings
         // and their subtrees are contiguous in preorder, so a line fetched
         // for one cell serves the next few the walk opens.
-        let (((i, s), sc), cc) = mdl.with_read_cache(&tree.cells, 8, |cells| {
+        // (The high moments' cache is opened on every rank, empty below
+        // order 5: opening a cache is collective.)
+        let ((((i, s), hc), sc), cc) = mdl.with_read_cache(&tree.cells, 8, |cells| {
             mdl.with_read_cache(&tree.sources, 32, |sources| {
-                let src = WalkSources {
-                    me,
-                    local: &tree,
-                    top: &top,
-                    remote_cells: Some(cells),
-                    remote_sources: Some(sources),
-                    replicas: &replicas,
-                    box_size: ewald_params.map_or(0.0, |p| p.box_size),
-                };
-                walk(&src, &params, active_tree.as_deref())
+                mdl.with_read_cache(&high_local, 8, |highs| {
+                    let src = WalkSources {
+                        me,
+                        local: &tree,
+                        top: &top,
+                        remote_cells: Some(cells),
+                        remote_sources: Some(sources),
+                        replicas: &replicas,
+                        box_size: ewald_params.map_or(0.0, |p| p.box_size),
+                        high: high_sources(opts.order, &high_local, &high_top, Some(highs)),
+                    };
+                    walk(&src, &params, active_tree.as_deref())
+                })
             })
         });
         let mut c = cc;
         c.merge(&sc);
+        c.merge(&hc);
         (i, s, c)
     };
 
@@ -391,6 +410,16 @@ pub fn gravity_collective<M: Mdl>(
     })
 }
 
+/// The walk's view of the high moments, at order 5 and 6 only.
+fn high_sources<'a>(
+    order: u8,
+    local: &'a [HighMoments],
+    top: &'a [HighMoments],
+    remote: Option<&'a dyn ReadCache<HighMoments>>,
+) -> Option<HighSources<'a>> {
+    (order > 4).then_some(HighSources { local, top, remote })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -423,7 +452,7 @@ mod tests {
         let p = plummer(4000, 1.0, 1.0, 0.01, 11);
         let (acc_d, pot_d) = direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
         let mut last = f64::INFINITY;
-        for order in [1, 2, 3, 4] {
+        for order in [1, 2, 3, 4, 5, 6] {
             let opts = GravityOptions {
                 order,
                 ..GravityOptions::default()
@@ -437,13 +466,20 @@ mod tests {
             last = rms;
             if order == 4 {
                 // theta 0.7 hexadecapole on a small (4000-particle) sphere:
-                // measured rms 2.6e-3, max 4.6e-2, potential 4.5e-4. The
-                // bounds leave 15 percent over that for platform round-off
-                // only; the 10^5-particle halo test holds the 2e-3.
+                // measured rms 4.9e-4, max 1.05e-2, potential 1.2e-4 (2.6e-3,
+                // 4.6e-2, 4.5e-4 before accepted cells of up to 8 particles
+                // were summed as pairs). The bounds leave 15 percent over
+                // that for platform round-off only.
                 assert!(
-                    rms < 3e-3 && max < 0.053 && pot_err < 5.2e-4,
+                    rms < 5.6e-4 && max < 0.0122 && pot_err < 1.4e-4,
                     "rms {rms} max {max} pot {pot_err}"
                 );
+            }
+            if order == 6 {
+                // Measured rms 1.05e-4, max 2.0e-3 (order 5: 2.1e-4): each
+                // order takes off the next term of the series. Bound 15
+                // percent over.
+                assert!(rms < 1.2e-4 && max < 2.3e-3, "order 6: rms {rms} max {max}");
             }
         }
     }
@@ -516,7 +552,7 @@ mod tests {
         let e = gravity(&pos, &[1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap_err();
         assert!(matches!(e, TreeError::LengthMismatch { field: "mass", .. }));
         let bad = GravityOptions {
-            order: 5,
+            order: 7,
             ..GravityOptions::default()
         };
         assert!(matches!(

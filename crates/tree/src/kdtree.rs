@@ -24,7 +24,7 @@
 //! children's shifted to the parent's centre of mass, not recomputed from
 //! particles.
 
-use crate::moments::Moments;
+use crate::moments::{HighMoments, Moments};
 use bytemuck::{Pod, Zeroable};
 use rayon::prelude::*;
 
@@ -189,6 +189,49 @@ impl Tree {
         self.cells.iter().map(|c| c.depth).max().unwrap_or(0)
     }
 
+    /// The order-5 and order-6 moments of every cell (indexed as
+    /// [`Tree::cells`]) about its centre of mass: buckets from their
+    /// particles, parents from their children shifted (as for
+    /// [`Cell::moments`]). Only a walk beyond hexadecapole order needs them,
+    /// so the build leaves them out. Deterministic: the same bits whatever
+    /// the thread count.
+    pub fn high_moments(&self) -> Vec<HighMoments> {
+        let mut out = vec![HighMoments::ZERO; self.cells.len()];
+        if !out.is_empty() {
+            self.high_subtree(0, &mut out);
+        }
+        out
+    }
+
+    /// [`Tree::high_moments`] of the subtree of cell `i`, whose cells are
+    /// `out` (contiguous in preorder, `out[0]` is cell `i`).
+    fn high_subtree(&self, i: usize, out: &mut [HighMoments]) {
+        let c = &self.cells[i];
+        if c.is_leaf() {
+            let ps = &self.sources[c.first as usize..(c.first + c.count) as usize];
+            let pos: Vec<[f64; 3]> = ps.iter().map(|p| p.pos).collect();
+            let mass: Vec<f64> = ps.iter().map(|p| p.mass).collect();
+            out[0] = HighMoments::from_particles(c.com, &pos, &mass);
+            return;
+        }
+        let r = c.right as usize;
+        let (head, rest) = out.split_at_mut(1);
+        let (left, right) = rest.split_at_mut(r - i - 1);
+        if c.count as usize >= PARALLEL_BUILD {
+            rayon::join(
+                || self.high_subtree(i + 1, left),
+                || self.high_subtree(r, right),
+            );
+        } else {
+            self.high_subtree(i + 1, left);
+            self.high_subtree(r, right);
+        }
+        head[0] = combine_high(
+            &[(&self.cells[i + 1], &left[0]), (&self.cells[r], &right[0])],
+            c.com,
+        );
+    }
+
     /// Mass, centre of mass, `b_max`, softening and moments, bottom-up.
     fn compute_moments(&mut self) {
         // Buckets from their particles, in parallel (independent).
@@ -282,6 +325,17 @@ pub fn combine_children(children: &[&Cell], bounds: &Cell) -> ([f64; 3], Moments
         moments,
         through_children.min(corner2.sqrt()) * B_MAX_ROUND_UP,
     )
+}
+
+/// The order-5 and order-6 moments about `com` of a cell made of
+/// `children` (each a cell and its own high moments).
+pub fn combine_high(children: &[(&Cell, &HighMoments)], com: [f64; 3]) -> HighMoments {
+    let mut out = HighMoments::ZERO;
+    for (c, h) in children {
+        let d = [c.com[0] - com[0], c.com[1] - com[1], c.com[2] - com[2]];
+        out.add(&c.moments.shift_high_to(h, d));
+    }
+    out
 }
 
 #[inline]

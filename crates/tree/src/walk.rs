@@ -57,14 +57,25 @@
 //!   while the Ewald part contributes 1e-8. With the rule: 1.24e-3 and
 //!   1.1e-3, for 40 percent more flops on lambs.
 //!
+//! # Orders 5 and 6
+//!
+//! At `order` 5 or 6 every accepted cell also carries its order-5 and
+//! order-6 moments ([`HighSources`], built only then), and accepted cells
+//! of up to [`SMALL_CELL_HIGH`] particles are summed as pairs. The
+//! opening criterion is the same. Order 6 removes the term that dominates
+//! the error on nearly uniform particles: a uniform cell's even moments
+//! are its block shape's, and 6 is the first even order the hexadecapole
+//! leaves out (uniform periodic box at theta 0.7: RMS 7.2e-3 at order 4,
+//! 1.5e-3 at order 6, for 2.3-2.7 times the time; docs/gravity.md).
+//!
 //! # Determinism
 //!
 //! Each target's sum runs over its lists in the order the (deterministic)
 //! traversal built them, so the result does not depend on how rayon
 //! schedules buckets: the bits are the same for any thread count.
 
-use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children};
-use crate::moments::{Moments, m2p_order};
+use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children, combine_high};
+use crate::moments::{HighMoments, Moments, m2p_high_terms, m2p_order};
 use crate::softening::{p2p_select, pair_eps};
 use benzine_mdl::{Mdl, Rank, ReadCache};
 use rayon::prelude::*;
@@ -114,6 +125,39 @@ impl TopTree {
             .map(|v| v.first().copied())
             .collect();
         TopTree::build(&roots)
+    }
+
+    /// The order-5 and order-6 moments of every top cell (indexed as
+    /// [`TopTree::cells`]), from each rank's root cell's (`roots[r]`, `None`
+    /// for a rank with no particles), combined as the top tree combines
+    /// the roots. Every rank computes the same bits.
+    pub fn high_moments(&self, roots: &[Option<HighMoments>]) -> Vec<HighMoments> {
+        let mut out = vec![HighMoments::ZERO; self.cells.len()];
+        for i in (0..self.cells.len()).rev() {
+            let c = &self.cells[i];
+            out[i] = if c.is_leaf() {
+                roots[self.rank[i] as usize].unwrap_or_default()
+            } else {
+                let r = c.right as usize;
+                combine_high(
+                    &[(&self.cells[i + 1], &out[i + 1]), (&self.cells[r], &out[r])],
+                    c.com,
+                )
+            };
+        }
+        out
+    }
+
+    /// [`TopTree::high_moments`] from every rank's local tree's high
+    /// moments (`local`, indexed as its cells). Collective.
+    pub fn gather_high<M: Mdl>(&self, mdl: &M, local: &[HighMoments]) -> Vec<HighMoments> {
+        let root: Vec<HighMoments> = local.first().copied().into_iter().collect();
+        let roots: Vec<Option<HighMoments>> = mdl
+            .all_gather(&root)
+            .into_iter()
+            .map(|v| v.first().copied())
+            .collect();
+        self.high_moments(&roots)
     }
 
     /// The top tree over `roots` (rank r's local root cell, `None` for a rank
@@ -189,12 +233,25 @@ impl TopTree {
     }
 }
 
+/// Where a walk beyond hexadecapole order reads the cells' order-5 and
+/// order-6 moments (indexed as the cells they belong to).
+#[derive(Clone, Copy)]
+pub struct HighSources<'a> {
+    /// This rank's tree's ([`Tree::high_moments`]).
+    pub local: &'a [HighMoments],
+    /// The top tree's ([`TopTree::high_moments`]).
+    pub top: &'a [HighMoments],
+    /// Other ranks' (`None` on one rank).
+    pub remote: Option<&'a dyn ReadCache<HighMoments>>,
+}
+
 /// Options of one walk.
 #[derive(Clone, Copy, Debug)]
 pub struct WalkParams {
     /// Opening angle theta.
     pub theta: f64,
-    /// Multipole order, 1 (monopole) to 4 (hexadecapole).
+    /// Multipole order, 1 (monopole) to 6; orders 5 and 6 need
+    /// [`WalkSources::high`].
     pub order: u8,
     /// Also find each target's largest `(m_i + m_j) / r_ij^3` over its
     /// particle–particle interactions (for GravStep).
@@ -263,6 +320,9 @@ pub struct WalkSources<'a> {
     /// replica cells count as big, see [`REPLICA_BIG_CELL`]); unused when
     /// `replicas` is empty.
     pub box_size: f64,
+    /// The cells' order-5 and order-6 moments, for a walk at order 5 or 6
+    /// (`None` otherwise).
+    pub high: Option<HighSources<'a>>,
 }
 
 /// A small direct-mapped memo of remote elements in front of the MDL read
@@ -328,6 +388,9 @@ struct Workspace {
     pp_far: Vec<Source>,
     pc_com: Vec<[f64; 3]>,
     pc_mom: Vec<Moments>,
+    /// Order-5 and order-6 moments of the accepted cells (at order 5 and
+    /// 6 only), parallel to `pc_mom`.
+    pc_high: Vec<HighMoments>,
 }
 
 /// Walk every bucket of `src.local` that holds a target (`active[k]` for
@@ -386,6 +449,15 @@ fn walk_bucket(
     ws.pp_far.clear();
     ws.pc_com.clear();
     ws.pc_mom.clear();
+    ws.pc_high.clear();
+    let high = if params.order > 4 {
+        Some(
+            src.high
+                .expect("a walk beyond order 4 without high moments"),
+        )
+    } else {
+        None
+    };
     let mut stats = WalkStats::default();
     // Where the bucket's own particles start in the pp list (self-pairs are
     // skipped there).
@@ -445,6 +517,16 @@ fn walk_bucket(
                 _ => {
                     ws.pc_com.push(com);
                     ws.pc_mom.push(c.moments);
+                    if let Some(h) = &high {
+                        ws.pc_high.push(match node {
+                            Node::Top(i) => h.top[i as usize],
+                            Node::Local(r, i) if r == me => h.local[i as usize],
+                            Node::Local(r, i) => h
+                                .remote
+                                .expect("remote high moments without a cache")
+                                .get(Rank(r as usize), i as usize),
+                        });
+                    }
                 }
             }
             continue;
@@ -513,7 +595,9 @@ fn walk_bucket(
             1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
             2 => eval_pc::<2>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
             3 => eval_pc::<3>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
-            _ => eval_pc::<4>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
+            4 => eval_pc::<4>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
+            5 => eval_pc_high::<5>(&t, &ws.pc_com, &ws.pc_mom, &ws.pc_high, &mut acc),
+            _ => eval_pc_high::<6>(&t, &ws.pc_com, &ws.pc_mom, &ws.pc_high, &mut acc),
         }
         for l in 0..n {
             let k = chunk + l;
@@ -544,14 +628,16 @@ fn walk_bucket(
 /// Accepted cells with at most this many particles are evaluated particle
 /// by particle: at order 1 to 3 where the pairs cost less than the
 /// multipole (a softened pair costs about 45 flops), at order 4 up to
-/// [`SMALL_CELL_ORDER4`] for accuracy (see the module docs).
+/// [`SMALL_CELL_ORDER4`] for accuracy (see the module docs), at orders 5
+/// and 6 up to [`SMALL_CELL_HIGH`].
 #[inline]
 fn small_cell(order: u8) -> u32 {
     match order {
         1 => 1,
         2 => 2,
         3 => 3,
-        _ => SMALL_CELL_ORDER4,
+        4 => SMALL_CELL_ORDER4,
+        _ => SMALL_CELL_HIGH,
     }
 }
 
@@ -563,6 +649,15 @@ fn small_cell(order: u8) -> u32 {
 /// Measured on GASOLINE's lambs particles and the 65,536-particle Plummer
 /// sphere at theta 0.7 (0.29 s -> 0.31 s, within the machine's noise).
 pub const SMALL_CELL_ORDER4: u32 = 8;
+
+/// The largest accepted cell evaluated as particle–particle interactions
+/// at orders 5 and 6, where one multipole costs 400 to 700 flops. Measured
+/// on 10^5 uniform periodic particles at theta 0.7, order 6: 16 takes the
+/// same time as 8 (310 pp + 306 pc per particle become 538 pp + 287 pc)
+/// and cuts the RMS error of the uniform and clustered test boxes by 10
+/// to 20 percent (1.63e-3 -> 1.46e-3, 1.86e-4 -> 1.57e-4); 32 is 3 percent
+/// slower.
+pub const SMALL_CELL_HIGH: u32 = 16;
 
 /// Append the particles of cell `c` of rank `r` to `pp`, shifted by the
 /// replica offset if there is one.
@@ -694,6 +789,40 @@ fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], acc: &
             acc.pc_x[l] += a[0];
             acc.pc_y[l] += a[1];
             acc.pc_z[l] += a[2];
+        }
+    }
+}
+
+/// [`eval_pc`] at order 5 or 6, with the cells' high moments: orders up
+/// to 4 lane by lane as there, then the high terms for all lanes at once
+/// ([`m2p_high_terms`]), each cell's in that order.
+#[inline(never)]
+fn eval_pc_high<const ORDER: u8>(
+    t: &Lanes,
+    com: &[[f64; 3]],
+    mom: &[Moments],
+    high: &[HighMoments],
+    acc: &mut Accumulators,
+) {
+    for ((c, m), h) in com.iter().zip(mom).zip(high) {
+        let mut r = [[0.0; LANES]; 3];
+        let mut phi = [0.0; LANES];
+        let mut a = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let rl = [t.x[l] - c[0], t.y[l] - c[1], t.z[l] - c[2]];
+            let (p, al) = m2p_order::<4>(rl, m);
+            for k in 0..3 {
+                r[k][l] = rl[k];
+                a[k][l] = al[k];
+            }
+            phi[l] = p;
+        }
+        m2p_high_terms::<ORDER, LANES>(&r, h, &mut phi, &mut a);
+        for l in 0..LANES {
+            acc.pc_phi[l] += phi[l];
+            acc.pc_x[l] += a[0][l];
+            acc.pc_y[l] += a[1][l];
+            acc.pc_z[l] += a[2][l];
         }
     }
 }
