@@ -132,7 +132,9 @@ def gravity(
         Opening angle, 0 < theta <= 1.5 (GASOLINE's default 0.7).
     order : int
         Multipole order: 1 monopole, 2 quadrupole, 3 octupole, 4
-        hexadecapole.
+        hexadecapole (GASOLINE's, the default), 5 and 6 beyond it (order 6
+        takes 2-3 times order 4's time and removes the error term that
+        dominates in nearly uniform particle sets).
     box : float or None
         Side ``L`` of a periodic cube, code length in the positions' frame
         (comoving in cosmology); None (default) for vacuum boundaries.

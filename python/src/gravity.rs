@@ -69,12 +69,7 @@ fn options(
 ) -> PyResult<GravityOptions> {
     let opts = GravityOptions {
         theta,
-        order: int_option(
-            py,
-            "order",
-            order,
-            "the multipole order must be 1, 2, 3 or 4",
-        )?,
+        order: int_option(py, "order", order, "the multipole order must be 1 to 6")?,
         g,
         n_bucket: int_option(
             py,

@@ -22,7 +22,7 @@ def rel_errors(acc: np.ndarray, ref: np.ndarray) -> np.ndarray:
 def test_tree_against_direct_sum_every_order(sphere, sphere_direct):
     acc_d, pot_d = sphere_direct
     last = math.inf
-    for order in (1, 2, 3, 4):
+    for order in (1, 2, 3, 4, 5, 6):
         acc, pot = benzine.gravity(sphere.pos, sphere.mass, sphere.eps, order=order)
         e = rel_errors(acc, acc_d)
         rms = float(np.sqrt(np.mean(e**2)))
@@ -30,14 +30,15 @@ def test_tree_against_direct_sum_every_order(sphere, sphere_direct):
         # shipped a quadrupole worse than its monopole).
         assert rms < last, f"order {order}: rms {rms} not below {last}"
         last = rms
-    # theta 0.7, hexadecapole, 2000 particles, eps 0.01, seed 0: measured
-    # rms 1.15e-3 (seeds 0-5: 1.04e-3 to 1.19e-3), max 1.9e-2, potential
-    # max relative error 3.4e-4. The bounds leave ~20 percent for platform
-    # round-off; the issue asks rms < 3e-3.
-    pot_err = float(np.max(np.abs((pot - pot_d) / pot_d)))
-    assert rms < 1.4e-3, rms
-    assert float(e.max()) < 2.3e-2, e.max()
-    assert pot_err < 4.0e-4, pot_err
+        if order == 4:
+            # theta 0.7, hexadecapole, 2000 particles, eps 0.01, seed 0:
+            # measured rms 1.15e-3 (seeds 0-5: 1.04e-3 to 1.19e-3), max
+            # 1.9e-2, potential max relative error 3.4e-4. The bounds leave
+            # ~20 percent for platform round-off; the issue asks rms < 3e-3.
+            pot_err = float(np.max(np.abs((pot - pot_d) / pot_d)))
+            assert rms < 1.4e-3, rms
+            assert float(e.max()) < 2.3e-2, e.max()
+            assert pot_err < 4.0e-4, pot_err
 
 
 def test_direct_sum_by_hand_with_pairwise_softening():
@@ -233,7 +234,7 @@ def test_bad_scalar_softening(sphere):
         ("theta", 1.6, "option theta = 1.6 is out of range"),
         ("theta", "0.5", "option theta = '0.5' must be a real number"),
         ("order", 0, "option order = 0 is out of range"),
-        ("order", 5, "option order = 5 is out of range"),
+        ("order", 7, "option order = 7 is out of range"),
         ("order", 300, "option order = 300 is out of range"),
         ("order", 2.0, "option order = 2.0 must be an integer"),
         ("G", 0.0, "option G = 0 is out of range"),

@@ -58,7 +58,8 @@ pub enum Command {
         /// Opening angle theta.
         #[arg(long, default_value_t = 0.7)]
         theta: f64,
-        /// Multipole order, 1 (monopole) to 4 (hexadecapole).
+        /// Multipole order, 1 (monopole) to 6; 4 (hexadecapole) is
+        /// GASOLINE's and the default.
         #[arg(long, default_value_t = 4)]
         order: u8,
         /// Softening for every particle (code length), replacing the file's.

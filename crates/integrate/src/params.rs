@@ -123,7 +123,8 @@ pub struct GravityParams {
     pub enabled: bool,
     /// Opening angle; GASOLINE `dTheta`.
     pub theta: f64,
-    /// Multipole order 1..4; GASOLINE `iOrder`.
+    /// Multipole order 1..=6 (4 hexadecapole, the default); GASOLINE
+    /// `iOrder` (which stops at 4).
     pub order: u8,
     /// Softening eps for every particle when set (code length, comoving in
     /// cosmological runs); otherwise the input file's; GASOLINE `dSoft`.
@@ -978,14 +979,16 @@ static META: &[ParamMeta] = &[
         name: "order",
         unit: "multipole order",
         gasoline: Some("iOrder"),
-        gasoline_note: Some("same numbering: 1 monopole, 2 quadrupole, 3 octupole, 4 hexadecapole"),
+        gasoline_note: Some(
+            "same numbering: 1 monopole, 2 quadrupole, 3 octupole, 4 hexadecapole; 5 and 6 are benzine's (GASOLINE stops at 4)",
+        ),
         gasoline_default: None,
-        description: "multipole expansion order of the cells (4 = hexadecapole)",
+        description: "multipole expansion order of the cells (4 = hexadecapole; 6 costs 2-3 times the time)",
         kind: Kind::Uint {
             get: |p| u64::from(p.gravity.order),
             set: |p, v| p.gravity.order = v as u8,
             min: 1,
-            max: 4,
+            max: 6,
         },
     },
     ParamMeta {
@@ -2516,8 +2519,8 @@ mod tests {
             ("gravity", "theta", "2.0", "a number in (0, 1.5]"),
             ("gravity", "theta", "0.0", "a number in (0, 1.5]"),
             ("gravity", "theta", "nan", "a number in (0, 1.5]"),
-            ("gravity", "order", "5", "an integer from 1 to 4"),
-            ("gravity", "order", "0", "an integer from 1 to 4"),
+            ("gravity", "order", "7", "an integer from 1 to 6"),
+            ("gravity", "order", "0", "an integer from 1 to 6"),
             ("run", "max_rung", "31", "an integer from 0 to 30"),
             ("run", "eta", "-1.0", "a finite number > 0"),
             ("run", "dt", "0.0", "a finite number > 0"),
