@@ -119,6 +119,8 @@ cases_forces=()
 if [ -f "$ref/lambs.00200_subsamp_30K" ]; then
   cases_forces+=("np|")
   cases_forces+=("periodic|--periodic 1")
+  # Order 6 reads other ranks' order-5/6 moments through their own cache.
+  cases_forces+=("periodic6|--periodic 1 --order 6")
 else
   echo "mpi-tests: reference data $ref not found: GASOLINE force parity skipped"
 fi

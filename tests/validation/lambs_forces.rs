@@ -69,7 +69,11 @@ fn lambs_errors_fall_with_order_and_theta() {
     let o1 = run(&l, 0.7, 1).0.0;
     let o2 = run(&l, 0.7, 2).0.0;
     let o4 = run(&l, 0.7, 4).0.0;
-    assert!(o1 > o2 && o2 > o4, "orders 1, 2, 4: {o1} {o2} {o4}");
+    let o6 = run(&l, 0.7, 6).0.0;
+    assert!(
+        o1 > o2 && o2 > o4 && o4 > o6,
+        "orders 1, 2, 4, 6: {o1} {o2} {o4} {o6}"
+    );
     let t10 = run(&l, 1.0, 4).0.0;
     let t05 = run(&l, 0.5, 4).0.0;
     assert!(

@@ -123,9 +123,20 @@ fn gasoline_style_correction(
 }
 
 fn periodic_gravity(pos: &[[f64; 3]], mass: &[f64], l: f64, theta: f64) -> GravityResult {
+    periodic_gravity_order(pos, mass, l, theta, 4)
+}
+
+fn periodic_gravity_order(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    l: f64,
+    theta: f64,
+    order: u8,
+) -> GravityResult {
     let eps = vec![0.0; pos.len()];
     let opts = GravityOptions {
         theta,
+        order,
         periodic: Some(l),
         ..GravityOptions::default()
     };
@@ -290,8 +301,13 @@ fn lambs_root_expansion_is_not_the_lambs_error() {
 
 /// A 16^3 lattice through the full path: the correction is exact here,
 /// so what remains is the walk's own truncation error, which on a lattice
-/// does not cancel between neighbouring cells: the bound of 1e-3
-/// G m / d^2 holds from theta 0.3 and NOT at theta 0.7 (measured 0.123).
+/// does not cancel between neighbouring cells. The bound of 1e-3
+/// G m / d^2 holds at order 4 from theta 0.3 (measured 3.5e-4; theta 0.4
+/// gives 3.3e-3, 0.5 1.5e-2) and at order 6 from theta 0.4 (5.2e-4; 0.5
+/// gives 2.8e-3). At theta 0.7 it does NOT hold: 0.123 at order 4, 0.027 at
+/// order 6. The cells of a lattice are uniform blocks, whose truncation
+/// error is the block shape's own (order-6 and higher) moments, largest for
+/// the small blocks nearest each particle.
 #[test]
 fn uniform_lattice_feels_no_force() {
     let n = 16;
@@ -299,11 +315,14 @@ fn uniform_lattice_feels_no_force() {
     let d = l / n as f64;
     let m = 0.5 / (n * n * n) as f64;
     let pull = m / (d * d);
-    // (offset, theta, bound on |a| / (G m / d^2), on |phi - phi_0| / phi_0)
-    for (offset, theta, bound, pot_bound) in [
-        (0.5, 0.3, 1e-3, 1e-3),
-        (0.13, 0.3, 1e-3, 1e-3),
-        (0.5, 0.7, 0.14, 0.065),
+    // (offset, theta, order, bound on |a| / (G m / d^2), on |phi - phi_0| /
+    // phi_0)
+    for (offset, theta, order, bound, pot_bound) in [
+        (0.5, 0.3, 4, 1e-3, 1e-3),
+        (0.13, 0.3, 4, 1e-3, 1e-3),
+        (0.5, 0.4, 6, 1e-3, 1e-3),
+        (0.5, 0.7, 4, 0.14, 0.065),
+        (0.5, 0.7, 6, 0.032, 0.016),
     ] {
         let mut pos = Vec::new();
         for i in 0..n {
@@ -313,16 +332,20 @@ fn uniform_lattice_feels_no_force() {
                 }
             }
         }
-        let r = periodic_gravity(&pos, &vec![m; pos.len()], l, theta);
+        let r = periodic_gravity_order(&pos, &vec![m; pos.len()], l, theta, order);
         let worst = r.acc.iter().map(|a| norm(*a)).fold(0.0, f64::max) / pull;
-        eprintln!("lattice offset {offset} theta {theta}: max |a| {worst:.3e} G m / d^2");
-        // Measured 3.5e-4 at theta 0.3 (both offsets), 0.123 at theta 0.7.
+        eprintln!(
+            "lattice offset {offset} theta {theta} order {order}: max |a| {worst:.3e} G m / d^2"
+        );
+        // Measured 3.5e-4 at theta 0.3 (both offsets), 5.2e-4 at theta 0.4
+        // order 6; 0.123 and 0.027 at theta 0.7, orders 4 and 6 (guards).
         assert!(worst < bound, "offset {offset} theta {theta}: {worst}");
         // Every particle has the lattice's Madelung potential,
         // -zeta m (1/d - 1/L), to the tree's accuracy: a small residual of
         // the replica block's gross potential (~2000 times larger), so the
         // relative error is that of the gross potential times 2000:
-        // measured 1.7e-4 at theta 0.3, 0.054 at theta 0.7.
+        // measured 1.7e-4 at theta 0.3, 3.6e-4 at theta 0.4 order 6, 0.054
+        // and 0.013 at theta 0.7 orders 4 and 6.
         let want = 2.837_297_479 * m * (1.0 / d - 1.0 / l);
         let dp = r.pot.iter().map(|p| (p - want).abs()).fold(0.0, f64::max) / want;
         eprintln!("  potential: max relative error {dp:.2e}");
@@ -388,26 +411,38 @@ fn random_and_clustered_boxes_against_ewald_direct() {
     for clustered in [false, true] {
         let (pos, mass) = test_box(10_000, l, clustered);
         let (acc, pot) = ewald_direct(&pos, &mass, l);
-        // The bound is rms <= 3e-3 at theta 0.7. Clustered: met,
-        // measured 8.2e-4 to 1.14e-3 (3.9e-3 before big replica cells were
-        // opened further). Uniform: NOT met, measured 7.1-7.3e-3 (1.8e-2 before):
-        // a uniform box's periodic forces are small residuals of large
-        // cancelling pulls, and the walk's truncation error on them is
-        // spread over cells of all sizes in the box itself; the bound
-        // below guards the measured value. From theta 0.5 the issue's
-        // bound holds for both: measured 1.4-1.5e-3 uniform, 2.0-2.7e-4
-        // clustered.
-        for (theta, bound) in [(0.7, if clustered { 3e-3 } else { 1e-2 }), (0.5, 3e-3)] {
+        // The bound is rms <= 3e-3 at theta 0.7.
+        // - Clustered, order 4: met, measured 8.2e-4 to 1.14e-3 (3.9e-3
+        //   before big replica cells were opened further).
+        // - Uniform, order 4: NOT met, measured 7.1-7.3e-3 (1.8e-2 before);
+        //   the bound guards the measured value. A uniform box's periodic
+        //   forces are small residuals of large cancelling pulls; the
+        //   walk's truncation error on them is the cells' order-5 and,
+        //   mostly, order-6 moments (a nearly uniform cell's even moments
+        //   are those of its block shape, not noise): adding both terms of
+        //   every accepted cell takes it to 1.9e-3, order 5 alone to
+        //   5.3e-3 (a scratch diagnostic; docs/gravity.md).
+        // - Order 6 at theta 0.7 meets it for both: measured 1.44-1.51e-3
+        //   uniform, 1.36-1.65e-4 clustered, shifted against unshifted
+        //   1.8e-3 and 2.2e-4, at 2.3-2.7 times order 4's time.
+        // - Theta 0.5 at order 4 meets it too: 1.43-1.51e-3 uniform,
+        //   2.0-2.7e-4 clustered, at 1.4-1.7 times the time (the example
+        //   order_cost runs the three in alternation).
+        for (theta, order, bound) in [
+            (0.7, 4, if clustered { 3e-3 } else { 1e-2 }),
+            (0.7, 6, 3e-3),
+            (0.5, 4, 3e-3),
+        ] {
             let mut first: Option<Vec<[f64; 3]>> = None;
             // (A shift by whole bins of the frame histogram reproduces the
             // unshifted bits to 1e-13: the frame moves with the particles.)
             for shift in [[0.0; 3], [1.234, -0.77, 2.05], [1.5037, 0.4, 2.9]] {
                 let p = shifted(&pos, shift, l);
-                let r = periodic_gravity(&p, &mass, l, theta);
+                let r = periodic_gravity_order(&p, &mass, l, theta, order);
                 let (ra, p99, max) = summary(&relative_errors(&r.acc, &acc));
                 let (prms, pmax, pmean) = pot_errors(&r.pot, &pot);
                 let mut line = format!(
-                    "{} theta {theta} shift {shift:?}: acc rms {ra:.3e} p99 {p99:.3e} max {max:.3e}; pot rms {prms:.2e} max {pmax:.2e} mean {pmean:.1e}",
+                    "{} theta {theta} order {order} shift {shift:?}: acc rms {ra:.3e} p99 {p99:.3e} max {max:.3e}; pot rms {prms:.2e} max {pmax:.2e} mean {pmean:.1e}",
                     if clustered { "clustered" } else { "uniform" }
                 );
                 match &first {

@@ -77,21 +77,22 @@ fn forces_do_not_depend_on_the_thread_count() {
 /// Decompose `all` over `ranks` threads-backend ranks and compute forces;
 /// returns (id, acc, pot) of every particle, sorted by id.
 fn forces_on_ranks(all: &Particles, ranks: usize) -> Vec<(u64, [f64; 3], f64)> {
+    forces_on_ranks_with(all, ranks, &GravityOptions::default())
+}
+
+/// [`forces_on_ranks`] with the given options.
+fn forces_on_ranks_with(
+    all: &Particles,
+    ranks: usize,
+    opts: &GravityOptions,
+) -> Vec<(u64, [f64; 3], f64)> {
     let per_rank = ThreadsMdl::run(ranks, |mdl| {
         let mut mine = Particles::new();
         for i in (mdl.rank().0..all.len()).step_by(mdl.size()) {
             mine.push_record(&all.record(i));
         }
         decompose(mdl, &mut mine, &OrbOptions::default()).unwrap();
-        let r = gravity_collective(
-            mdl,
-            &mine.pos,
-            &mine.mass,
-            &mine.eps,
-            None,
-            &GravityOptions::default(),
-        )
-        .unwrap();
+        let r = gravity_collective(mdl, &mine.pos, &mine.mass, &mine.eps, None, opts).unwrap();
         // Cross-rank reads really happened when there is more than one rank.
         let reads = mdl.sum_u64(r.cache.requests);
         assert!(mdl.size() == 1 || reads > 0);
@@ -102,6 +103,34 @@ fn forces_on_ranks(all: &Particles, ranks: usize) -> Vec<(u64, [f64; 3], f64)> {
     let mut out: Vec<_> = per_rank.into_iter().flatten().collect();
     out.sort_by_key(|x| x.0);
     out
+}
+
+/// Order 6 on 1 and 3 ranks: the order-5/6 moments of other ranks' cells
+/// come through their own read cache, and the top tree's are combined from
+/// every rank's root. Both must meet order 6's accuracy against direct
+/// summation (a missing or misplaced high moment would leave order 4's).
+#[test]
+fn ranks_agree_at_order_6() {
+    let all = plummer(20_000, 1.0, 1.0, 0.01, 17);
+    let rows = sample(all.len(), 10);
+    let (acc_d, _) = direct_gravity_rows(&rows, &all.pos, &all.mass, &all.eps, 1.0);
+    let opts = GravityOptions {
+        order: 6,
+        ..GravityOptions::default()
+    };
+    for ranks in [1, 3] {
+        for (order, o) in [(4, GravityOptions::default()), (6, opts)] {
+            let f = forces_on_ranks_with(&all, ranks, &o);
+            let at: Vec<[f64; 3]> = rows.iter().map(|&i| f[i].1).collect();
+            let (rms, p99, _) = summary(&relative_errors(&at, &acc_d));
+            eprintln!("order {order}, {ranks} ranks: rms vs direct {rms:.3e}, p99 {p99:.3e}");
+            // Measured: order 4 3.1e-4 on 1 and 3 ranks, order 6 5.5e-5 and
+            // 4.8e-5. The bound, twice order 6's, is well below order 4's.
+            if order == 6 {
+                assert!(rms < 1.1e-4, "order 6 on {ranks} ranks: rms {rms}");
+            }
+        }
+    }
 }
 
 #[test]

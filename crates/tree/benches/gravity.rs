@@ -1,10 +1,12 @@
 //! Criterion benches of tree build and the gravity walk (Plummer and
 //! uniform, N = 10^5 and 10^6), the 65,536-particle Plummer step,
-//! and a periodic force calculation at N = 10^6 beside its Ewald part
-//! alone (the periodic group).
+//! a periodic force calculation at N = 10^6 beside its Ewald part alone
+//! (the periodic group), and what accuracy costs on a uniform periodic
+//! box: theta 0.7 at orders 4 and 6 against theta 0.5 at order 4 (the
+//! orders group; the example `order_cost` runs the same in alternation).
 //!
 //! `cargo bench -p benzine-tree --bench gravity -- --quick`
-//! (`-- periodic` for the periodic group only).
+//! (`-- periodic` or `-- orders` for one group only).
 
 use benzine_particles::Particles;
 use benzine_particles::plummer::{plummer, uniform_cube};
@@ -85,5 +87,28 @@ fn bench_periodic(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench, bench_periodic);
+/// 2 x 10^5 uniform particles in a periodic unit box at theta 0.7, orders
+/// 4 and 6, and theta 0.5, order 4: the two ways to the same accuracy
+/// (RMS 1.5e-3 on the uniform test box, against 7.2e-3 at theta 0.7,
+/// order 4; docs/gravity.md).
+fn bench_orders(c: &mut Criterion) {
+    let mut group = c.benchmark_group("orders");
+    group.sample_size(10);
+    let p = uniform_cube(200_000, 1.0, 0.0, 1.0, 0.0, 1);
+    let eps = vec![0.0; p.len()];
+    for (theta, order) in [(0.7, 4), (0.7, 6), (0.5, 4)] {
+        let opts = GravityOptions {
+            theta,
+            order,
+            periodic: Some(1.0),
+            ..GravityOptions::default()
+        };
+        group.bench_function(format!("uniform_2e5/theta{theta}_order{order}"), |b| {
+            b.iter(|| black_box(gravity(&p.pos, &p.mass, &eps, &opts).unwrap()))
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_periodic, bench_orders);
 criterion_main!(benches);
