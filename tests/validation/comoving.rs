@@ -268,3 +268,48 @@ fn uniform_lattice_stays_put_in_a_periodic_eds_box() {
         assert!(moved < 1e-4 * 0.125, "lattice moved by {moved:e}");
     }
 }
+
+/// GASOLINE's `dTheta2` / `daSwitchTheta`: a comoving run uses `theta`
+/// while a < `a_switch_theta` and `theta2` from then on. A run that
+/// switches from 0.4 to 0.9 at a = 0.25 is bit for bit a run at 0.4
+/// throughout up to the first force calculation at a >= 0.25, and differs
+/// from it there (a looser opening angle gives other forces).
+#[test]
+fn theta_switches_to_theta2_at_a_switch_theta() {
+    let mut p = plummer(400, 0.01, 0.1, 0.005, 5);
+    for v in &mut p.vel {
+        *v = [0.0; 3];
+    }
+    let run = |theta2: Option<f64>| {
+        let mut params = comoving_params(1.0, 16);
+        params.gravity.theta = 0.4;
+        params.gravity.theta2 = theta2;
+        params.gravity.a_switch_theta = 0.25;
+        let mdl = ThreadsMdl::single();
+        let mut sim = Simulation::new_at(params, p.clone(), Start::Expansion(0.1)).unwrap();
+        sim.start(&mdl).unwrap();
+        let mut states = Vec::new();
+        for _ in 0..16 {
+            let r = sim.step(&mdl).unwrap();
+            // The step's closing forces are computed at its end, at r.a.
+            states.push((r.a, sim.particles().vel.clone()));
+        }
+        states
+    };
+    let switched = run(Some(0.9));
+    let plain = run(None);
+    let mut before = 0;
+    for ((a, v1), (_, v2)) in switched.iter().zip(&plain) {
+        if *a < 0.25 {
+            assert_eq!(v1, v2, "at a = {a}: theta2 used before a_switch_theta");
+            before += 1;
+        } else {
+            assert_ne!(v1, v2, "at a = {a}: theta2 not used after a_switch_theta");
+        }
+    }
+    // The run crosses the switch: steps on both sides.
+    assert!(
+        before > 0 && before < 16,
+        "{before} steps before the switch"
+    );
+}

@@ -123,6 +123,13 @@ pub struct GravityParams {
     pub enabled: bool,
     /// Opening angle; GASOLINE `dTheta`.
     pub theta: f64,
+    /// Opening angle from expansion factor [`GravityParams::a_switch_theta`]
+    /// on, in comoving runs (`None`: `theta` throughout); GASOLINE and
+    /// ChaNGa `dTheta2`.
+    pub theta2: Option<f64>,
+    /// Expansion factor at which a comoving run switches from `theta` to
+    /// `theta2`; GASOLINE `daSwitchTheta`.
+    pub a_switch_theta: f64,
     /// Multipole order 1..=6 (4 hexadecapole, the default); GASOLINE
     /// `iOrder` (which stops at 4).
     pub order: u8,
@@ -205,6 +212,8 @@ impl Default for Params {
             gravity: GravityParams {
                 enabled: true,
                 theta: 0.7,
+                theta2: None,
+                a_switch_theta: 1.0 / 3.0,
                 order: 4,
                 softening: None,
                 g: 1.0,
@@ -972,6 +981,41 @@ static META: &[ParamMeta] = &[
                 hi: 1.5,
                 hi_open: false,
             },
+        },
+    },
+    ParamMeta {
+        table: "gravity",
+        name: "theta2",
+        unit: "dimensionless",
+        gasoline: Some("dTheta2"),
+        gasoline_note: Some("GASOLINE's default is dTheta, as benzine's"),
+        gasoline_default: None,
+        description: "opening angle from a_switch_theta on (comoving runs); e.g. theta = 0.5 early, \
+                      where nearly uniform particles need it, and theta2 = 0.7 later",
+        kind: Kind::OptFloat {
+            get: |p| p.gravity.theta2,
+            set: |p, v| p.gravity.theta2 = v,
+            range: Range {
+                lo: 0.0,
+                lo_open: true,
+                hi: 1.5,
+                hi_open: false,
+            },
+            none: "theta throughout",
+        },
+    },
+    ParamMeta {
+        table: "gravity",
+        name: "a_switch_theta",
+        unit: "expansion factor",
+        gasoline: Some("daSwitchTheta"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "expansion factor at which a comoving run switches from theta to theta2",
+        kind: Kind::Float {
+            get: |p| p.gravity.a_switch_theta,
+            set: |p, v| p.gravity.a_switch_theta = v,
+            range: Range::above(0.0),
         },
     },
     ParamMeta {
@@ -2671,6 +2715,8 @@ mod tests {
         a.run.threads = 3;
         a.run.ranks = 4;
         a.gravity.theta = 1.0 / 3.0;
+        a.gravity.theta2 = Some(1.5);
+        a.gravity.a_switch_theta = 0.1 + 0.2;
         a.gravity.order = 1;
         a.gravity.softening = Some(0.0);
         a.gravity.g = 4.300917270e-6;
@@ -2996,13 +3042,13 @@ mod tests {
 
     #[test]
     fn ignored_gasoline_keys_are_listed_in_one_warning() {
-        let s = "dTheta2 = 0.7\nbVDetails = 2\nbDoDensity = 1\nbDoDensity2 = 0\n\
+        let s = "dSoftMax = 0.7\nbVDetails = 2\nbDoDensity = 1\nbDoDensity2 = 0\n\
                  bParaRead = 0\nbGeometric = 0\ndtheta = 0.5\n";
         let (p, w) = param_ok(s);
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(
             w[0].contains(
-                "not implemented by benzine: dTheta2 = 0.7 (line 1), \
+                "not implemented by benzine: dSoftMax = 0.7 (line 1), \
                  bDoDensity = 1 (line 3), bDoDensity2 = 0 (line 4), dtheta = 0.5 (line 7; \
                  did you mean dTheta? keys are case-sensitive)"
             ),
@@ -3137,6 +3183,10 @@ mod tests {
         let Some(dir) = reference_dir() else { return };
         let (p, w) = read_reference(&dir, "flatiron-tests/sod_shocktube/shocktube.param");
         assert_eq!(p.gravity.theta, 0.55);
+        // dTheta2 = 0.7 is read (it would apply from a = 1/3 on in a
+        // comoving run; this one is not).
+        assert_eq!(p.gravity.theta2, Some(0.7));
+        assert_eq!(p.gravity.a_switch_theta, 1.0 / 3.0);
         assert!(!p.gravity.enabled);
         // 30 x 2 x 2: not a cube, kept for SPH because gravity is off.
         assert_eq!(p.gravity.periodic, None);
@@ -3172,9 +3222,10 @@ mod tests {
         );
         assert!(input.is_file());
         assert_eq!(w.len(), 2, "{w:?}");
-        for k in ["dTheta2 = 0.7", "bViscosityLimiter = 1", "iGasModel = 0"] {
+        for k in ["bViscosityLimiter = 1", "iGasModel = 0"] {
             assert!(w[0].contains(k), "{k} not in {w:?}");
         }
+        assert!(!w[0].contains("dTheta2"), "{w:?}");
         for k in [
             "bParaRead",
             "bVDetails",

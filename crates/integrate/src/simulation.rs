@@ -140,6 +140,32 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
     })
 }
 
+/// The opening angle at expansion factor `a`: `gravity.theta2` from
+/// `gravity.a_switch_theta` on in comoving runs, `gravity.theta` before it
+/// and in physical runs (GASOLINE's and ChaNGa's `dTheta`, `dTheta2`,
+/// `daSwitchTheta`).
+///
+/// ```
+/// use benzine_integrate::params::Params;
+/// use benzine_integrate::simulation::theta_at;
+/// let mut p = Params::default();
+/// p.gravity.theta = 0.5;
+/// p.gravity.theta2 = Some(0.7);
+/// p.gravity.a_switch_theta = 0.25;
+/// assert_eq!(theta_at(&p, 0.1), 0.5); // physical run: theta throughout
+/// p.cosmology.comoving = true;
+/// assert_eq!((theta_at(&p, 0.1), theta_at(&p, 0.25)), (0.5, 0.7));
+/// p.gravity.theta2 = None;
+/// assert_eq!(theta_at(&p, 0.9), 0.5);
+/// ```
+pub fn theta_at(params: &Params, a: f64) -> f64 {
+    let g = &params.gravity;
+    match g.theta2 {
+        Some(t2) if params.cosmology.comoving && a >= g.a_switch_theta => t2,
+        _ => g.theta,
+    }
+}
+
 fn param_err(name: &'static str, value: impl ToString, reason: &str) -> IntegrateError {
     IntegrateError::Param {
         name,
@@ -535,7 +561,11 @@ impl<H: Hydro> Simulation<H> {
             self.refresh_rung_data = false;
             if self.params.run.grav_step && self.params.gravity.enabled {
                 let p = &self.particles;
-                let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, &self.gravity)?;
+                let opts = GravityOptions {
+                    theta: theta_at(&self.params, self.expansion()?),
+                    ..self.gravity
+                };
+                let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, &opts)?;
                 self.grav_r3 = r.min_r3_over_m;
             }
             if let Some(rho) = knn_density(mdl, &self.params, &self.gravity, &self.particles)? {
@@ -1025,7 +1055,11 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         let t0 = Instant::now();
         let p = &mut sim.particles;
         if sim.params.gravity.enabled {
-            let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, Some(&active), &sim.gravity)?;
+            let opts = GravityOptions {
+                theta: theta_at(&sim.params, a),
+                ..sim.gravity
+            };
+            let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, Some(&active), &opts)?;
             sim.grav_r3 = r.min_r3_over_m;
             sim.stats.cache.merge(&r.cache);
             for i in 0..p.len() {
