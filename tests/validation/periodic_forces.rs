@@ -306,8 +306,8 @@ fn lambs_root_expansion_is_not_the_lambs_error() {
 /// gives 3.3e-3, 0.5 1.5e-2) and at order 6 from theta 0.4 (5.2e-4; 0.5
 /// gives 2.8e-3). At theta 0.7 it does NOT hold: 0.123 at order 4, 0.027 at
 /// order 6. The cells of a lattice are uniform blocks, whose truncation
-/// error is the block shape's own (order-6 and higher) moments, largest for
-/// the small blocks nearest each particle.
+/// error is the block shapes' own (order-6 and higher) moments, largest
+/// for the small blocks nearest each particle.
 #[test]
 fn uniform_lattice_feels_no_force() {
     let n = 16;
@@ -418,10 +418,10 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         //   the bound guards the measured value. A uniform box's periodic
         //   forces are small residuals of large cancelling pulls; the
         //   walk's truncation error on them is the cells' order-5 and,
-        //   mostly, order-6 moments (a nearly uniform cell's even moments
-        //   are those of its block shape, not noise): adding both terms of
-        //   every accepted cell takes it to 1.9e-3, order 5 alone to
-        //   5.3e-3 (a scratch diagnostic; docs/gravity.md).
+        //   mostly, order-6 moments (the particles' Poisson noise, not the
+        //   cells' block shapes): adding both terms of every accepted cell
+        //   takes it to 1.9e-3, order 5 alone to 5.3e-3 (a scratch
+        //   diagnostic; docs/gravity.md).
         // - Order 6 at theta 0.7 meets it for both: measured 1.44-1.51e-3
         //   uniform, 1.36-1.65e-4 clustered, shifted against unshifted
         //   1.8e-3 and 2.2e-4, at 2.3-2.7 times order 4's time.

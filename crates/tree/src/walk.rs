@@ -63,10 +63,10 @@
 //! order-6 moments ([`HighSources`], built only then), and accepted cells
 //! of up to [`SMALL_CELL_HIGH`] particles are summed as pairs. The
 //! opening criterion is the same. Order 6 removes the term that dominates
-//! the error on nearly uniform particles: a uniform cell's even moments
-//! are its block shape's, and 6 is the first even order the hexadecapole
-//! leaves out (uniform periodic box at theta 0.7: RMS 7.2e-3 at order 4,
-//! 1.5e-3 at order 6, for 2.3-2.7 times the time; docs/gravity.md).
+//! the error on nearly uniform particles, whose forces are small residuals
+//! of large pulls (uniform periodic box at theta 0.7: RMS 7.2e-3 at order
+//! 4, 5.3e-3 with the order-5 term alone, 1.5e-3 at order 6, for 2.3-2.7
+//! times the time; docs/gravity.md).
 //!
 //! # Determinism
 //!
