@@ -133,7 +133,7 @@ def gravity(
     order : int
         Multipole order: 1 monopole, 2 quadrupole, 3 octupole, 4
         hexadecapole (GASOLINE's, the default), 5 and 6 beyond it (order 6
-        takes 2-3 times order 4's time and removes the error term that
+        takes about 3 times order 4's time and removes the error term that
         dominates in nearly uniform particle sets).
     box : float or None
         Side ``L`` of a periodic cube, code length in the positions' frame

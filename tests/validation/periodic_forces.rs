@@ -424,7 +424,7 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         //   diagnostic; docs/gravity.md).
         // - Order 6 at theta 0.7 meets it for both: measured 1.44-1.51e-3
         //   uniform, 1.36-1.65e-4 clustered, shifted against unshifted
-        //   1.8e-3 and 2.2e-4, at 2.3-2.7 times order 4's time.
+        //   1.8e-3 and 2.2e-4, at 2.3-3.2 times order 4's time.
         // - Theta 0.5 at order 4 meets it too: 1.43-1.51e-3 uniform,
         //   2.0-2.7e-4 clustered, at 1.4-1.7 times the time (the example
         //   order_cost runs the three in alternation).

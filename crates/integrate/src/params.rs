@@ -1027,7 +1027,7 @@ static META: &[ParamMeta] = &[
             "same numbering: 1 monopole, 2 quadrupole, 3 octupole, 4 hexadecapole; 5 and 6 are benzine's (GASOLINE stops at 4)",
         ),
         gasoline_default: None,
-        description: "multipole expansion order of the cells (4 = hexadecapole; 6 costs 2-3 times the time)",
+        description: "multipole expansion order of the cells (4 = hexadecapole; 6 costs about 3 times the time)",
         kind: Kind::Uint {
             get: |p| u64::from(p.gravity.order),
             set: |p, v| p.gravity.order = v as u8,

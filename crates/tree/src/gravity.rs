@@ -45,7 +45,7 @@ pub struct GravityOptions {
     pub theta: f64,
     /// Multipole order: 1 monopole, 2 quadrupole, 3 octupole, 4
     /// hexadecapole (default), 5 and 6 beyond (GASOLINE, PKDGRAV3 and
-    /// GADGET-4 stop at 4). Order 6 costs about twice order 4's time and
+    /// GADGET-4 stop at 4). Order 6 costs 2.3-3.2 times order 4's time and
     /// removes the error term that dominates in nearly uniform particle
     /// sets (see docs/gravity.md).
     pub order: u8,

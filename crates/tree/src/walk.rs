@@ -65,7 +65,7 @@
 //! opening criterion is the same. Order 6 removes the term that dominates
 //! the error on nearly uniform particles, whose forces are small residuals
 //! of large pulls (uniform periodic box at theta 0.7: RMS 7.2e-3 at order
-//! 4, 5.3e-3 with the order-5 term alone, 1.5e-3 at order 6, for 2.3-2.7
+//! 4, 5.3e-3 with the order-5 term alone, 1.5e-3 at order 6, for 2.3-2.8
 //! times the time; docs/gravity.md).
 //!
 //! # Determinism
