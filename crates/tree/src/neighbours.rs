@@ -69,9 +69,12 @@
 //! About `N log N`. Measured on a Plummer sphere with `n_smooth` 32 on two
 //! threads of this project's 2-core machine (`examples/neighbours.rs`):
 //! 0.25 s for 10^5 particles (0.19 s without the lists), 2.6 to 2.8 s
-//! for 10^6 (2.2 s without the lists), the tree build (0.3 to 0.45 s, most
-//! of it the multipole moments the search does not use) included. Memory: `16 n_smooth` bytes per particle for
-//! the lists when kept, plus the tree.
+//! for 10^6 (2.2 s without the lists), the tree build (0.25 s) included.
+//! The build's multipole moments, which the search does not use, are 0.01
+//! s of that at the search's bucket size of 24 (a geometry-only build was
+//! tried and measured: 2.01-2.12 s against 2.02-2.16 s, not kept).
+//! Memory: `16 n_smooth` bytes per particle for the lists when kept, plus
+//! the tree.
 //!
 //! # Example
 //!
