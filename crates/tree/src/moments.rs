@@ -544,7 +544,27 @@ fn shift_rank<const N: usize>(src: &[&[f64]; 7], p: &[[f64; 7]; 3], out: &mut [f
     remove_traces::<N>(out);
 }
 
-/// Multipole-to-particle at run-time order: the potential and acceleration
+/// Add order n's term to [`m2p_high`]'s sums: with `S = V_n · r`,
+/// `a += c_n D_n S`, `b += (2n+1) c_n D_n S`, `t += n c_n D_n V_n`; `coef` is
+/// `[c_n, 2n+1, n c_n]`.
+#[inline(always)]
+fn add_term(
+    coef: [f64; 3],
+    dn: f64,
+    v: [f64; 3],
+    r: [f64; 3],
+    (a, b, t): (&mut f64, &mut f64, &mut [f64; 3]),
+) {
+    let cs = coef[0] * dn * dot(v, r);
+    *a += cs;
+    *b += coef[1] * cs;
+    let k = coef[2] * dn;
+    for i in 0..3 {
+        t[i] += k * v[i];
+    }
+}
+
+/// Multipole-to-particle at run-time order/// Multipole-to-particle at run-time order: the potential and acceleration
 /// (G = 1) at offset `r = x_field - centre` from the moments `mom`.
 ///
 /// `order` 1 = monopole, 2 = + quadrupole, 3 = + octupole, 4 = +
@@ -742,24 +762,12 @@ pub fn m2p_high<const ORDER: u8>(
     if ORDER >= 3 {
         dn *= rinv2; // D_3
         let v = contract(&contract(&mom.q3, &UP2, r), &UP1, r);
-        let cs = 2.5 * dn * dot(v, r);
-        a += cs;
-        b += 7.0 * cs;
-        let k = 7.5 * dn;
-        for i in 0..3 {
-            t[i] += k * v[i];
-        }
+        add_term([2.5, 7.0, 7.5], dn, v, r, (&mut a, &mut b, &mut t));
     }
     if ORDER >= 4 {
         dn *= rinv2; // D_4
         let v = contract(&contract(&contract(&mom.q4, &UP3, r), &UP2, r), &UP1, r);
-        let cs = 4.375 * dn * dot(v, r);
-        a += cs;
-        b += 9.0 * cs;
-        let k = 17.5 * dn;
-        for i in 0..3 {
-            t[i] += k * v[i];
-        }
+        add_term([4.375, 9.0, 17.5], dn, v, r, (&mut a, &mut b, &mut t));
     }
     // c_5 = 9!!/5! = 63/8, c_6 = 11!!/6! = 231/16.
     if ORDER >= 5 {
@@ -769,13 +777,7 @@ pub fn m2p_high<const ORDER: u8>(
             &UP1,
             r,
         );
-        let cs = 7.875 * dn * dot(v, r);
-        a += cs;
-        b += 11.0 * cs;
-        let k = 39.375 * dn;
-        for i in 0..3 {
-            t[i] += k * v[i];
-        }
+        add_term([7.875, 11.0, 39.375], dn, v, r, (&mut a, &mut b, &mut t));
     }
     if ORDER >= 6 {
         dn *= rinv2; // D_6
@@ -788,17 +790,11 @@ pub fn m2p_high<const ORDER: u8>(
             &UP1,
             r,
         );
-        let cs = 14.4375 * dn * dot(v, r);
-        a += cs;
-        b += 13.0 * cs;
-        let k = 86.625 * dn;
-        for i in 0..3 {
-            t[i] += k * v[i];
-        }
+        add_term([14.4375, 13.0, 86.625], dn, v, r, (&mut a, &mut b, &mut t));
     }
     let f = b * rinv2;
     let acc = if ORDER == 1 {
-        r.map(|ri| -(f * ri))
+        [-(f * r[0]), -(f * r[1]), -(f * r[2])]
     } else {
         [t[0] - f * r[0], t[1] - f * r[1], t[2] - f * r[2]]
     };
