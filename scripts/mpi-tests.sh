@@ -121,6 +121,8 @@ if [ -f "$ref/lambs.00200_subsamp_30K" ]; then
   cases_forces+=("periodic|--periodic 1")
   # Order 6 reads other ranks' order-5/6 moments through their own cache.
   cases_forces+=("periodic6|--periodic 1 --order 6")
+  # The relative criterion: a first pass at theta, then the criterion.
+  cases_forces+=("relative|--theta 1.0 --rel-tol 0.001")
 else
   echo "mpi-tests: reference data $ref not found: GASOLINE force parity skipped"
 fi

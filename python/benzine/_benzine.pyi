@@ -37,6 +37,7 @@ def gravity(
     g: float,
     n_bucket: int,
     periodic: float | None,
+    rel_tol: float | None,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]: ...
 def direct_gravity(

@@ -75,6 +75,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    rel_tol: float | None = None,
     threads: int | None = None,
     return_stats: Literal[False] = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
@@ -91,6 +92,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    rel_tol: float | None = None,
     threads: int | None = None,
     return_stats: Literal[True],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], GravityStats]: ...
@@ -106,6 +108,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    rel_tol: float | None = None,
     threads: int | None = None,
     return_stats: bool = False,
 ) -> (
@@ -151,6 +154,15 @@ def gravity(
         Gravitational constant in code units.
     n_bucket : int
         Most particles in a leaf cell, 1 to 256.
+    rel_tol : float or None
+        GADGET's relative opening criterion (its ``ErrTolForceAcc``) on
+        top of ``theta``, which becomes the loosest opening allowed: a cell
+        is also opened unless its first neglected term is below
+        ``rel_tol`` times the particle's ``|a|``. Without previous
+        accelerations, as here, ``|a|`` comes from a first pass at
+        ``theta`` alone (so the call does two force calculations). None
+        (default): ``theta`` alone. E.g. ``theta=1.0, rel_tol=0.001`` gives
+        about 5 times theta 0.7's accuracy on a clustered halo.
     threads : int or None
         Threads of the computation; None (the default) uses every core
         (rayon's global pool, sized by ``RAYON_NUM_THREADS`` if set). A
@@ -206,6 +218,7 @@ def gravity(
         real("G", G),
         integer("n_bucket", n_bucket),
         periodic,
+        None if rel_tol is None else real("rel_tol", rel_tol),
         _threads(threads),
     )
     if not return_stats:

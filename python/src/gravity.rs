@@ -66,6 +66,7 @@ fn options(
     g: f64,
     n_bucket: i64,
     periodic: Option<f64>,
+    rel_tol: Option<f64>,
 ) -> PyResult<GravityOptions> {
     let opts = GravityOptions {
         theta,
@@ -78,6 +79,7 @@ fn options(
             "the bucket size must be between 1 and 256",
         )?,
         periodic,
+        rel_tol,
         // Replica layers and Ewald cut-offs at GASOLINE's defaults.
         ..GravityOptions::default()
     };
@@ -88,7 +90,7 @@ fn options(
 /// Tree gravity; returns `(acc, pot, stats)`. The Python wrapper
 /// `benzine.gravity` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, periodic, threads))]
+#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, periodic, rel_tol, threads))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn gravity<'py>(
     py: Python<'py>,
@@ -100,13 +102,14 @@ pub fn gravity<'py>(
     g: f64,
     n_bucket: i64,
     periodic: Option<f64>,
+    rel_tol: Option<f64>,
     threads: Option<i64>,
 ) -> PyResult<(
     Bound<'py, PyArray2<f64>>,
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyDict>,
 )> {
-    let opts = options(py, theta, order, g, n_bucket, periodic)?;
+    let opts = options(py, theta, order, g, n_bucket, periodic, rel_tol)?;
     let pos = rows3(py, "pos", &pos)?;
     let n = pos.len();
     let mass = values(py, "mass", n, &mass)?;

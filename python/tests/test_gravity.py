@@ -41,6 +41,22 @@ def test_tree_against_direct_sum_every_order(sphere, sphere_direct):
             assert pot_err < 4.0e-4, pot_err
 
 
+def test_relative_opening_criterion(sphere, sphere_direct):
+    acc_d, _ = sphere_direct
+    acc7, _ = benzine.gravity(sphere.pos, sphere.mass, sphere.eps)
+    acc, _, st = benzine.gravity(
+        sphere.pos, sphere.mass, sphere.eps, theta=1.0, rel_tol=0.001, return_stats=True
+    )
+    rms7 = float(np.sqrt(np.mean(rel_errors(acc7, acc_d) ** 2)))
+    rms = float(np.sqrt(np.mean(rel_errors(acc, acc_d) ** 2)))
+    # The same criterion as the Rust tests' (lambs: 5 times theta 0.7's
+    # accuracy): here it must at least halve theta 0.7's error.
+    assert rms < 0.5 * rms7, (rms, rms7)
+    assert st.pp + st.pc > 0
+    with pytest.raises(benzine.ParameterError, match="rel_tol"):
+        benzine.gravity(sphere.pos, sphere.mass, sphere.eps, rel_tol=-1.0)
+
+
 def test_direct_sum_by_hand_with_pairwise_softening():
     # Two particles 0.1 apart with softenings 0.2 and 0.4: the pair uses
     # eps = 0.3, u = r / eps = 1/3 < 1, the spline's inner branch.

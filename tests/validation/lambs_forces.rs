@@ -81,3 +81,54 @@ fn lambs_errors_fall_with_order_and_theta() {
         "theta 1.0, 0.7, 0.5: {t10} {o4} {t05}"
     );
 }
+
+/// GADGET's relative opening criterion on GASOLINE's lambs particles, its
+/// previous accelerations from a first pass at theta alone (as on a run's
+/// first step): far more accurate than theta 0.7 for the same number of
+/// interactions, and as accurate as theta 0.5 for fewer.
+#[test]
+fn lambs_relative_criterion_beats_theta_at_equal_cost() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let run_rel = |alpha: f64| {
+        let opts = GravityOptions {
+            theta: 1.0,
+            rel_tol: Some(alpha),
+            ..GravityOptions::default()
+        };
+        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+        let e = summary(&relative_errors(&r.acc, &l.acc));
+        let n = (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64;
+        eprintln!(
+            "lambs np relative alpha {alpha} (theta 1.0): rms {:.3e} p99 {:.3e} max {:.3e}; {n:.0} interactions/particle, {:.0} pc",
+            e.0,
+            e.1,
+            e.2,
+            r.stats.pc as f64 / r.stats.targets as f64
+        );
+        (e, n)
+    };
+    let interactions = |theta: f64| {
+        let opts = GravityOptions {
+            theta,
+            ..GravityOptions::default()
+        };
+        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+        (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64
+    };
+    let (e07, n07) = (run(&l, 0.7, 4).0, interactions(0.7));
+    let (e05, n05) = (run(&l, 0.5, 4).0, interactions(0.5));
+    let (e1, n1) = run_rel(0.001);
+    let (e2, n2) = run_rel(0.0005);
+    // Measured (prototype, previous |a| from theta 0.7): alpha 0.001 rms
+    // 1.8e-4 at 357 interactions per particle against theta 0.7's 9.0e-4
+    // at 347; alpha 0.0005 9.9e-5 at 423 against theta 0.5's 9.9e-5 at 671.
+    assert!(
+        e1.0 < e07.0 / 3.0 && n1 < 1.1 * n07,
+        "{e1:?} {n1} vs {e07:?} {n07}"
+    );
+    assert!(
+        e2.0 <= 1.05 * e05.0 && e2.2 < e05.2 && n2 < 0.75 * n05,
+        "{e2:?} {n2} vs {e05:?} {n05}"
+    );
+}

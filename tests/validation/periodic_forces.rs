@@ -123,21 +123,25 @@ fn gasoline_style_correction(
 }
 
 fn periodic_gravity(pos: &[[f64; 3]], mass: &[f64], l: f64, theta: f64) -> GravityResult {
-    periodic_gravity_order(pos, mass, l, theta, 4)
+    periodic_gravity_order(pos, mass, l, theta, 4, None)
 }
 
+/// Periodic forces at `order`, with the relative criterion at `rel_tol`
+/// when given (its accelerations from a first pass at theta).
 fn periodic_gravity_order(
     pos: &[[f64; 3]],
     mass: &[f64],
     l: f64,
     theta: f64,
     order: u8,
+    rel_tol: Option<f64>,
 ) -> GravityResult {
     let eps = vec![0.0; pos.len()];
     let opts = GravityOptions {
         theta,
         order,
         periodic: Some(l),
+        rel_tol,
         ..GravityOptions::default()
     };
     gravity(pos, mass, &eps, &opts).unwrap()
@@ -304,7 +308,10 @@ fn lambs_root_expansion_is_not_the_lambs_error() {
 /// does not cancel between neighbouring cells. The bound of 1e-3
 /// G m / d^2 holds at order 4 from theta 0.3 (measured 3.5e-4; theta 0.4
 /// gives 3.3e-3, 0.5 1.5e-2) and at order 6 from theta 0.4 (5.2e-4; 0.5
-/// gives 2.8e-3). At theta 0.7 it does NOT hold: 0.123 at order 4, 0.027 at
+/// gives 2.8e-3). At theta 0.7 it holds with GADGET's relative criterion
+/// on top (rel_tol 0.01: 2.3e-4, for 2152 pp + 1024 pc per particle
+/// against theta 0.3's 1519 + 693, the first pass's accelerations being
+/// the tree's error itself) and NOT without it: 0.123 at order 4, 0.027 at
 /// order 6. The cells of a lattice are uniform blocks, whose truncation
 /// error is the block shapes' own (order-6 and higher) moments, largest
 /// for the small blocks nearest each particle.
@@ -315,14 +322,15 @@ fn uniform_lattice_feels_no_force() {
     let d = l / n as f64;
     let m = 0.5 / (n * n * n) as f64;
     let pull = m / (d * d);
-    // (offset, theta, order, bound on |a| / (G m / d^2), on |phi - phi_0| /
-    // phi_0)
-    for (offset, theta, order, bound, pot_bound) in [
-        (0.5, 0.3, 4, 1e-3, 1e-3),
-        (0.13, 0.3, 4, 1e-3, 1e-3),
-        (0.5, 0.4, 6, 1e-3, 1e-3),
-        (0.5, 0.7, 4, 0.14, 0.065),
-        (0.5, 0.7, 6, 0.032, 0.016),
+    // (offset, theta, order, relative criterion, bound on |a| / (G m /
+    // d^2), on |phi - phi_0| / phi_0)
+    for (offset, theta, order, rel_tol, bound, pot_bound) in [
+        (0.5, 0.3, 4, None, 1e-3, 1e-3),
+        (0.13, 0.3, 4, None, 1e-3, 1e-3),
+        (0.5, 0.4, 6, None, 1e-3, 1e-3),
+        (0.5, 0.7, 4, Some(0.01), 1e-3, 1e-3),
+        (0.5, 0.7, 4, None, 0.14, 0.065),
+        (0.5, 0.7, 6, None, 0.032, 0.016),
     ] {
         let mut pos = Vec::new();
         for i in 0..n {
@@ -332,20 +340,25 @@ fn uniform_lattice_feels_no_force() {
                 }
             }
         }
-        let r = periodic_gravity_order(&pos, &vec![m; pos.len()], l, theta, order);
+        let r = periodic_gravity_order(&pos, &vec![m; pos.len()], l, theta, order, rel_tol);
         let worst = r.acc.iter().map(|a| norm(*a)).fold(0.0, f64::max) / pull;
         eprintln!(
-            "lattice offset {offset} theta {theta} order {order}: max |a| {worst:.3e} G m / d^2"
+            "lattice offset {offset} theta {theta} order {order} rel_tol {rel_tol:?}: max |a| {worst:.3e} G m / d^2; {:.0} pp + {:.0} pc per particle",
+            r.stats.pp as f64 / r.stats.targets as f64,
+            r.stats.pc as f64 / r.stats.targets as f64
         );
         // Measured 3.5e-4 at theta 0.3 (both offsets), 5.2e-4 at theta 0.4
-        // order 6; 0.123 and 0.027 at theta 0.7, orders 4 and 6 (guards).
+        // order 6, 2.3e-4 at theta 0.7 with the relative criterion at 0.01
+        // (1.3e-3 at 0.05); 0.123 and 0.027 at theta 0.7, orders 4 and 6
+        // (guards).
         assert!(worst < bound, "offset {offset} theta {theta}: {worst}");
         // Every particle has the lattice's Madelung potential,
         // -zeta m (1/d - 1/L), to the tree's accuracy: a small residual of
         // the replica block's gross potential (~2000 times larger), so the
         // relative error is that of the gross potential times 2000:
-        // measured 1.7e-4 at theta 0.3, 3.6e-4 at theta 0.4 order 6, 0.054
-        // and 0.013 at theta 0.7 orders 4 and 6.
+        // measured 1.7e-4 at theta 0.3, 3.6e-4 at theta 0.4 order 6, 1.6e-4
+        // at theta 0.7 with the relative criterion, 0.054 and 0.013 at
+        // theta 0.7 orders 4 and 6.
         let want = 2.837_297_479 * m * (1.0 / d - 1.0 / l);
         let dp = r.pot.iter().map(|p| (p - want).abs()).fold(0.0, f64::max) / want;
         eprintln!("  potential: max relative error {dp:.2e}");
@@ -425,24 +438,29 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         // - Order 6 at theta 0.7 meets it for both: measured 1.44-1.51e-3
         //   uniform, 1.36-1.65e-4 clustered, shifted against unshifted
         //   1.8e-3 and 2.2e-4, at 2.3-3.2 times order 4's time.
+        // - So does theta 0.7 at order 4 with GADGET's relative criterion
+        //   at 0.01 on top: measured below; on the unshifted boxes 1.73e-3
+        //   uniform (467 pp + 444 pc per particle against theta 0.7's 297
+        //   + 259) and 6.4e-4 clustered (584 + 354 against 578 + 344).
         // - Theta 0.5 at order 4 meets it too: 1.43-1.51e-3 uniform,
         //   2.0-2.7e-4 clustered, at 1.4-1.7 times the time (the example
         //   order_cost runs the three in alternation).
-        for (theta, order, bound) in [
-            (0.7, 4, if clustered { 3e-3 } else { 1e-2 }),
-            (0.7, 6, 3e-3),
-            (0.5, 4, 3e-3),
+        for (theta, order, rel_tol, bound) in [
+            (0.7, 4, None, if clustered { 3e-3 } else { 1e-2 }),
+            (0.7, 6, None, 3e-3),
+            (0.5, 4, None, 3e-3),
+            (0.7, 4, Some(0.01), 3e-3),
         ] {
             let mut first: Option<Vec<[f64; 3]>> = None;
             // (A shift by whole bins of the frame histogram reproduces the
             // unshifted bits to 1e-13: the frame moves with the particles.)
             for shift in [[0.0; 3], [1.234, -0.77, 2.05], [1.5037, 0.4, 2.9]] {
                 let p = shifted(&pos, shift, l);
-                let r = periodic_gravity_order(&p, &mass, l, theta, order);
+                let r = periodic_gravity_order(&p, &mass, l, theta, order, rel_tol);
                 let (ra, p99, max) = summary(&relative_errors(&r.acc, &acc));
                 let (prms, pmax, pmean) = pot_errors(&r.pot, &pot);
                 let mut line = format!(
-                    "{} theta {theta} order {order} shift {shift:?}: acc rms {ra:.3e} p99 {p99:.3e} max {max:.3e}; pot rms {prms:.2e} max {pmax:.2e} mean {pmean:.1e}",
+                    "{} theta {theta} order {order} rel_tol {rel_tol:?} shift {shift:?}: acc rms {ra:.3e} p99 {p99:.3e} max {max:.3e}; pot rms {prms:.2e} max {pmax:.2e} mean {pmean:.1e}",
                     if clustered { "clustered" } else { "uniform" }
                 );
                 match &first {

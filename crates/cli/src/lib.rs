@@ -80,6 +80,11 @@ pub enum Command {
         /// Periodic box side (code length): Ewald summation with replicas.
         #[arg(long)]
         periodic: Option<f64>,
+        /// GADGET's relative opening criterion on top of theta (its
+        /// ErrTolForceAcc); the accelerations it needs come from a first
+        /// pass at theta alone.
+        #[arg(long = "rel-tol")]
+        rel_tol: Option<f64>,
         /// Ranks of the threads backend (ignored under mpirun).
         #[arg(long, default_value_t = 1)]
         ranks: usize,
@@ -181,6 +186,7 @@ pub fn run(cli: Cli) -> Result<()> {
             layout,
             threads,
             periodic,
+            rel_tol,
             ranks,
         }) => {
             let opts = GravityOptions {
@@ -189,6 +195,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 g,
                 n_bucket,
                 periodic,
+                rel_tol,
                 ..GravityOptions::default()
             };
             with_threads(threads, || {

@@ -130,6 +130,9 @@ pub struct GravityParams {
     /// Expansion factor at which a comoving run switches from `theta` to
     /// `theta2`; GASOLINE `daSwitchTheta`.
     pub a_switch_theta: f64,
+    /// GADGET's relative opening criterion (`ErrTolForceAcc` with
+    /// `TypeOfOpeningCriterion = 1`) on top of theta's; `None`: theta alone.
+    pub rel_tol: Option<f64>,
     /// Multipole order 1..=6 (4 hexadecapole, the default); GASOLINE
     /// `iOrder` (which stops at 4).
     pub order: u8,
@@ -214,6 +217,7 @@ impl Default for Params {
                 theta: 0.7,
                 theta2: None,
                 a_switch_theta: 1.0 / 3.0,
+                rel_tol: None,
                 order: 4,
                 softening: None,
                 g: 1.0,
@@ -1016,6 +1020,23 @@ static META: &[ParamMeta] = &[
             get: |p| p.gravity.a_switch_theta,
             set: |p, v| p.gravity.a_switch_theta = v,
             range: Range::above(0.0),
+        },
+    },
+    ParamMeta {
+        table: "gravity",
+        name: "rel_tol",
+        unit: "dimensionless",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "GADGET's relative opening criterion (ErrTolForceAcc): a cell is also opened unless \
+                      its first neglected term is below rel_tol times the previous |a|; theta becomes \
+                      the loosest opening (e.g. theta 0.7 with 0.01: 4x smaller errors on a uniform box)",
+        kind: Kind::OptFloat {
+            get: |p| p.gravity.rel_tol,
+            set: |p, v| p.gravity.rel_tol = v,
+            range: Range::above(0.0),
+            none: "theta alone",
         },
     },
     ParamMeta {
@@ -2717,6 +2738,7 @@ mod tests {
         a.gravity.theta = 1.0 / 3.0;
         a.gravity.theta2 = Some(1.5);
         a.gravity.a_switch_theta = 0.1 + 0.2;
+        a.gravity.rel_tol = Some(1e-300);
         a.gravity.order = 1;
         a.gravity.softening = Some(0.0);
         a.gravity.g = 4.300917270e-6;

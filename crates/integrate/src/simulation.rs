@@ -95,7 +95,7 @@ use benzine_io::tipsy::{
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReduceOp};
 use benzine_particles::{Kind, ParticleRecord, Particles, Rung};
 use benzine_tree::domain::{Aabb, OrbOptions, decompose};
-use benzine_tree::gravity::{GravityOptions, gravity_collective};
+use benzine_tree::gravity::{GravityOptions, gravity_collective_from};
 use benzine_tree::neighbours::{NeighbourOptions, neighbours_collective};
 
 use crate::checkpoint::{Checkpoint, CosmicEnergy, read_checkpoint, write_checkpoint};
@@ -135,6 +135,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         periodic: g.periodic,
         n_replicas: g.n_replicas,
         grav_step: params.run.grav_step,
+        rel_tol: g.rel_tol,
         // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })
@@ -565,7 +566,18 @@ impl<H: Hydro> Simulation<H> {
                     theta: theta_at(&self.params, self.expansion()?),
                     ..self.gravity
                 };
-                let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, &opts)?;
+                // (With the relative criterion, from the checkpoint's
+                // accelerations: the continuing run used the ones before
+                // them, so GravStep's pair data can differ in the last bits.)
+                let r = gravity_collective_from(
+                    mdl,
+                    &p.pos,
+                    &p.mass,
+                    &p.eps,
+                    None,
+                    Some(&p.acc),
+                    &opts,
+                )?;
                 self.grav_r3 = r.min_r3_over_m;
             }
             if let Some(rho) = knn_density(mdl, &self.params, &self.gravity, &self.particles)? {
@@ -1059,7 +1071,19 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
                 theta: theta_at(&sim.params, a),
                 ..sim.gravity
             };
-            let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, Some(&active), &opts)?;
+            // The relative criterion's previous accelerations: the last
+            // ones computed (none before the first force calculation,
+            // when the tree makes its own first pass at theta).
+            let acc_old = sim.started.then_some(&p.acc[..]);
+            let r = gravity_collective_from(
+                mdl,
+                &p.pos,
+                &p.mass,
+                &p.eps,
+                Some(&active),
+                acc_old,
+                &opts,
+            )?;
             sim.grav_r3 = r.min_r3_over_m;
             sim.stats.cache.merge(&r.cache);
             for i in 0..p.len() {

@@ -69,6 +69,17 @@ pub struct GravityOptions {
     /// particle–particle interactions ([`GravityResult::min_r3_over_m`]),
     /// for GravStep; off by default (it costs a little in the pair loop).
     pub grav_step: bool,
+    /// GADGET's relative opening criterion (its `ErrTolForceAcc`, `alpha`),
+    /// on top of theta's, which becomes the loosest opening allowed: a
+    /// cell is accepted only if also its first neglected term is at most
+    /// `alpha` times the previous `|a|` of the bucket's targets
+    /// ([`crate::walk::relative_ok`]). The previous accelerations come
+    /// from the caller ([`gravity_collective_from`]) or, without them,
+    /// from a first pass at theta alone. `None` (default): theta alone.
+    /// On GASOLINE's lambs particles, `alpha = 0.001` with theta 1.0
+    /// gives 5 times theta 0.7's accuracy for about its cost
+    /// (docs/gravity.md).
+    pub rel_tol: Option<f64>,
 }
 
 impl Default for GravityOptions {
@@ -83,6 +94,7 @@ impl Default for GravityOptions {
             ewald_cut: 2.6,
             ewald_k_cut: 2.8,
             grav_step: false,
+            rel_tol: None,
         }
     }
 }
@@ -102,6 +114,15 @@ impl GravityOptions {
                 name: "order",
                 value: self.order.to_string(),
                 reason: "the multipole order must be 1 to 6",
+            });
+        }
+        if let Some(a) = self.rel_tol
+            && !(a.is_finite() && a > 0.0)
+        {
+            return Err(TreeError::BadOption {
+                name: "rel_tol",
+                value: a.to_string(),
+                reason: "the relative opening tolerance must be positive and finite",
             });
         }
         if !(self.g.is_finite() && self.g > 0.0) {
@@ -234,6 +255,80 @@ pub fn gravity_collective<M: Mdl>(
     active: Option<&[bool]>,
     opts: &GravityOptions,
 ) -> Result<GravityResult, TreeError> {
+    gravity_collective_from(mdl, pos, mass, eps, active, None, opts)
+}
+
+/// [`gravity_collective`] with each particle's previous acceleration
+/// `acc_old` (code units, input order), which the relative opening
+/// criterion ([`GravityOptions::rel_tol`]) needs; ignored without it.
+/// With the criterion and no `acc_old`, the forces are first computed at
+/// theta alone and their accelerations used (as GADGET does on its first
+/// step); the result's statistics are then the second pass's.
+pub fn gravity_collective_from<M: Mdl>(
+    mdl: &M,
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    eps: &[f64],
+    active: Option<&[bool]>,
+    acc_old: Option<&[[f64; 3]]>,
+    opts: &GravityOptions,
+) -> Result<GravityResult, TreeError> {
+    let mut check = Ok(());
+    if opts.rel_tol.is_some()
+        && let Some(a) = acc_old
+    {
+        if a.len() != pos.len() {
+            check = Err(TreeError::LengthMismatch {
+                field: "previous acceleration",
+                expected: pos.len(),
+                found: a.len(),
+            });
+        } else if let Some(i) = a.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+            check = Err(TreeError::NonFinite {
+                index: i,
+                field: "previous acceleration",
+                value: a[i]
+                    .iter()
+                    .copied()
+                    .find(|x| !x.is_finite())
+                    .unwrap_or(f64::NAN),
+            });
+        }
+    }
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(TreeError::OtherRank);
+    }
+    let a_old: Option<Vec<f64>> = match (opts.rel_tol, acc_old) {
+        (None, _) => None,
+        (Some(_), Some(a)) => Some(a.iter().map(|v| norm(*v)).collect()),
+        (Some(_), None) => {
+            let first = GravityOptions {
+                rel_tol: None,
+                ..*opts
+            };
+            let r = forces(mdl, pos, mass, eps, active, None, &first)?;
+            Some(r.acc.iter().map(|v| norm(*v)).collect())
+        }
+    };
+    forces(mdl, pos, mass, eps, active, a_old.as_deref(), opts)
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// The force calculation, with the previous `|a|` (input order) when the
+/// relative criterion is on.
+fn forces<M: Mdl>(
+    mdl: &M,
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    eps: &[f64],
+    active: Option<&[bool]>,
+    a_old: Option<&[f64]>,
+    opts: &GravityOptions,
+) -> Result<GravityResult, TreeError> {
     let mut check = opts.validate().and_then(|_| validate_input(pos, mass, eps));
     if check.is_ok()
         && let Some(a) = active
@@ -305,7 +400,13 @@ pub fn gravity_collective<M: Mdl>(
         theta: opts.theta,
         order: opts.order,
         grav_step: opts.grav_step,
+        rel_tol: opts.rel_tol,
     };
+    // |a_old| / G in tree order, for the relative criterion.
+    let a_old_tree: Option<Vec<f64>> = opts
+        .rel_tol
+        .and(a_old)
+        .map(|a| tree.order.iter().map(|&i| a[i as usize] / opts.g).collect());
     let active_tree: Option<Vec<bool>> =
         active.map(|a| tree.order.iter().map(|&i| a[i as usize]).collect());
     let me = mdl.rank();
@@ -319,6 +420,7 @@ pub fn gravity_collective<M: Mdl>(
             replicas: &replicas,
             box_size: ewald_params.map_or(0.0, |p| p.box_size),
             high: high_sources(opts.order, &high_local, &high_top, None),
+            a_old: a_old_tree.as_deref(),
         };
         let (i, s) = walk(&src, &params, active_tree.as_deref());
         (i, s, CacheStats::default())
@@ -340,6 +442,7 @@ pub fn gravity_collective<M: Mdl>(
                         replicas: &replicas,
                         box_size: ewald_params.map_or(0.0, |p| p.box_size),
                         high: high_sources(opts.order, &high_local, &high_top, Some(highs)),
+                        a_old: a_old_tree.as_deref(),
                     };
                     walk(&src, &params, active_tree.as_deref())
                 })

@@ -57,6 +57,20 @@
 //!   while the Ewald part contributes 1e-8. With the rule: 1.24e-3 and
 //!   1.1e-3, for 40 percent more flops on lambs.
 //!
+//! # The relative criterion
+//!
+//! With [`WalkParams::rel_tol`] (GADGET's `ErrTolForceAcc`, Springel
+//! 2005), a cell that passes the criterion above is accepted only if also
+//! [`relative_ok`]: its first neglected term, `m (b/d)^(p+1) / d^2` at order
+//! `p`, is at most `rel_tol` times the smallest previous `|a|` of the
+//! bucket's targets. Theta then sets the loosest opening allowed. It opens
+//! where a particle's force is small against the cell's pull, which is
+//! where the relative error is made. Measured at theta 0.7 plus 0.01: the
+//! uniform periodic box falls from 7.2e-3 to 1.7e-3 (for 467 pp + 444 pc
+//! per particle against 297 + 259), the clustered one from 1.1e-3 to
+//! 6.4e-4 (2 percent more interactions). On lambs, theta 1.0 plus 0.001
+//! gives 1.8e-4 for the interactions theta 0.7 spends on 9.0e-4.
+//!
 //! # Orders 5 and 6
 //!
 //! At `order` 5 or 6 every accepted cell also carries its order-5 and
@@ -256,6 +270,11 @@ pub struct WalkParams {
     /// Also find each target's largest `(m_i + m_j) / r_ij^3` over its
     /// particle–particle interactions (for GravStep).
     pub grav_step: bool,
+    /// GADGET's relative opening criterion on top of theta's (see
+    /// [`relative_ok`]): the tolerance `alpha`, with
+    /// [`WalkSources::a_old`] the previous accelerations. `None`: theta's
+    /// criterion alone.
+    pub rel_tol: Option<f64>,
 }
 
 /// What the walk produces per target particle, in local tree order.
@@ -323,6 +342,29 @@ pub struct WalkSources<'a> {
     /// The cells' order-5 and order-6 moments, for a walk at order 5 or 6
     /// (`None` otherwise).
     pub high: Option<HighSources<'a>>,
+    /// For the relative criterion ([`WalkParams::rel_tol`]): each local
+    /// tree particle's previous `|a|` divided by G (mass / length^2, in
+    /// tree order).
+    pub a_old: Option<&'a [f64]>,
+}
+
+/// GADGET's relative opening criterion (Springel 2005), at expansion order
+/// `p`: a cell of mass `m` and radius `b` at distance `d` (squared: `d2`)
+/// is accepted only if its first neglected term, of order
+/// `m (b/d)^(p+1) / d^2`, is at most `alpha |a_old|`, `|a_old|` (over G)
+/// being the smallest previous acceleration of the bucket's targets. With
+/// `|a_old| = 0` nothing passes (the walk then sums that bucket's forces
+/// directly).
+#[inline]
+pub fn relative_ok(m: f64, b: f64, d2: f64, order: u8, alpha: f64, a_old: f64) -> bool {
+    let q = b * b / d2;
+    let k = i32::from(order) + 1;
+    let ratio = if k % 2 == 0 {
+        q.powi(k / 2)
+    } else {
+        q.powi(k / 2) * q.sqrt()
+    };
+    m * ratio <= alpha * a_old * d2
 }
 
 /// A small direct-mapped memo of remote elements in front of the MDL read
@@ -444,6 +486,19 @@ fn walk_bucket(
     let inv_theta = OPENING_CALIBRATION / params.theta;
     let inv_theta_big = OPENING_CALIBRATION / params.theta.min(REPLICA_BIG_THETA);
     let big_cell = REPLICA_BIG_CELL * src.box_size;
+    // The relative criterion: the bucket's smallest previous |a| over its
+    // targets.
+    let rel = params.rel_tol.map(|alpha| {
+        let a = src
+            .a_old
+            .expect("the relative criterion without previous accelerations");
+        let range = b.first as usize..(b.first + b.count) as usize;
+        let a_min = range
+            .filter(|&k| active.is_none_or(|act| act[k]))
+            .map(|k| a[k])
+            .fold(f64::INFINITY, f64::min);
+        (alpha, a_min)
+    });
     ws.stack.clear();
     ws.pp.clear();
     ws.pp_far.clear();
@@ -500,7 +555,12 @@ fn walk_bucket(
             inv_theta
         };
         let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
-        if d2 >= r_open * r_open && d2 > c.b_max * c.b_max {
+        if d2 >= r_open * r_open
+            && d2 > c.b_max * c.b_max
+            && rel.is_none_or(|(alpha, a_min)| {
+                relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
+            })
+        {
             match node {
                 // A cell of a few particles costs less as particle–particle
                 // interactions than as one multipole (and is then exact).
