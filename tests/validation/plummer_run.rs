@@ -172,3 +172,60 @@ fn plummer_angular_momentum_to_1e6() {
         r.second_half
     );
 }
+
+/// The driver with GADGET's relative criterion: after a few steps on
+/// rungs (each force calculation using the last step's accelerations),
+/// the stored accelerations are as accurate as the criterion makes a
+/// single calculation, well below theta 0.7's, and the run is the same
+/// bits on 1 and 2 threads.
+#[test]
+fn runs_with_the_relative_criterion_use_the_last_accelerations() {
+    use benzine_tree::direct::direct_gravity;
+    let run = |threads: usize, rel_tol: Option<f64>| {
+        let mut params = Params::default();
+        params.run.dt = 0.125;
+        params.run.max_rung = 3;
+        params.run.eta = 0.12;
+        params.run.eps_acc_step = true;
+        params.gravity.theta = if rel_tol.is_some() { 1.0 } else { 0.7 };
+        params.gravity.rel_tol = rel_tol;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mdl = ThreadsMdl::single();
+            let mut sim = Simulation::new(params, plummer(4000, 1.0, 1.0, 0.01, 9)).unwrap();
+            for _ in 0..4 {
+                sim.step(&mdl).unwrap();
+            }
+            sim.particles().clone()
+        })
+    };
+    let rel = run(2, Some(0.001));
+    assert_eq!(
+        rel.acc,
+        run(1, Some(0.001)).acc,
+        "thread count changed the bits"
+    );
+    let theta = run(2, None);
+    let err = |p: &benzine_particles::Particles| {
+        // Every particle was kicked with forces of the final positions at
+        // the last base step's end (all rungs meet there).
+        let (acc_d, _) = direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
+        let e2: f64 = p
+            .acc
+            .iter()
+            .zip(&acc_d)
+            .map(|(a, d)| norm(diff(*a, *d)).powi(2) / norm(*d).powi(2))
+            .sum();
+        (e2 / p.len() as f64).sqrt()
+    };
+    let (e_rel, e_theta) = (err(&rel), err(&theta));
+    eprintln!(
+        "after 4 steps: rms force error {e_rel:.3e} (theta 1.0 + rel_tol 0.001), {e_theta:.3e} (theta 0.7)"
+    );
+    // On lambs the same setting is 5 times more accurate than theta 0.7;
+    // here it must at least halve theta 0.7's error.
+    assert!(e_rel < 0.5 * e_theta, "{e_rel} vs {e_theta}");
+}
