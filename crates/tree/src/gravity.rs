@@ -273,8 +273,10 @@ pub fn gravity_collective_from<M: Mdl>(
     acc_old: Option<&[[f64; 3]]>,
     opts: &GravityOptions,
 ) -> Result<GravityResult, TreeError> {
-    let mut check = Ok(());
-    if opts.rel_tol.is_some()
+    // The options first: a bad one must not cost a first pass.
+    let mut check = opts.validate();
+    if check.is_ok()
+        && opts.rel_tol.is_some()
         && let Some(a) = acc_old
     {
         if a.len() != pos.len() {
@@ -654,6 +656,64 @@ mod tests {
         assert!(matches!(e, TreeError::NegativeSoftening { index: 1, .. }));
         let e = gravity(&pos, &[1.0], &[0.0, 0.0], &GravityOptions::default()).unwrap_err();
         assert!(matches!(e, TreeError::LengthMismatch { field: "mass", .. }));
+        // The relative criterion's previous accelerations: checked too.
+        let rel = GravityOptions {
+            rel_tol: Some(0.01),
+            ..GravityOptions::default()
+        };
+        let mdl = ThreadsMdl::single();
+        let e = gravity_collective_from(
+            &mdl,
+            &pos,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            None,
+            Some(&[[0.0; 3], [f64::NAN, 0.0, 0.0]]),
+            &rel,
+        )
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            TreeError::NonFinite {
+                index: 1,
+                field: "previous acceleration",
+                ..
+            }
+        ));
+        let e = gravity_collective_from(
+            &mdl,
+            &pos,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            None,
+            Some(&[[0.0; 3]]),
+            &rel,
+        )
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            TreeError::LengthMismatch {
+                field: "previous acceleration",
+                ..
+            }
+        ));
+        let e = gravity(
+            &pos,
+            &[1.0, 1.0],
+            &[0.0, 0.0],
+            &GravityOptions {
+                rel_tol: Some(-1.0),
+                ..GravityOptions::default()
+            },
+        )
+        .unwrap_err();
+        assert!(matches!(
+            e,
+            TreeError::BadOption {
+                name: "rel_tol",
+                ..
+            }
+        ));
         let bad = GravityOptions {
             order: 7,
             ..GravityOptions::default()
