@@ -427,7 +427,8 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         // The bound is rms <= 3e-3 at theta 0.7.
         // - Clustered, order 4: met, measured 8.2e-4 to 1.14e-3 (3.9e-3
         //   before big replica cells were opened further).
-        // - Uniform, order 4: NOT met, measured 7.1-7.3e-3 (1.8e-2 before);
+        // - Uniform, order 4, theta's criterion alone: NOT met, measured
+        //   7.1-7.3e-3 (1.8e-2 before);
         //   the bound guards the measured value. A uniform box's periodic
         //   forces are small residuals of large cancelling pulls; the
         //   walk's truncation error on them is the cells' order-5 and,
