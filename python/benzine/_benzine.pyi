@@ -38,6 +38,7 @@ def gravity(
     n_bucket: int,
     periodic: float | None,
     rel_tol: float | None,
+    acc_old: NDArray[np.float64] | None,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]: ...
 def direct_gravity(

@@ -76,6 +76,7 @@ def gravity(
     G: float = 1.0,
     n_bucket: int = 8,
     rel_tol: float | None = None,
+    acc_old: ArrayLike | None = None,
     threads: int | None = None,
     return_stats: Literal[False] = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
@@ -93,6 +94,7 @@ def gravity(
     G: float = 1.0,
     n_bucket: int = 8,
     rel_tol: float | None = None,
+    acc_old: ArrayLike | None = None,
     threads: int | None = None,
     return_stats: Literal[True],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], GravityStats]: ...
@@ -109,6 +111,7 @@ def gravity(
     G: float = 1.0,
     n_bucket: int = 8,
     rel_tol: float | None = None,
+    acc_old: ArrayLike | None = None,
     threads: int | None = None,
     return_stats: bool = False,
 ) -> (
@@ -163,6 +166,9 @@ def gravity(
         ``theta`` alone (so the call does two force calculations). None
         (default): ``theta`` alone. E.g. ``theta=1.0, rel_tol=0.001`` gives
         about 5 times theta 0.7's accuracy on a clustered halo.
+    acc_old : array_like, shape (N, 3), or None
+        The previous accelerations ``rel_tol`` compares with (e.g. the last
+        call's), in place of its first pass; ignored without ``rel_tol``.
     threads : int or None
         Threads of the computation; None (the default) uses every core
         (rayon's global pool, sized by ``RAYON_NUM_THREADS`` if set). A
@@ -219,6 +225,7 @@ def gravity(
         integer("n_bucket", n_bucket),
         periodic,
         None if rel_tol is None else real("rel_tol", rel_tol),
+        None if acc_old is None else as_rows3("acc_old", acc_old, len(p)),
         _threads(threads),
     )
     if not return_stats:

@@ -90,7 +90,7 @@ fn options(
 /// Tree gravity; returns `(acc, pot, stats)`. The Python wrapper
 /// `benzine.gravity` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, periodic, rel_tol, threads))]
+#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, periodic, rel_tol, acc_old, threads))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn gravity<'py>(
     py: Python<'py>,
@@ -103,6 +103,7 @@ pub fn gravity<'py>(
     n_bucket: i64,
     periodic: Option<f64>,
     rel_tol: Option<f64>,
+    acc_old: Option<PyReadonlyArray2<'py, f64>>,
     threads: Option<i64>,
 ) -> PyResult<(
     Bound<'py, PyArray2<f64>>,
@@ -114,10 +115,31 @@ pub fn gravity<'py>(
     let n = pos.len();
     let mass = values(py, "mass", n, &mass)?;
     let eps = softenings(py, n, &eps)?;
+    let acc_old = match &acc_old {
+        Some(a) => {
+            let rows = rows3(py, "acc_old", a)?;
+            if rows.len() != n {
+                return Err(input_error(
+                    py,
+                    format!("acc_old has {} rows, pos has {n}", rows.len()),
+                ));
+            }
+            Some(rows)
+        }
+        None => None,
+    };
     let nthreads = thread_count(py, threads)?;
     let (result, seconds) = run_detached(py, threads, || {
         let t0 = Instant::now();
-        let r = benzine_tree::gravity::gravity(&pos, &mass, &eps, &opts);
+        let r = benzine_tree::gravity::gravity_collective_from(
+            &benzine_mdl::threads::ThreadsMdl::single(),
+            &pos,
+            &mass,
+            &eps,
+            None,
+            acc_old.as_deref(),
+            &opts,
+        );
         (r, t0.elapsed().as_secs_f64())
     })?;
     let r = result.map_err(|e| tree_error(py, &e))?;

@@ -53,6 +53,14 @@ def test_relative_opening_criterion(sphere, sphere_direct):
     # accuracy): here it must at least halve theta 0.7's error.
     assert rms < 0.5 * rms7, (rms, rms7)
     assert st.pp + st.pc > 0
+    # Given the first pass's accelerations, the same forces in one pass.
+    acc7_t1, _ = benzine.gravity(sphere.pos, sphere.mass, sphere.eps, theta=1.0)
+    acc2, _ = benzine.gravity(
+        sphere.pos, sphere.mass, sphere.eps, theta=1.0, rel_tol=0.001, acc_old=acc7_t1
+    )
+    np.testing.assert_array_equal(acc2, acc)
+    with pytest.raises(benzine.InputError, match="acc_old"):
+        benzine.gravity(sphere.pos, sphere.mass, sphere.eps, rel_tol=0.001, acc_old=acc[:5])
     with pytest.raises(benzine.ParameterError, match="rel_tol"):
         benzine.gravity(sphere.pos, sphere.mass, sphere.eps, rel_tol=-1.0)
 
