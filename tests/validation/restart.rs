@@ -47,7 +47,13 @@ fn share<M: Mdl>(mdl: &M) -> Particles {
 /// (the walk's closest pair, the neighbour density) are not in the
 /// checkpoint and are recomputed from its positions on restart.
 fn restart_is_bit_identical(ranks: usize, criteria: bool) {
-    let dir = scratch(&format!("p{ranks}-{criteria}"));
+    restart_is_bit_identical_with(ranks, criteria, None);
+}
+
+/// [`restart_is_bit_identical`] with the relative opening criterion at
+/// `rel_tol` when given (its previous accelerations are the checkpoint's).
+fn restart_is_bit_identical_with(ranks: usize, criteria: bool, rel_tol: Option<f64>) {
+    let dir = scratch(&format!("p{ranks}-{criteria}-{}", rel_tol.is_some()));
     let params = |out: &Path, n, k| {
         let mut p = params(out, n, k);
         if criteria {
@@ -55,6 +61,7 @@ fn restart_is_bit_identical(ranks: usize, criteria: bool) {
             p.run.density_step = true;
             p.run.eta = 0.05;
         }
+        p.gravity.rel_tol = rel_tol;
         p
     };
     let (n, k) = (6, 3);
@@ -122,6 +129,14 @@ fn restart_is_bit_identical_one_rank() {
 fn restart_is_bit_identical_with_grav_and_density_steps() {
     restart_is_bit_identical(1, true);
     restart_is_bit_identical(2, true);
+}
+
+/// The relative criterion takes its previous accelerations from the
+/// checkpoint, and GravStep's pairs are theta's: still bit for bit.
+#[test]
+fn restart_is_bit_identical_with_the_relative_criterion() {
+    restart_is_bit_identical_with(1, true, Some(0.005));
+    restart_is_bit_identical_with(2, true, Some(0.005));
 }
 
 #[test]

@@ -567,8 +567,8 @@ impl<H: Hydro> Simulation<H> {
                     ..self.gravity
                 };
                 // (With the relative criterion, from the checkpoint's
-                // accelerations: the continuing run used the ones before
-                // them, so GravStep's pair data can differ in the last bits.)
+                // accelerations; the walk's GravStep pairs are theta's and
+                // do not depend on them.)
                 let r = gravity_collective_from(
                     mdl,
                     &p.pos,

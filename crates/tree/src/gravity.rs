@@ -636,6 +636,55 @@ mod tests {
         assert!(plain.min_r3_over_m.is_empty());
     }
 
+    /// GravStep's closest pairs are theta's, whatever the relative
+    /// criterion opens besides (a restart, without the previous
+    /// accelerations, must find the same). Usually the largest
+    /// `(m_i + m_j) / r^3` is a near pair, which theta sums directly anyway;
+    /// here a heavy particle (mass 30 against 1/3000) sits in a clump
+    /// beside a Plummer sphere, in cells theta accepts but the relative
+    /// criterion opens, where it would be the largest for many targets.
+    #[test]
+    fn grav_step_pairs_do_not_depend_on_the_relative_criterion() {
+        let mut p = plummer(3000, 1.0, 1.0, 0.01, 21);
+        let clump = plummer(40, 0.01, 0.3, 0.01, 22);
+        for (k, x) in clump.pos.iter().enumerate() {
+            p.pos.push([x[0] + 2.5, x[1], x[2]]);
+            p.mass.push(if k == 0 { 30.0 } else { clump.mass[k] });
+            p.eps.push(0.01);
+        }
+        for periodic in [None, Some(8.0)] {
+            let opts = GravityOptions {
+                grav_step: true,
+                periodic,
+                ..GravityOptions::default()
+            };
+            let plain = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
+            let rel = GravityOptions {
+                rel_tol: Some(0.001),
+                ..opts
+            };
+            let r = gravity(&p.pos, &p.mass, &p.eps, &rel).unwrap();
+            // The relative criterion did open more (more pairs)...
+            assert!(
+                r.stats.pp > plain.stats.pp,
+                "{} vs {}",
+                r.stats.pp,
+                plain.stats.pp
+            );
+            // ...but the closest pairs are theta's, to the bit.
+            let differ = r
+                .min_r3_over_m
+                .iter()
+                .zip(&plain.min_r3_over_m)
+                .filter(|(a, b)| a != b)
+                .count();
+            assert_eq!(
+                differ, 0,
+                "periodic {periodic:?}: {differ} particles differ"
+            );
+        }
+    }
+
     #[test]
     fn bad_input_is_an_error_naming_the_particle() {
         let pos = [[0.0; 3], [1.0, f64::NAN, 0.0]];

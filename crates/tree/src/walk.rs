@@ -416,8 +416,10 @@ impl<T: bytemuck::Pod + Default> Memo<T> {
 /// Scratch space of one worker, reused from bucket to bucket.
 #[derive(Default)]
 struct Workspace {
-    /// Nodes to visit, each with the index of its replica offset.
-    stack: Vec<(Node, u32)>,
+    /// Nodes to visit, each with the index of its replica offset and
+    /// whether the pairs found below it count for GravStep (see
+    /// [`walk_bucket`]).
+    stack: Vec<(Node, u32, bool)>,
     /// This worker's memo of remote cells and particles (see [`Memo`]).
     memo_cells: Memo<Cell>,
     memo_sources: Memo<Source>,
@@ -428,6 +430,11 @@ struct Workspace {
     /// such pair at least `eps_i + eps_j` apart, outside the softening
     /// kernel, so they are summed with the Newtonian kernel alone.
     pp_far: Vec<Source>,
+    /// With GravStep and the relative criterion: 1 for each particle of
+    /// `pp` and `pp_far` whose pairs count for GravStep, 0 for the others
+    /// (empty otherwise: all count).
+    pp_grav: Vec<f64>,
+    pp_far_grav: Vec<f64>,
     pc_com: Vec<[f64; 3]>,
     pc_mom: Vec<Moments>,
     /// Order-5 and order-6 moments of the accepted cells (at order 5 and
@@ -502,6 +509,8 @@ fn walk_bucket(
     ws.stack.clear();
     ws.pp.clear();
     ws.pp_far.clear();
+    ws.pp_grav.clear();
+    ws.pp_far_grav.clear();
     ws.pc_com.clear();
     ws.pc_mom.clear();
     ws.pc_high.clear();
@@ -525,11 +534,18 @@ fn walk_bucket(
     if !src.top.cells.is_empty() {
         // Pushed in reverse, so the replicas are walked in list order.
         for oi in (0..offsets.len() as u32).rev() {
-            ws.stack.push((Node::Top(0), oi));
+            ws.stack.push((Node::Top(0), oi, true));
         }
     }
     let mut remote_cell;
-    while let Some((node, oi)) = ws.stack.pop() {
+    // GravStep's closest pairs must not depend on the relative criterion
+    // (whose previous accelerations a restart does not have): they are
+    // those theta alone would give. A cell theta accepts but the relative
+    // criterion opens would be a multipole under theta alone, so the pairs
+    // below it do not count; one theta would sum as pairs (a small cell)
+    // still counts.
+    let grav_weights = params.grav_step && rel.is_some();
+    while let Some((node, oi, grav)) = ws.stack.pop() {
         // Unshifted (the non-periodic walk's bits) unless o is a replica.
         let o = &offsets[oi as usize];
         let shifted = *o != [0.0; 3];
@@ -555,8 +571,9 @@ fn walk_bucket(
             inv_theta
         };
         let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
-        if d2 >= r_open * r_open
-            && d2 > c.b_max * c.b_max
+        let theta_accepts = d2 >= r_open * r_open && d2 > c.b_max * c.b_max;
+        let as_pairs = matches!(node, Node::Local(..)) && c.count <= small_cell(params.order);
+        if theta_accepts
             && rel.is_none_or(|(alpha, a_min)| {
                 relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
             })
@@ -564,7 +581,7 @@ fn walk_bucket(
             match node {
                 // A cell of a few particles costs less as particle–particle
                 // interactions than as one multipole (and is then exact).
-                Node::Local(r, _) if c.count <= small_cell(params.order) => {
+                Node::Local(r, _) if as_pairs => {
                     push_particles(
                         src,
                         &mut ws.memo_sources,
@@ -573,6 +590,10 @@ fn walk_bucket(
                         c,
                         shifted.then_some(o),
                     );
+                    if grav_weights {
+                        let w = if grav { 1.0 } else { 0.0 };
+                        ws.pp_far_grav.resize(ws.pp_far.len(), w);
+                    }
                 }
                 _ => {
                     ws.pc_com.push(com);
@@ -591,14 +612,16 @@ fn walk_bucket(
             }
             continue;
         }
+        // Opened: by theta, or by the relative criterion alone.
+        let grav = grav && !(theta_accepts && !as_pairs);
         match node {
             Node::Top(i) => {
                 if c.is_leaf() {
                     ws.stack
-                        .push((Node::Local(src.top.rank[i as usize], 0), oi));
+                        .push((Node::Local(src.top.rank[i as usize], 0), oi, grav));
                 } else {
-                    ws.stack.push((Node::Top(c.right), oi));
-                    ws.stack.push((Node::Top(i + 1), oi));
+                    ws.stack.push((Node::Top(c.right), oi, grav));
+                    ws.stack.push((Node::Top(i + 1), oi, grav));
                 }
             }
             Node::Local(r, i) => {
@@ -615,9 +638,13 @@ fn walk_bucket(
                         c,
                         shifted.then_some(o),
                     );
+                    if grav_weights {
+                        let w = if grav { 1.0 } else { 0.0 };
+                        ws.pp_grav.resize(ws.pp.len(), w);
+                    }
                 } else {
-                    ws.stack.push((Node::Local(r, c.right), oi));
-                    ws.stack.push((Node::Local(r, i + 1), oi));
+                    ws.stack.push((Node::Local(r, c.right), oi, grav));
+                    ws.stack.push((Node::Local(r, i + 1), oi, grav));
                 }
             }
         }
@@ -645,11 +672,17 @@ fn walk_bucket(
         }
         let mut acc = Accumulators::default();
         if params.grav_step {
-            eval_pp::<true>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
-            eval_pp_far::<true>(&t, &ws.pp_far, &mut acc);
+            eval_pp::<true>(
+                &t,
+                &ws.pp,
+                &ws.pp_grav,
+                own_start.wrapping_add(chunk),
+                &mut acc,
+            );
+            eval_pp_far::<true>(&t, &ws.pp_far, &ws.pp_far_grav, &mut acc);
         } else {
-            eval_pp::<false>(&t, &ws.pp, own_start.wrapping_add(chunk), &mut acc);
-            eval_pp_far::<false>(&t, &ws.pp_far, &mut acc);
+            eval_pp::<false>(&t, &ws.pp, &[], own_start.wrapping_add(chunk), &mut acc);
+            eval_pp_far::<false>(&t, &ws.pp_far, &[], &mut acc);
         }
         match params.order {
             1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
@@ -779,12 +812,20 @@ struct Accumulators {
 
 /// Particle–particle sums over `pp` for every lane; the pair
 /// `(lane l, pp[skip + l])` is the target itself and is masked out. With
-/// `GRAV`, also the largest `(m_i + m_j) / r^3` per lane.
+/// `GRAV`, also the largest `(m_i + m_j) / r^3` per lane, over the sources
+/// whose `grav_w` is 1 (all of them when `grav_w` is empty).
 // Not inlined into the walk: compiled on its own, the lane loop keeps its
 // vector code generation whatever the walk around it grows into.
 #[inline(never)]
-fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Accumulators) {
+fn eval_pp<const GRAV: bool>(
+    t: &Lanes,
+    pp: &[Source],
+    grav_w: &[f64],
+    skip: usize,
+    acc: &mut Accumulators,
+) {
     for (j, s) in pp.iter().enumerate() {
+        let gw = grav_w.get(j).copied().unwrap_or(1.0);
         for l in 0..LANES {
             let dx = t.x[l] - s.pos[0];
             let dy = t.y[l] - s.pos[1];
@@ -801,7 +842,7 @@ fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Ac
                 // Coincident particles (r = 0) give no time-step limit here:
                 // their softened force is finite.
                 let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
-                let rho = w * (t.m[l] + s.mass) * rinv * rinv * rinv;
+                let rho = gw * w * (t.m[l] + s.mass) * rinv * rinv * rinv;
                 acc.pp_rho[l] = acc.pp_rho[l].max(rho);
             }
         }
@@ -814,8 +855,9 @@ fn eval_pp<const GRAV: bool>(t: &Lanes, pp: &[Source], skip: usize, acc: &mut Ac
 /// `(m_i + m_j) / r^3`. Added to the same accumulators as [`eval_pp`],
 /// after it, so each lane's sum runs in a fixed order.
 #[inline(never)]
-fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], acc: &mut Accumulators) {
-    for s in pp {
+fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], acc: &mut Accumulators) {
+    for (j, s) in pp.iter().enumerate() {
+        let gw = grav_w.get(j).copied().unwrap_or(1.0);
         for l in 0..LANES {
             let dx = t.x[l] - s.pos[0];
             let dy = t.y[l] - s.pos[1];
@@ -831,7 +873,7 @@ fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], acc: &mut Accumulator
             acc.pp_y[l] -= g * dy;
             acc.pp_z[l] -= g * dz;
             if GRAV {
-                let rho = (t.m[l] + s.mass) * rinv * rinv * rinv;
+                let rho = gw * (t.m[l] + s.mass) * rinv * rinv * rinv;
                 acc.pp_rho[l] = acc.pp_rho[l].max(rho);
             }
         }
