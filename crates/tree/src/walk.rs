@@ -613,7 +613,7 @@ fn walk_bucket(
             continue;
         }
         // Opened: by theta, or by the relative criterion alone.
-        let grav = grav && !(theta_accepts && !as_pairs);
+        let grav = grav && (as_pairs || !theta_accepts);
         match node {
             Node::Top(i) => {
                 if c.is_leaf() {
