@@ -165,7 +165,9 @@ def gravity(
         accelerations, as here, ``|a|`` comes from a first pass at
         ``theta`` alone (so the call does two force calculations). None
         (default): ``theta`` alone. E.g. ``theta=1.0, rel_tol=0.001`` gives
-        about 5 times theta 0.7's accuracy on a clustered halo.
+        about 5 times theta 0.7's accuracy on a clustered halo. Where the
+        forces nearly cancel (a lattice, an undisplaced glass) it opens
+        nearly every cell, and costs accordingly.
     acc_old : array_like, shape (N, 3), or None
         The previous accelerations ``rel_tol`` compares with (e.g. the last
         call's), in place of its first pass; ignored without ``rel_tol``.
