@@ -416,10 +416,10 @@ impl<T: bytemuck::Pod + Default> Memo<T> {
 /// Scratch space of one worker, reused from bucket to bucket.
 #[derive(Default)]
 struct Workspace {
-    /// Nodes to visit, each with the index of its replica offset and
-    /// whether the pairs found below it count for GravStep (see
-    /// [`walk_bucket`]).
-    stack: Vec<(Node, u32, bool)>,
+    /// Nodes to visit, each with the index of its replica offset, its bit
+    /// [`NO_GRAV`] set when the pairs found below it do not count for
+    /// GravStep (see [`walk_bucket`]).
+    stack: Vec<(Node, u32)>,
     /// This worker's memo of remote cells and particles (see [`Memo`]).
     memo_cells: Memo<Cell>,
     memo_sources: Memo<Source>,
@@ -466,7 +466,14 @@ pub fn walk(
     let per_bucket: Vec<(u32, Vec<Interaction>, WalkStats)> = buckets
         .par_iter()
         .map_init(Workspace::default, |ws, &b| {
-            let (out, st) = walk_bucket(src, params, active, b, ws);
+            // Monomorphised on the relative criterion, so that a walk
+            // without it pays nothing for it (measured: 10 percent of the
+            // 65,536-particle step when it was a run-time test).
+            let (out, st) = if params.rel_tol.is_some() {
+                walk_bucket::<true>(src, params, active, b, ws)
+            } else {
+                walk_bucket::<false>(src, params, active, b, ws)
+            };
             (b, out, st)
         })
         .collect();
@@ -480,7 +487,7 @@ pub fn walk(
     (result, stats)
 }
 
-fn walk_bucket(
+fn walk_bucket<const REL: bool>(
     src: &WalkSources<'_>,
     params: &WalkParams,
     active: Option<&[bool]>,
@@ -495,7 +502,7 @@ fn walk_bucket(
     let big_cell = REPLICA_BIG_CELL * src.box_size;
     // The relative criterion: the bucket's smallest previous |a| over its
     // targets.
-    let rel = params.rel_tol.map(|alpha| {
+    let rel = params.rel_tol.filter(|_| REL).map(|alpha| {
         let a = src
             .a_old
             .expect("the relative criterion without previous accelerations");
@@ -534,7 +541,7 @@ fn walk_bucket(
     if !src.top.cells.is_empty() {
         // Pushed in reverse, so the replicas are walked in list order.
         for oi in (0..offsets.len() as u32).rev() {
-            ws.stack.push((Node::Top(0), oi, true));
+            ws.stack.push((Node::Top(0), oi));
         }
     }
     let mut remote_cell;
@@ -544,8 +551,9 @@ fn walk_bucket(
     // criterion opens would be a multipole under theta alone, so the pairs
     // below it do not count; one theta would sum as pairs (a small cell)
     // still counts.
-    let grav_weights = params.grav_step && rel.is_some();
-    while let Some((node, oi, grav)) = ws.stack.pop() {
+    let grav_weights = REL && params.grav_step;
+    while let Some((node, tagged)) = ws.stack.pop() {
+        let (oi, grav) = (tagged & !NO_GRAV, tagged & NO_GRAV == 0);
         // Unshifted (the non-periodic walk's bits) unless o is a replica.
         let o = &offsets[oi as usize];
         let shifted = *o != [0.0; 3];
@@ -574,9 +582,10 @@ fn walk_bucket(
         let theta_accepts = d2 >= r_open * r_open && d2 > c.b_max * c.b_max;
         let as_pairs = matches!(node, Node::Local(..)) && c.count <= small_cell(params.order);
         if theta_accepts
-            && rel.is_none_or(|(alpha, a_min)| {
-                relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
-            })
+            && (!REL
+                || rel.is_none_or(|(alpha, a_min)| {
+                    relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
+                }))
         {
             match node {
                 // A cell of a few particles costs less as particle–particle
@@ -613,15 +622,16 @@ fn walk_bucket(
             continue;
         }
         // Opened: by theta, or by the relative criterion alone.
-        let grav = grav && (as_pairs || !theta_accepts);
+        let grav = !REL || (grav && (as_pairs || !theta_accepts));
+        let oi = if grav { oi } else { oi | NO_GRAV };
         match node {
             Node::Top(i) => {
                 if c.is_leaf() {
                     ws.stack
-                        .push((Node::Local(src.top.rank[i as usize], 0), oi, grav));
+                        .push((Node::Local(src.top.rank[i as usize], 0), oi));
                 } else {
-                    ws.stack.push((Node::Top(c.right), oi, grav));
-                    ws.stack.push((Node::Top(i + 1), oi, grav));
+                    ws.stack.push((Node::Top(c.right), oi));
+                    ws.stack.push((Node::Top(i + 1), oi));
                 }
             }
             Node::Local(r, i) => {
@@ -643,8 +653,8 @@ fn walk_bucket(
                         ws.pp_grav.resize(ws.pp.len(), w);
                     }
                 } else {
-                    ws.stack.push((Node::Local(r, c.right), oi, grav));
-                    ws.stack.push((Node::Local(r, i + 1), oi, grav));
+                    ws.stack.push((Node::Local(r, c.right), oi));
+                    ws.stack.push((Node::Local(r, i + 1), oi));
                 }
             }
         }
@@ -780,6 +790,10 @@ fn push_particles(
         }
     }
 }
+
+/// Set in a stack entry's replica index when the pairs below the node do
+/// not count for GravStep (replica indices are far below it).
+const NO_GRAV: u32 = 1 << 31;
 
 /// Target particles per evaluation chunk: one AVX-512 vector of f64, and
 /// the default bucket size.
