@@ -8,6 +8,10 @@
 //! `cargo bench -p benzine-tree --bench gravity -- --quick`
 //! (`-- periodic` or `-- orders` for one group only).
 
+// The particle sets the timing examples use.
+#[path = "../examples/common/mod.rs"]
+mod common;
+
 use benzine_particles::Particles;
 use benzine_particles::plummer::{plummer, uniform_cube};
 use benzine_tree::ewald::{Ewald, EwaldParams};
@@ -61,12 +65,8 @@ fn bench_periodic(c: &mut Criterion) {
     let mut group = c.benchmark_group("periodic");
     group.sample_size(10);
     let n = 1_000_000;
-    let uniform = uniform_cube(n, 1.0, 0.0, 1.0, 0.0, 1);
-    let mut clustered = uniform.clone();
-    let clump = plummer(n / 3, 1.0, 0.02, 0.0, 2);
-    for (k, x) in clump.pos.iter().enumerate() {
-        clustered.pos[k] = [0, 1, 2].map(|a| (0.3 + x[a]).rem_euclid(1.0));
-    }
+    let uniform = common::periodic_box(n, false);
+    let clustered = common::periodic_box(n, true);
     let opts = GravityOptions {
         periodic: Some(1.0),
         ..GravityOptions::default()
@@ -94,7 +94,7 @@ fn bench_periodic(c: &mut Criterion) {
 fn bench_orders(c: &mut Criterion) {
     let mut group = c.benchmark_group("orders");
     group.sample_size(10);
-    let p = uniform_cube(200_000, 1.0, 0.0, 1.0, 0.0, 1);
+    let p = common::periodic_box(200_000, false);
     let eps = vec![0.0; p.len()];
     for (theta, order) in [(0.7, 4), (0.7, 6), (0.5, 4)] {
         let opts = GravityOptions {

@@ -8,7 +8,8 @@
 //! (default 2*10^5 uniform particles in the unit box, 3 repetitions).
 
 use benzine_mdl::threads::ThreadsMdl;
-use benzine_particles::plummer::{plummer, uniform_cube};
+mod common;
+
 use benzine_tree::ewald::ewald_direct_rows;
 use benzine_tree::gravity::{GravityOptions, gravity, gravity_collective_from};
 use std::time::Instant;
@@ -18,13 +19,7 @@ fn main() {
     let n: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(200_000);
     let clustered = args.iter().any(|a| a == "clustered");
     let reps: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(3);
-    let mut p = uniform_cube(n, 1.0, 0.0, 1.0, 0.0, 1);
-    if clustered {
-        let c = plummer(n / 3, 1.0, 0.02, 0.0, 2);
-        for (k, x) in c.pos.iter().enumerate() {
-            p.pos[k] = [0, 1, 2].map(|a| (0.3 + x[a]).rem_euclid(1.0));
-        }
-    }
+    let p = common::periodic_box(n, clustered);
     let eps = vec![0.0; n];
     let configs = [
         (0.7, 4u8, None),
@@ -59,31 +54,18 @@ fn main() {
                 .unwrap();
             times[k].push(t.elapsed().as_secs_f64());
             let m = r.stats.targets as f64;
-            let e2: f64 = rows
-                .iter()
-                .zip(&acc_ref)
-                .map(|(&i, d)| {
-                    let a = r.acc[i];
-                    let num: f64 = (0..3).map(|q| (a[q] - d[q]).powi(2)).sum();
-                    num / (0..3).map(|q| d[q] * d[q]).sum::<f64>()
-                })
-                .sum();
-            rms[k] = (e2 / rows.len() as f64).sqrt();
+            rms[k] = common::rms_error(&r.acc, &rows, &acc_ref);
             counts[k] = (r.stats.pp as f64 / m, r.stats.pc as f64 / m);
         }
     }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let base = median(&mut times[0].clone());
+    let base = common::median(&mut times[0].clone());
     println!(
         "N = {n}{}, {} threads, {reps} runs each, periodic:",
         if clustered { " clustered" } else { " uniform" },
         rayon::current_num_threads()
     );
     for (k, &(theta, order, rel_tol)) in configs.iter().enumerate() {
-        let t = median(&mut times[k]);
+        let t = common::median(&mut times[k]);
         println!(
             "  theta {theta} order {order} rel_tol {rel_tol:?}: median {t:.3} s, {:.2} x theta 0.7 order 4; per particle {:.0} pp + {:.0} pc; rms {:.2e} (200 particles)",
             t / base,

@@ -3,7 +3,8 @@
 //! uniform particles in the unit box plus, with `clustered`, a Plummer
 //! clump of a third of them).
 
-use benzine_particles::plummer::{plummer, uniform_cube};
+mod common;
+
 use benzine_tree::ewald::{Ewald, EwaldParams};
 use benzine_tree::gravity::{GravityOptions, gravity};
 use rayon::prelude::*;
@@ -16,13 +17,7 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1_000_000);
     let clustered = args.iter().any(|a| a == "clustered");
-    let mut p = uniform_cube(n, 1.0, 0.0, 1.0, 0.0, 1);
-    if clustered {
-        let c = plummer(n / 3, 1.0, 0.02, 0.0, 2);
-        for (k, x) in c.pos.iter().enumerate() {
-            p.pos[k] = [0, 1, 2].map(|a| (0.3 + x[a]).rem_euclid(1.0));
-        }
-    }
+    let p = common::periodic_box(n, clustered);
     let eps = vec![0.0; n];
     let opts = GravityOptions {
         periodic: Some(1.0),

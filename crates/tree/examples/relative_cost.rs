@@ -8,6 +8,8 @@
 //! (default 2*10^5 particles, 3 repetitions).
 
 use benzine_mdl::threads::ThreadsMdl;
+mod common;
+
 use benzine_particles::plummer::plummer;
 use benzine_tree::direct::direct_gravity_rows;
 use benzine_tree::gravity::{GravityOptions, gravity, gravity_collective_from};
@@ -45,33 +47,20 @@ fn main() {
                     .unwrap();
             times[k].push(t.elapsed().as_secs_f64());
             let m = r.stats.targets as f64;
-            let e2: f64 = rows
-                .iter()
-                .zip(&acc_d)
-                .map(|(&i, d)| {
-                    let a = r.acc[i];
-                    let num = (0..3).map(|q| (a[q] - d[q]).powi(2)).sum::<f64>();
-                    num / (0..3).map(|q| d[q] * d[q]).sum::<f64>()
-                })
-                .sum();
             info[k] = (
                 r.stats.pp as f64 / m,
                 r.stats.pc as f64 / m,
-                (e2 / rows.len() as f64).sqrt(),
+                common::rms_error(&r.acc, &rows, &acc_d),
             );
         }
     }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
-    let base = median(&mut times[0].clone());
+    let base = common::median(&mut times[0].clone());
     println!(
         "Plummer N = {n}, eps 0.001, {} threads, {reps} runs each:",
         rayon::current_num_threads()
     );
     for (k, &(theta, rel_tol)) in configs.iter().enumerate() {
-        let t = median(&mut times[k]);
+        let t = common::median(&mut times[k]);
         println!(
             "  theta {theta} rel_tol {rel_tol:?}: median {t:.3} s, {:.2} x theta 0.7; {:.0} pp + {:.0} pc per particle; rms {:.2e}",
             t / base,
