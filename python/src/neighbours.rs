@@ -32,7 +32,7 @@ pub fn neighbours<'py>(
     })?;
     let opts = NeighbourOptions {
         n_smooth,
-        periodic,
+        periodic: periodic.map(|l| [l; 3]),
         lists: false,
         ..NeighbourOptions::default()
     };

@@ -922,7 +922,7 @@ fn knn_density<M: Mdl>(
     }
     let opts = NeighbourOptions {
         n_smooth: params.gas.n_smooth,
-        periodic: gravity.periodic,
+        periodic: gravity.periodic.map(|l| [l; 3]),
         lists: false,
         ..NeighbourOptions::default()
     };

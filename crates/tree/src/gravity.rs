@@ -28,12 +28,11 @@
 //! periodic `direct.pot`.
 
 use crate::TreeError;
-use crate::ewald::{
-    Ewald, EwaldParams, frame_histogram, frame_origin, own_images_potential, wrap_position,
-};
-use crate::kdtree::{Tree, check_n_bucket};
+use crate::ewald::{Ewald, EwaldParams, own_images_potential};
+use crate::global::{FrameOrigin, GlobalTree, TreeOptions};
+use crate::kdtree::check_n_bucket;
 use crate::moments::{HighMoments, MAX_HIGH_ORDER};
-use crate::walk::{HighSources, Interaction, TopTree, WalkParams, WalkSources, WalkStats, walk};
+use crate::walk::{HighSources, Interaction, WalkParams, WalkSources, WalkStats, walk};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, ReadCache, ReduceOp};
 use rayon::prelude::*;
@@ -273,29 +272,131 @@ pub fn gravity_collective_from<M: Mdl>(
     acc_old: Option<&[[f64; 3]]>,
     opts: &GravityOptions,
 ) -> Result<GravityResult, TreeError> {
-    // The options first: a bad one must not cost a first pass.
-    let mut check = opts.validate();
-    if check.is_ok()
-        && opts.rel_tol.is_some()
-        && let Some(a) = acc_old
+    // The options first: a bad one must not cost a tree build.
+    let check = check_forces_input(pos.len(), eps, active, opts)
+        .and_then(|_| check_acc_old(pos.len(), opts, acc_old));
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(TreeError::OtherRank);
+    }
+    let tree = GlobalTree::build(mdl, pos, mass, eps, &tree_options(opts))?;
+    gravity_on_tree(mdl, &tree, pos, mass, eps, active, acc_old, opts)
+}
+
+/// The relative criterion's previous accelerations, when given: one per
+/// particle, finite.
+fn check_acc_old(
+    n: usize,
+    opts: &GravityOptions,
+    acc_old: Option<&[[f64; 3]]>,
+) -> Result<(), TreeError> {
+    let (Some(_), Some(a)) = (opts.rel_tol, acc_old) else {
+        return Ok(());
+    };
+    if a.len() != n {
+        return Err(TreeError::LengthMismatch {
+            field: "previous acceleration",
+            expected: n,
+            found: a.len(),
+        });
+    }
+    if let Some(i) = a.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
+        return Err(TreeError::NonFinite {
+            index: i,
+            field: "previous acceleration",
+            value: a[i]
+                .iter()
+                .copied()
+                .find(|x| !x.is_finite())
+                .unwrap_or(f64::NAN),
+        });
+    }
+    Ok(())
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+/// The options' checks that involve the particles: the active mask's
+/// length, and softenings below half the periodic box side.
+fn check_forces_input(
+    n: usize,
+    eps: &[f64],
+    active: Option<&[bool]>,
+    opts: &GravityOptions,
+) -> Result<(), TreeError> {
+    opts.validate()?;
+    if let Some(a) = active
+        && a.len() != n
     {
-        if a.len() != pos.len() {
-            check = Err(TreeError::LengthMismatch {
-                field: "previous acceleration",
-                expected: pos.len(),
-                found: a.len(),
-            });
-        } else if let Some(i) = a.iter().position(|v| !v.iter().all(|x| x.is_finite())) {
-            check = Err(TreeError::NonFinite {
-                index: i,
-                field: "previous acceleration",
-                value: a[i]
-                    .iter()
-                    .copied()
-                    .find(|x| !x.is_finite())
-                    .unwrap_or(f64::NAN),
-            });
-        }
+        return Err(TreeError::LengthMismatch {
+            field: "active",
+            expected: n,
+            found: a.len(),
+        });
+    }
+    if let Some(p) = opts.ewald_params()
+        && let Some(i) = eps.iter().position(|&e| 2.0 * e >= p.box_size)
+    {
+        // The correction treats every image beyond the replicas as a
+        // Newtonian point, and no softening may reach a particle's images.
+        return Err(TreeError::BadOption {
+            name: "softening",
+            value: format!("{} (particle {i})", eps[i]),
+            reason: "a softening must be below half the periodic box side",
+        });
+    }
+    Ok(())
+}
+
+/// The tree build gravity makes for itself: its bucket size, its periodic
+/// cube with the least-cut frame, and the moments.
+#[must_use]
+pub fn tree_options(opts: &GravityOptions) -> TreeOptions {
+    TreeOptions {
+        n_bucket: opts.n_bucket,
+        periodic: opts.periodic.map(|l| [l; 3]),
+        origin: FrameOrigin::LeastCut,
+        moments: true,
+    }
+}
+
+/// Tree gravity on a [`GlobalTree`] built by the caller (with moments, and
+/// with the periodic cube of `opts` in the least-cut frame: see
+/// [`tree_options`]), for the particles `pos`, `mass` it was built from
+/// and `eps` (this rank's, input order). `active` and `acc_old` as for
+/// [`gravity_collective_from`]. Collective. The same bits as
+/// [`gravity_collective_from`], which builds the same tree itself.
+#[allow(clippy::too_many_arguments)]
+pub fn gravity_on_tree<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    eps: &[f64],
+    active: Option<&[bool]>,
+    acc_old: Option<&[[f64; 3]]>,
+    opts: &GravityOptions,
+) -> Result<GravityResult, TreeError> {
+    let mut check = check_forces_input(pos.len(), eps, active, opts)
+        .and_then(|_| check_acc_old(pos.len(), opts, acc_old));
+    let want = tree_options(opts);
+    if check.is_ok()
+        && (pos.len() != tree.len() || mass.len() != tree.len() || eps.len() != tree.len())
+    {
+        check = Err(TreeError::LengthMismatch {
+            field: "positions (against the tree's)",
+            expected: tree.len(),
+            found: pos.len(),
+        });
+    }
+    if check.is_ok() && (!tree.moments || tree.periodic != want.periodic) {
+        check = Err(TreeError::BadOption {
+            name: "tree",
+            value: format!("periodic {:?}, moments {}", tree.periodic, tree.moments),
+            reason: "gravity needs a tree built with moments and its own periodic box",
+        });
     }
     if !mdl.all_ok(check.is_ok()) {
         check?;
@@ -309,74 +410,29 @@ pub fn gravity_collective_from<M: Mdl>(
                 rel_tol: None,
                 ..*opts
             };
-            let r = forces(mdl, pos, mass, eps, active, None, &first)?;
+            let r = forces_on_tree(mdl, tree, pos, mass, active, None, &first)?;
             Some(r.acc.iter().map(|v| norm(*v)).collect())
         }
     };
-    forces(mdl, pos, mass, eps, active, a_old.as_deref(), opts)
+    forces_on_tree(mdl, tree, pos, mass, active, a_old.as_deref(), opts)
 }
 
-fn norm(v: [f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
-}
-
-/// The force calculation, with the previous `|a|` (input order) when the
-/// relative criterion is on.
-fn forces<M: Mdl>(
+/// The walk and the Ewald correction on a built tree (inputs checked).
+fn forces_on_tree<M: Mdl>(
     mdl: &M,
+    global: &GlobalTree,
     pos: &[[f64; 3]],
     mass: &[f64],
-    eps: &[f64],
     active: Option<&[bool]>,
     a_old: Option<&[f64]>,
     opts: &GravityOptions,
 ) -> Result<GravityResult, TreeError> {
-    let mut check = opts.validate().and_then(|_| validate_input(pos, mass, eps));
-    if check.is_ok()
-        && let Some(a) = active
-        && a.len() != pos.len()
-    {
-        check = Err(TreeError::LengthMismatch {
-            field: "active",
-            expected: pos.len(),
-            found: a.len(),
-        });
-    }
-    let ewald_params = opts.ewald_params();
-    if check.is_ok()
-        && let Some(p) = ewald_params
-        && let Some(i) = eps.iter().position(|&e| 2.0 * e >= p.box_size)
-    {
-        // The correction treats every image beyond the replicas as a
-        // Newtonian point, and no softening may reach a particle's images.
-        check = Err(TreeError::BadOption {
-            name: "softening",
-            value: format!("{} (particle {i})", eps[i]),
-            reason: "a softening must be below half the periodic box side",
-        });
-    }
-    if !mdl.all_ok(check.is_ok()) {
-        check?;
-        return Err(TreeError::OtherRank);
-    }
-
-    // Periodic: the frame [origin, origin + L)^3 whose faces cut the least
-    // mass (from every rank's particles), and the positions wrapped into it.
-    let ewald_params = ewald_params.map(|p| {
-        let mut hist = frame_histogram(pos, mass, p.box_size);
-        mdl.all_reduce(&mut hist, ReduceOp::Sum);
-        EwaldParams {
-            origin: frame_origin(&hist, p.box_size),
-            ..p
-        }
+    let ewald_params = opts.ewald_params().map(|p| EwaldParams {
+        origin: global.origin,
+        ..p
     });
-    let wrapped: Option<Vec<[f64; 3]>> = ewald_params.map(|p| {
-        pos.par_iter()
-            .map(|&x| wrap_position(x, p.origin, p.box_size))
-            .collect()
-    });
-    let pos = wrapped.as_deref().unwrap_or(pos);
-    let tree = Tree::build(pos, mass, eps, opts.n_bucket);
+    let pos = global.positions(pos);
+    let tree = &global.tree;
     // The Ewald grid moments of every rank's particles, summed in rank order.
     let ewald = match ewald_params {
         Some(p) => {
@@ -389,7 +445,7 @@ fn forces<M: Mdl>(
     let replicas = ewald_params
         .map(|p| p.replica_offsets())
         .unwrap_or_default();
-    let top = TopTree::gather(mdl, &tree);
+    let top = &global.top;
     // Beyond hexadecapole: the cells' order-5 and order-6 moments.
     let (high_local, high_top) = if opts.order > 4 {
         let local = tree.high_moments();
@@ -415,8 +471,8 @@ fn forces<M: Mdl>(
     let (inter, stats, cache) = if mdl.size() == 1 {
         let src = WalkSources {
             me,
-            local: &tree,
-            top: &top,
+            local: tree,
+            top,
             remote_cells: None,
             remote_sources: None,
             replicas: &replicas,
@@ -437,8 +493,8 @@ fn forces<M: Mdl>(
                 mdl.with_read_cache(&high_local, 8, |highs| {
                     let src = WalkSources {
                         me,
-                        local: &tree,
-                        top: &top,
+                        local: tree,
+                        top,
                         remote_cells: Some(cells),
                         remote_sources: Some(sources),
                         replicas: &replicas,

@@ -133,6 +133,19 @@ impl Tree {
     /// checked finite and positive by the caller) with buckets of at most
     /// `n_bucket` particles. An empty input gives a tree with no cells.
     pub fn build(pos: &[[f64; 3]], mass: &[f64], eps: &[f64], n_bucket: usize) -> Tree {
+        Tree::build_with(pos, mass, eps, n_bucket, true)
+    }
+
+    /// [`Tree::build`], with the multipole moments left zero unless
+    /// `moments` (a geometry-only build for neighbour searches: boxes,
+    /// masses, centres of mass, `b_max` and softenings are still set).
+    pub fn build_with(
+        pos: &[[f64; 3]],
+        mass: &[f64],
+        eps: &[f64],
+        n_bucket: usize,
+        moments: bool,
+    ) -> Tree {
         let n = pos.len();
         assert!(
             mass.len() == n && eps.len() == n,
@@ -166,7 +179,7 @@ impl Tree {
             order,
             n_bucket,
         };
-        tree.compute_moments();
+        tree.compute_moments(moments);
         tree
     }
 
@@ -232,8 +245,9 @@ impl Tree {
         );
     }
 
-    /// Mass, centre of mass, `b_max`, softening and moments, bottom-up.
-    fn compute_moments(&mut self) {
+    /// Mass, centre of mass, `b_max`, softening and (if `moments`) the
+    /// multipole moments, bottom-up.
+    fn compute_moments(&mut self, moments: bool) {
         // Buckets from their particles, in parallel (independent).
         let sources = &self.sources;
         self.cells
@@ -255,10 +269,12 @@ impl Tree {
                 for k in 0..3 {
                     com[k] = com[k].clamp(c.lo[k], c.hi[k]);
                 }
-                let pos: Vec<[f64; 3]> = ps.iter().map(|p| p.pos).collect();
-                let mass: Vec<f64> = ps.iter().map(|p| p.mass).collect();
                 c.com = com;
-                c.moments = Moments::from_particles(com, &pos, &mass);
+                if moments {
+                    let pos: Vec<[f64; 3]> = ps.iter().map(|p| p.pos).collect();
+                    let mass: Vec<f64> = ps.iter().map(|p| p.mass).collect();
+                    c.moments = Moments::from_particles(com, &pos, &mass);
+                }
                 c.moments.m = m;
                 // Rounded up by a few ulps so that b_max stays a true upper bound
                 // after rounding (the walk relies on it to open a bucket's own
@@ -273,10 +289,17 @@ impl Tree {
             }
             let l = self.cells[i + 1];
             let r = self.cells[self.cells[i].right as usize];
-            let (com, moments, b_max) = combine_children(&[&l, &r], &self.cells[i]);
+            let (com, shifted, b_max) = combine_children(&[&l, &r], &self.cells[i]);
             let c = &mut self.cells[i];
             c.com = com;
-            c.moments = moments;
+            c.moments = if moments {
+                shifted
+            } else {
+                Moments {
+                    m: shifted.m,
+                    ..Moments::default()
+                }
+            };
             c.b_max = b_max;
             c.eps_max = l.eps_max.max(r.eps_max);
         }

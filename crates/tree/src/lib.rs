@@ -28,6 +28,8 @@ pub mod direct;
 pub mod domain;
 mod error;
 pub mod ewald;
+pub mod gather;
+pub mod global;
 pub mod gravity;
 pub mod kdtree;
 pub mod moments;

@@ -95,9 +95,10 @@
 //! ```
 
 use crate::TreeError;
-use crate::ewald::{check_box_side, wrap_position};
+use crate::ewald::check_box_side;
+use crate::global::{FrameOrigin, GlobalTree, TreeOptions};
 use crate::gravity::validate_input;
-use crate::kdtree::{Cell, Tree, check_n_bucket};
+use crate::kdtree::{Cell, check_n_bucket};
 use crate::walk::{Memo, TopTree};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReadCache};
@@ -180,11 +181,12 @@ pub struct NeighbourOptions {
     /// only itself, `h` would be 0) and at most the total number of
     /// particles over all ranks.
     pub n_smooth: usize,
-    /// Side `L` of a cubic periodic box (code length, the positions' frame:
-    /// comoving for cosmology), or `None` (default) for vacuum boundaries.
-    /// Distances are then minimum-image ones and neighbours lie closer
-    /// than `L / 2`.
-    pub periodic: Option<f64>,
+    /// Sides `[L_x, L_y, L_z]` of a periodic box, a cube or a rectangular
+    /// one (code length, the positions' frame: comoving for cosmology), or
+    /// `None` (default) for vacuum boundaries. Distances are then
+    /// minimum-image ones and neighbours lie closer than half the
+    /// shortest side.
+    pub periodic: Option<[f64; 3]>,
     /// The density kernel (default the cubic spline M4).
     pub kernel: Kernel,
     /// Bucket size of the tree searched: the most particles in a leaf
@@ -221,7 +223,9 @@ impl NeighbourOptions {
             });
         }
         if let Some(l) = self.periodic {
-            check_box_side("periodic", l)?;
+            for side in l {
+                check_box_side("periodic", side)?;
+            }
         }
         check_n_bucket(self.n_bucket)?;
         Ok(())
@@ -314,6 +318,11 @@ pub fn neighbours(
 /// input order; neighbours are searched among every rank's particles. Bad
 /// input on any rank makes every rank return an error (the rank that found
 /// it returns the precise one, naming the particle or option).
+///
+/// This builds its own geometry-only tree (bucket size
+/// [`NeighbourOptions::n_bucket`], periodic frame `[0, L)`); a caller that
+/// already has a [`GlobalTree`] (the step driver's, shared with gravity)
+/// calls [`knn_on_tree`] instead.
 pub fn neighbours_collective<M: Mdl>(
     mdl: &M,
     pos: &[[f64; 3]],
@@ -329,13 +338,75 @@ pub fn neighbours_collective<M: Mdl>(
         check?;
         return Err(TreeError::OtherRank);
     }
-    let counts = mdl.all_gather(&[n as u64]);
-    let mut rank_offsets = Vec::with_capacity(counts.len() + 1);
-    rank_offsets.push(0u64);
-    for c in &counts {
-        rank_offsets.push(rank_offsets.last().copied().unwrap_or(0) + c[0]);
+    let tree_opts = TreeOptions {
+        n_bucket: opts.n_bucket,
+        periodic: opts.periodic,
+        origin: FrameOrigin::At([0.0; 3]),
+        moments: false,
+    };
+    let tree = GlobalTree::build(mdl, pos, mass, &zeros, &tree_opts)?;
+    knn_on_tree(mdl, &tree, mass, &KnnSelect::default(), opts)
+}
+
+/// Which particles a search on a shared tree finds neighbours for, and
+/// among which (this rank's, in its input order; `None`: all of them).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct KnnSelect<'a> {
+    /// The particles that count as neighbours (SPH: the gas).
+    pub sources: Option<&'a [bool]>,
+    /// The particles whose neighbours are wanted; the others get `h = 0`,
+    /// `rho = 0` and no list.
+    pub targets: Option<&'a [bool]>,
+}
+
+/// [`neighbours_collective`] on a [`GlobalTree`] built by the caller from
+/// this rank's particles (`mass` in its input order), for the particles
+/// and among the particles `select` names. Distances are minimum-image
+/// ones in the tree's periodic box, which must be `opts.periodic`
+/// (`opts.n_bucket` is the tree's own and is ignored). Collective.
+///
+/// Neighbour ids are global indices ([`NeighbourResult::locate`]); lists
+/// hold `n_smooth` entries per target, and with a `targets` mask the
+/// offsets skip the others.
+pub fn knn_on_tree<M: Mdl>(
+    mdl: &M,
+    global: &GlobalTree,
+    mass: &[f64],
+    select: &KnnSelect<'_>,
+    opts: &NeighbourOptions,
+) -> Result<NeighbourResult, TreeError> {
+    let n = global.len();
+    let mut check = opts.validate();
+    if check.is_ok() && opts.periodic != global.periodic {
+        check = Err(TreeError::BadOption {
+            name: "periodic",
+            value: format!("{:?} (the tree's: {:?})", opts.periodic, global.periodic),
+            reason: "the search's periodic box must be the tree's",
+        });
     }
-    let total = *rank_offsets.last().unwrap_or(&0);
+    for (field, len) in [
+        ("mass", Some(mass.len())),
+        ("sources", select.sources.map(<[bool]>::len)),
+        ("targets", select.targets.map(<[bool]>::len)),
+    ] {
+        if let Some(len) = len
+            && len != n
+            && check.is_ok()
+        {
+            check = Err(TreeError::LengthMismatch {
+                field,
+                expected: n,
+                found: len,
+            });
+        }
+    }
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(TreeError::OtherRank);
+    }
+    let is_src = |i: usize| select.sources.is_none_or(|s| s[i]);
+    let n_src = (0..n).filter(|&i| is_src(i)).count() as u64;
+    let total = mdl.sum_u64(n_src);
     if opts.n_smooth as u64 > total {
         // Every rank sees the same total, so every rank reports it.
         return Err(TreeError::BadOption {
@@ -344,24 +415,9 @@ pub fn neighbours_collective<M: Mdl>(
             reason: "there must be at least n_smooth particles",
         });
     }
-    let me = mdl.rank();
-    let id0 = rank_offsets[me.0];
-
-    let metric = Metric {
-        periodic: opts.periodic.is_some(),
-        l: opts.periodic.unwrap_or(0.0),
-        half: 0.5 * opts.periodic.unwrap_or(0.0),
-    };
-    // Periodic: wrapped into [0, L)^3, a frame fixed by L alone, so every
-    // rank wraps every particle to the same bits.
-    let wrapped: Option<Vec<[f64; 3]>> = opts.periodic.map(|l| {
-        pos.par_iter()
-            .map(|&x| wrap_position(x, [0.0; 3], l))
-            .collect()
-    });
-    let pos = wrapped.as_deref().unwrap_or(pos);
-    let tree = Tree::build(pos, mass, &zeros, opts.n_bucket);
-    let cells: Vec<KnnCell> = tree.cells.par_iter().map(KnnCell::from).collect();
+    let id0 = global.first_global();
+    let metric = Metric::new(global.periodic);
+    let tree = &global.tree;
     let parts: Vec<KnnSource> = tree
         .sources
         .par_iter()
@@ -370,29 +426,52 @@ pub fn neighbours_collective<M: Mdl>(
             pos: s.pos,
             mass: s.mass,
             id: id0 + u64::from(i),
+            src: u64::from(is_src(i as usize)),
         })
         .collect();
-    let top = TopTree::gather(mdl, &tree);
+    // Per cell, its number of sources (a reverse sweep meets children
+    // before their parents).
+    let mut cells: Vec<KnnCell> = tree.cells.par_iter().map(KnnCell::from).collect();
+    for i in (0..cells.len()).rev() {
+        let c = cells[i];
+        cells[i].n_src = if c.is_leaf() {
+            parts[c.first as usize..(c.first + c.count) as usize]
+                .iter()
+                .map(|p| p.src as u32)
+                .sum()
+        } else {
+            cells[i + 1].n_src + cells[c.right as usize].n_src
+        };
+    }
+    let top_src = top_sources(mdl, &global.top, cells.first().map_or(0, |c| c.n_src));
+    let targets_tree: Option<Vec<bool>> = select
+        .targets
+        .map(|t| tree.order.iter().map(|&i| t[i as usize]).collect());
     // The scale of the absolute slack in the previous-particle bound: the
     // box, or the extent of every particle.
-    let scale = opts.periodic.unwrap_or_else(|| {
-        top.cells.first().map_or(1.0, |c| {
-            (0..3).map(|k| c.hi[k] - c.lo[k]).fold(0.0, f64::max).max(
-                c.lo.iter()
-                    .chain(&c.hi)
-                    .map(|x| x.abs())
-                    .fold(0.0, f64::max),
-            )
-        })
-    });
+    let top = &global.top;
+    let scale = global.periodic.map_or_else(
+        || {
+            top.cells.first().map_or(1.0, |c| {
+                (0..3).map(|k| c.hi[k] - c.lo[k]).fold(0.0, f64::max).max(
+                    c.lo.iter()
+                        .chain(&c.hi)
+                        .map(|x| x.abs())
+                        .fold(0.0, f64::max),
+                )
+            })
+        },
+        |l| l[0].max(l[1]).max(l[2]),
+    );
 
     let run = |remote_cells: Option<&dyn ReadCache<KnnCell>>,
                remote_parts: Option<&dyn ReadCache<KnnSource>>| {
         let src = Sources {
-            me: me.0 as u32,
+            me: global.rank.0 as u32,
             cells: &cells,
             parts: &parts,
-            top: &top,
+            top,
+            top_src: &top_src,
             remote_cells,
             remote_parts,
             metric,
@@ -400,12 +479,12 @@ pub fn neighbours_collective<M: Mdl>(
             kernel: opts.kernel,
             scale,
         };
-        search_all(&src, opts.lists)
+        search_all(&src, targets_tree.as_deref(), opts.lists)
     };
     let (out, cache) = if mdl.size() == 1 {
         (run(None, None), CacheStats::default())
     } else {
-        // Lines of 16 cells (1 KB) and 32 particles (1.3 KB): a subtree is
+        // Lines of 16 cells (1 KB) and 32 particles (1.5 KB): a subtree is
         // contiguous in preorder and in tree order.
         let ((out, sc), cc) = mdl.with_read_cache(&cells, 16, |rc| {
             mdl.with_read_cache(&parts, 32, |rp| run(Some(rc), Some(rp)))
@@ -437,20 +516,46 @@ pub fn neighbours_collective<M: Mdl>(
     }
 
     // Back to the caller's order.
-    let mut inv = vec![0u32; n];
-    for (t, &i) in tree.order.iter().enumerate() {
-        inv[i as usize] = t as u32;
-    }
+    let inv = global.inverse_order();
     let h: Vec<f64> = inv.par_iter().map(|&t| out.h[t as usize]).collect();
     let rho: Vec<f64> = inv.par_iter().map(|&t| out.rho[t as usize]).collect();
     let k = opts.n_smooth;
     let (offsets, neighbours) = if opts.lists {
-        let mut nb = vec![Neighbour::default(); n * k];
-        nb.par_chunks_mut(k).zip(&inv).for_each(|(dst, &t)| {
-            let (c, j) = (t as usize / CHUNK, t as usize % CHUNK);
-            dst.copy_from_slice(&out.neighbours[c][j * k..(j + 1) * k]);
+        // Each target's list sits at its rank among the targets of its
+        // chunk (chunks hold k entries per target, in tree order).
+        let mut slot = vec![usize::MAX; n];
+        for (c, chunk) in out.neighbours.iter().enumerate() {
+            let mut j = 0;
+            for t in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                if targets_tree.as_ref().is_none_or(|m| m[t]) {
+                    slot[t] = j;
+                    j += 1;
+                }
+            }
+            debug_assert_eq!(j * k, chunk.len());
+        }
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0usize);
+        for &t in &inv {
+            let len = if slot[t as usize] == usize::MAX { 0 } else { k };
+            offsets.push(offsets.last().copied().unwrap_or(0) + len);
+        }
+        let mut nb = vec![Neighbour::default(); offsets[n]];
+        let mut rest = &mut nb[..];
+        let mut dst = Vec::with_capacity(n);
+        for i in 0..n {
+            let (a, b) = rest.split_at_mut(offsets[i + 1] - offsets[i]);
+            dst.push(a);
+            rest = b;
+        }
+        dst.into_par_iter().zip(&inv).for_each(|(d, &t)| {
+            let t = t as usize;
+            if slot[t] != usize::MAX {
+                let (c, j) = (t / CHUNK, slot[t]);
+                d.copy_from_slice(&out.neighbours[c][j * k..(j + 1) * k]);
+            }
         });
-        ((0..=n).map(|i| i * k).collect(), nb)
+        (offsets, nb)
     } else {
         (Vec::new(), Vec::new())
     };
@@ -459,9 +564,29 @@ pub fn neighbours_collective<M: Mdl>(
         rho,
         offsets,
         neighbours,
-        rank_offsets,
+        rank_offsets: global.rank_offsets.clone(),
         cache,
     })
+}
+
+/// The number of sources below every top-tree cell, from each rank's root
+/// count (every rank computes the same).
+fn top_sources<M: Mdl>(mdl: &M, top: &TopTree, root_src: u32) -> Vec<u32> {
+    let roots: Vec<u32> = mdl
+        .all_gather(&[root_src])
+        .into_iter()
+        .map(|v| v[0])
+        .collect();
+    let mut out = vec![0u32; top.cells.len()];
+    for i in (0..top.cells.len()).rev() {
+        let c = &top.cells[i];
+        out[i] = if c.is_leaf() {
+            roots[top.rank[i] as usize]
+        } else {
+            out[i + 1] + out[c.right as usize]
+        };
+    }
+    out
 }
 
 /// A cell as the search reads it: its box and its particles (`Pod`, read
@@ -474,7 +599,8 @@ struct KnnCell {
     first: u32,
     count: u32,
     right: u32,
-    pad: u32,
+    /// Sources (particles that count as neighbours) in the cell.
+    n_src: u32,
 }
 
 impl From<&Cell> for KnnCell {
@@ -485,7 +611,7 @@ impl From<&Cell> for KnnCell {
             first: c.first,
             count: c.count,
             right: c.right,
-            pad: 0,
+            n_src: c.count,
         }
     }
 }
@@ -507,27 +633,45 @@ struct KnnSource {
     mass: f64,
     /// Global index.
     id: u64,
+    /// 1 if the particle counts as a neighbour, else 0.
+    src: u64,
 }
 
-/// Distances: Euclidean, or minimum-image in a periodic cube of side `l`.
+/// Distances: Euclidean, or minimum-image in a periodic box of sides `l`.
 /// The hot functions take the kind as a const parameter `P` (periodic), so
 /// each search loop is compiled for one metric.
 #[derive(Clone, Copy, Debug)]
-struct Metric {
+pub(crate) struct Metric {
     periodic: bool,
-    l: f64,
-    half: f64,
+    l: [f64; 3],
+    half: [f64; 3],
 }
 
 impl Metric {
-    /// One axis of a separation, folded to the nearest image.
+    /// The metric of a tree's periodic box (or none).
+    pub(crate) fn new(periodic: Option<[f64; 3]>) -> Metric {
+        let l = periodic.unwrap_or([0.0; 3]);
+        Metric {
+            periodic: periodic.is_some(),
+            l,
+            half: [0.5 * l[0], 0.5 * l[1], 0.5 * l[2]],
+        }
+    }
+
+    /// Whether distances are minimum-image ones.
+    #[inline]
+    pub(crate) fn is_periodic(self) -> bool {
+        self.periodic
+    }
+
+    /// One axis `k` of a separation, folded to the nearest image.
     #[inline(always)]
-    fn fold<const P: bool>(self, d: f64) -> f64 {
+    pub(crate) fn fold<const P: bool>(self, d: f64, k: usize) -> f64 {
         if P {
-            if d > self.half {
-                d - self.l
-            } else if d < -self.half {
-                d + self.l
+            if d > self.half[k] {
+                d - self.l[k]
+            } else if d < -self.half[k] {
+                d + self.l[k]
             } else {
                 d
             }
@@ -536,13 +680,21 @@ impl Metric {
         }
     }
 
+    /// The separation `q - x`, folded.
+    #[inline(always)]
+    pub(crate) fn dx<const P: bool>(self, q: [f64; 3], x: [f64; 3]) -> [f64; 3] {
+        [
+            self.fold::<P>(q[0] - x[0], 0),
+            self.fold::<P>(q[1] - x[1], 1),
+            self.fold::<P>(q[2] - x[2], 2),
+        ]
+    }
+
     /// Squared distance from `q` to `x`.
     #[inline(always)]
-    fn r2<const P: bool>(self, q: [f64; 3], x: [f64; 3]) -> f64 {
-        let dx = self.fold::<P>(q[0] - x[0]);
-        let dy = self.fold::<P>(q[1] - x[1]);
-        let dz = self.fold::<P>(q[2] - x[2]);
-        dx * dx + dy * dy + dz * dz
+    pub(crate) fn r2<const P: bool>(self, q: [f64; 3], x: [f64; 3]) -> f64 {
+        let d = self.dx::<P>(q, x);
+        d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
     }
 
     /// Squared distance from `q` to the box `lo..hi`, never more (in
@@ -552,14 +704,14 @@ impl Metric {
     /// faces (it grows away from `q` up to the antipode, beyond `L / 2`
     /// where no neighbour is taken).
     #[inline(always)]
-    fn box_d2<const P: bool>(self, q: [f64; 3], lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
+    pub(crate) fn box_d2<const P: bool>(self, q: [f64; 3], lo: &[f64; 3], hi: &[f64; 3]) -> f64 {
         let mut d2 = 0.0;
         for k in 0..3 {
             let g = if P {
                 if q[k] < lo[k] || q[k] > hi[k] {
-                    self.fold::<P>(q[k] - lo[k])
+                    self.fold::<P>(q[k] - lo[k], k)
                         .abs()
-                        .min(self.fold::<P>(q[k] - hi[k]).abs())
+                        .min(self.fold::<P>(q[k] - hi[k], k).abs())
                 } else {
                     0.0
                 }
@@ -576,12 +728,13 @@ impl Metric {
         d2
     }
 
-    /// Candidates must be closer than this (squared): `(L / 2)^2` in a
-    /// periodic box, infinite otherwise.
+    /// Candidates must be closer than this (squared): half the shortest
+    /// side, squared, in a periodic box; infinite otherwise.
     #[inline]
-    fn limit2(self) -> f64 {
+    pub(crate) fn limit2(self) -> f64 {
         if self.periodic {
-            self.half * self.half
+            let h = self.half[0].min(self.half[1]).min(self.half[2]);
+            h * h
         } else {
             f64::INFINITY
         }
@@ -594,6 +747,8 @@ struct Sources<'a> {
     cells: &'a [KnnCell],
     parts: &'a [KnnSource],
     top: &'a TopTree,
+    /// Sources below each top-tree cell.
+    top_src: &'a [u32],
     remote_cells: Option<&'a dyn ReadCache<KnnCell>>,
     remote_parts: Option<&'a dyn ReadCache<KnnSource>>,
     metric: Metric,
@@ -669,11 +824,12 @@ impl Candidates {
         }
     }
 
-    /// Append `c` if within the bound (room reserved by the caller).
+    /// Append `c` if within the bound and `keep` (room reserved by the
+    /// caller).
     #[inline]
-    fn push(&mut self, c: Cand) {
+    fn push_if(&mut self, c: Cand, keep: bool) {
         self.buf[self.len] = c;
-        self.len += usize::from(c.r2 <= self.bound);
+        self.len += usize::from(keep & (c.r2 <= self.bound));
     }
 
     /// Keep the best `k` (unordered) and lower the bound to the `k`-th
@@ -746,7 +902,7 @@ const CHUNK: usize = 64;
 type ChunkOut = (Option<(u32, Failure)>, Vec<Neighbour>);
 
 /// Search every local particle, in parallel over chunks of tree order.
-fn search_all(src: &Sources<'_>, lists: bool) -> SearchOut {
+fn search_all(src: &Sources<'_>, targets: Option<&[bool]>, lists: bool) -> SearchOut {
     let n = src.parts.len();
     let k = src.k;
     let mut h = vec![0.0; n];
@@ -760,15 +916,18 @@ fn search_all(src: &Sources<'_>, lists: bool) -> SearchOut {
         .map_init(
             || Workspace::new(src),
             |ws, (c, (h, rho))| {
+                let first = c * CHUNK;
+                let mask = targets.map(|t| &t[first..first + h.len()]);
+                let n_targets = mask.map_or(h.len(), |m| m.iter().filter(|&&x| x).count());
                 let mut nb = if lists {
-                    vec![Neighbour::default(); h.len() * k]
+                    vec![Neighbour::default(); n_targets * k]
                 } else {
                     Vec::new()
                 };
                 let f = if src.metric.periodic {
-                    search_chunk::<true>(src, ws, c * CHUNK, h, rho, &mut nb)
+                    search_chunk::<true>(src, ws, first, mask, h, rho, &mut nb)
                 } else {
-                    search_chunk::<false>(src, ws, c * CHUNK, h, rho, &mut nb)
+                    search_chunk::<false>(src, ws, first, mask, h, rho, &mut nb)
                 };
                 (f, nb)
             },
@@ -783,12 +942,14 @@ fn search_all(src: &Sources<'_>, lists: bool) -> SearchOut {
     }
 }
 
-/// Search the particles at tree positions `first..first + h.len()`; the
-/// first failure (in tree order) is returned.
+/// Search the particles at tree positions `first..first + h.len()` (those
+/// `mask` marks, if given; `nb` holds `k` entries per target searched);
+/// the first failure (in tree order) is returned.
 fn search_chunk<const P: bool>(
     src: &Sources<'_>,
     ws: &mut Workspace,
     first: usize,
+    mask: Option<&[bool]>,
     h: &mut [f64],
     rho: &mut [f64],
     nb: &mut [Neighbour],
@@ -797,7 +958,11 @@ fn search_chunk<const P: bool>(
     let mut failure = None;
     // The previous particle's position and neighbour distance r_k.
     let mut prev: Option<([f64; 3], f64)> = None;
+    let mut slot = 0;
     for j in 0..h.len() {
+        if mask.is_some_and(|m| !m[j]) {
+            continue;
+        }
         let t = first + j;
         let q = src.parts[t].pos;
         let hint2 = match prev {
@@ -819,6 +984,7 @@ fn search_chunk<const P: bool>(
         if ws.cand.len < k {
             failure = failure.or(Some((t as u32, Failure::NotWithinHalfBox)));
             prev = None;
+            slot += 1;
             continue;
         }
         ws.cand.select();
@@ -828,6 +994,7 @@ fn search_chunk<const P: bool>(
         if r2_max == 0.0 {
             failure = failure.or(Some((t as u32, Failure::Coincident)));
             prev = None;
+            slot += 1;
             continue;
         }
         let r_k = r2_max.sqrt();
@@ -839,10 +1006,11 @@ fn search_chunk<const P: bool>(
         h[j] = hi;
         rho[j] = sum * src.kernel.norm(hi);
         if !nb.is_empty() {
-            for (o, c) in nb[j * k..(j + 1) * k].iter_mut().zip(v.iter()) {
+            for (o, c) in nb[slot * k..(slot + 1) * k].iter_mut().zip(v.iter()) {
                 *o = Neighbour { id: c.id, r2: c.r2 };
             }
         }
+        slot += 1;
         prev = Some((q, r_k));
     }
     failure
@@ -877,8 +1045,14 @@ fn search<const P: bool>(src: &Sources<'_>, ws: &mut Workspace, q: [f64; 3], hin
                 let c = &src.top.cells[i as usize];
                 let (l, r) = (i + 1, c.right);
                 let (cl, cr) = (&src.top.cells[l as usize], &src.top.cells[r as usize]);
-                let dl = metric.box_d2::<P>(q, &cl.lo, &cl.hi);
-                let dr = metric.box_d2::<P>(q, &cr.lo, &cr.hi);
+                let dl = empty_or(
+                    src.top_src[l as usize],
+                    metric.box_d2::<P>(q, &cl.lo, &cl.hi),
+                );
+                let dr = empty_or(
+                    src.top_src[r as usize],
+                    metric.box_d2::<P>(q, &cr.lo, &cr.hi),
+                );
                 push_pair(
                     &mut ws.stack,
                     bound,
@@ -901,15 +1075,15 @@ fn search<const P: bool>(src: &Sources<'_>, ws: &mut Workspace, q: [f64; 3], hin
                     let (dl, dr) = if rank == src.me {
                         let (cl, cr) = (&src.cells[l as usize], &src.cells[r as usize]);
                         (
-                            metric.box_d2::<P>(q, &cl.lo, &cl.hi),
-                            metric.box_d2::<P>(q, &cr.lo, &cr.hi),
+                            empty_or(cl.n_src, metric.box_d2::<P>(q, &cl.lo, &cl.hi)),
+                            empty_or(cr.n_src, metric.box_d2::<P>(q, &cr.lo, &cr.hi)),
                         )
                     } else {
                         let cl = remote_cell(src, &mut ws.memo_cells, rank, l);
                         let cr = remote_cell(src, &mut ws.memo_cells, rank, r);
                         (
-                            metric.box_d2::<P>(q, &cl.lo, &cl.hi),
-                            metric.box_d2::<P>(q, &cr.lo, &cr.hi),
+                            empty_or(cl.n_src, metric.box_d2::<P>(q, &cl.lo, &cl.hi)),
+                            empty_or(cr.n_src, metric.box_d2::<P>(q, &cr.lo, &cr.hi)),
                         )
                     };
                     push_pair(
@@ -922,6 +1096,12 @@ fn search<const P: bool>(src: &Sources<'_>, ws: &mut Workspace, q: [f64; 3], hin
             }
         }
     }
+}
+
+/// A cell's distance for pruning: infinite when it holds no source.
+#[inline(always)]
+fn empty_or(n_src: u32, d2: f64) -> f64 {
+    if n_src == 0 { f64::INFINITY } else { d2 }
 }
 
 /// Push the siblings within `bound`, the nearer last (so it is visited
@@ -973,21 +1153,27 @@ fn scan_bucket<const P: bool>(
     let metric = src.metric;
     if rank == src.me {
         for p in &src.parts[range] {
-            ws.cand.push(Cand {
-                r2: metric.r2::<P>(q, p.pos),
-                id: p.id,
-                mass: p.mass,
-            });
+            ws.cand.push_if(
+                Cand {
+                    r2: metric.r2::<P>(q, p.pos),
+                    id: p.id,
+                    mass: p.mass,
+                },
+                p.src != 0,
+            );
         }
     } else {
         let cache = src.remote_parts.expect("remote particle without a cache");
         for t in range {
             let p = ws.memo_parts.get(cache, rank, t as u32);
-            ws.cand.push(Cand {
-                r2: metric.r2::<P>(q, p.pos),
-                id: p.id,
-                mass: p.mass,
-            });
+            ws.cand.push_if(
+                Cand {
+                    r2: metric.r2::<P>(q, p.pos),
+                    id: p.id,
+                    mass: p.mass,
+                },
+                p.src != 0,
+            );
         }
     }
     ws.cand.maybe_compact();
@@ -1025,7 +1211,7 @@ mod tests {
     /// One particle's brute-force neighbours `(r2, id)`, `h` and `rho`.
     type BruteRow = (Vec<(f64, u64)>, f64, f64);
 
-    fn brute(pos: &[[f64; 3]], mass: &[f64], k: usize, box_l: Option<f64>) -> Brute {
+    fn brute(pos: &[[f64; 3]], mass: &[f64], k: usize, box_l: Option<[f64; 3]>) -> Brute {
         let n = pos.len();
         let per: Vec<BruteRow> = (0..n)
             .into_par_iter()
@@ -1036,7 +1222,7 @@ mod tests {
                         for a in 0..3 {
                             let mut d = pos[i][a] - pos[j][a];
                             if let Some(l) = box_l {
-                                d -= l * (d / l).round();
+                                d -= l[a] * (d / l[a]).round();
                             }
                             r2 += d * d;
                         }
@@ -1169,6 +1355,81 @@ mod tests {
         }
     }
 
+    /// A rectangular periodic box (GASOLINE's `dxPeriod`/`dyPeriod`/
+    /// `dzPeriod`, as the Sod tube's 30 x 2 x 2): minimum-image neighbours
+    /// per axis against brute force, exactly.
+    #[test]
+    fn rectangular_box_matches_brute_force() {
+        let l = [6.0, 1.0, 1.5];
+        let mut p = uniform_cube(4000, 1.0, 0.0, 1.0, 0.0, 41);
+        for x in &mut p.pos {
+            for a in 0..3 {
+                x[a] *= l[a];
+            }
+        }
+        let opts = NeighbourOptions {
+            periodic: Some(l),
+            ..NeighbourOptions::default()
+        };
+        let r = neighbours(&p.pos, &p.mass, &opts).unwrap();
+        let b = brute(&p.pos, &p.mass, 32, Some(l));
+        assert_matches_brute(&r, &b, "rectangular box");
+    }
+
+    /// On a shared tree (gravity's frame and bucket size), the neighbours
+    /// of some particles (targets) among others (sources) are brute
+    /// force's among the sources alone; other particles get no list.
+    #[test]
+    fn sources_and_targets_on_a_shared_tree_match_brute_force() {
+        let l = 2.0;
+        let p = uniform_cube(3000, 1.0, 0.0, l, 0.0, 43);
+        let src: Vec<bool> = (0..p.len()).map(|i| i % 3 != 0).collect();
+        let tgt: Vec<bool> = (0..p.len()).map(|i| i % 5 != 1).collect();
+        let mdl = ThreadsMdl::single();
+        for periodic in [None, Some([l; 3])] {
+            let tree_opts = TreeOptions {
+                periodic,
+                ..TreeOptions::default()
+            };
+            let tree = GlobalTree::build(&mdl, &p.pos, &p.mass, &p.eps, &tree_opts).unwrap();
+            let opts = NeighbourOptions {
+                periodic,
+                ..NeighbourOptions::default()
+            };
+            let select = KnnSelect {
+                sources: Some(&src),
+                targets: Some(&tgt),
+            };
+            let r = knn_on_tree(&mdl, &tree, &p.mass, &select, &opts).unwrap();
+            // Brute force among the sources (ids: their global indices).
+            let keep: Vec<usize> = (0..p.len()).filter(|&i| src[i]).collect();
+            for i in (0..p.len()).step_by(7) {
+                if !tgt[i] {
+                    assert!(r.of(i).is_empty() && r.h[i] == 0.0);
+                    continue;
+                }
+                let mut all: Vec<(f64, u64)> = keep
+                    .iter()
+                    .map(|&j| {
+                        let d = Metric::new(periodic).dx::<true>(p.pos[i], p.pos[j]);
+                        let d = if periodic.is_some() {
+                            d
+                        } else {
+                            [0, 1, 2].map(|a| p.pos[i][a] - p.pos[j][a])
+                        };
+                        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2], j as u64)
+                    })
+                    .collect();
+                all.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                let got: Vec<u64> = r.of(i).iter().map(|x| x.id).collect();
+                let want: Vec<u64> = all[..32].iter().map(|x| x.1).collect();
+                assert_eq!(got, want, "{periodic:?}: particle {i}");
+                let rel = (r.of(i)[31].r2 - all[31].0).abs() / all[31].0;
+                assert!(rel < 1e-12, "{periodic:?}: particle {i}: {rel}");
+            }
+        }
+    }
+
     /// Periodic: a uniform box and a clump straddling the box's corner
     /// (most of its neighbours are images) against brute-force
     /// minimum-image neighbours; then the same particles passed as other
@@ -1184,11 +1445,11 @@ mod tests {
         }
         for (name, p) in [("uniform", &u), ("corner clump", &c)] {
             let opts = NeighbourOptions {
-                periodic: Some(l),
+                periodic: Some([l; 3]),
                 ..NeighbourOptions::default()
             };
             let r = neighbours(&p.pos, &p.mass, &opts).unwrap();
-            let b = brute(&p.pos, &p.mass, 32, Some(l));
+            let b = brute(&p.pos, &p.mass, 32, Some([l; 3]));
             assert_matches_brute(&r, &b, &format!("periodic {name}"));
             // Other images of the same particles (shifted by whole boxes):
             // the shift and the wrap back may each round a coordinate's
@@ -1237,7 +1498,7 @@ mod tests {
         }
         let cases = [
             ("plummer", slabs(&p.pos, &p.mass), None),
-            ("periodic", slabs(&q.pos, &q.mass), Some(1.0)),
+            ("periodic", slabs(&q.pos, &q.mass), Some([1.0; 3])),
         ];
         for (name, (pos, mass), periodic) in &cases {
             let opts = NeighbourOptions {
@@ -1297,7 +1558,7 @@ mod tests {
     fn thread_count_does_not_change_the_bits() {
         let p = plummer(20_000, 1.0, 1.0, 0.0, 51);
         let u = uniform_cube(20_000, 1.0, 0.0, 1.0, 0.0, 52);
-        for (pos, mass, periodic) in [(&p.pos, &p.mass, None), (&u.pos, &u.mass, Some(1.0))] {
+        for (pos, mass, periodic) in [(&p.pos, &p.mass, None), (&u.pos, &u.mass, Some([1.0; 3]))] {
             let opts = NeighbourOptions {
                 periodic,
                 ..NeighbourOptions::default()
@@ -1360,14 +1621,14 @@ mod tests {
             ),
             (
                 NeighbourOptions {
-                    periodic: Some(-1.0),
+                    periodic: Some([1.0, -1.0, 1.0]),
                     ..opts
                 },
                 "periodic",
             ),
             (
                 NeighbourOptions {
-                    periodic: Some(f64::NAN),
+                    periodic: Some([f64::NAN; 3]),
                     ..opts
                 },
                 "periodic",
@@ -1400,7 +1661,7 @@ mod tests {
         // Periodic: 100 particles in a unit box hold about 52 within L/2
         // of each other; 80 cannot fit.
         let e = bad(NeighbourOptions {
-            periodic: Some(1.0),
+            periodic: Some([1.0; 3]),
             n_smooth: 80,
             ..opts
         });
@@ -1480,7 +1741,7 @@ mod tests {
         for k in [32, 64] {
             let opts = NeighbourOptions {
                 n_smooth: k,
-                periodic: Some(1.0),
+                periodic: Some([1.0; 3]),
                 ..NeighbourOptions::default()
             };
             let r = neighbours(&u.pos, &u.mass, &opts).unwrap();
@@ -1543,7 +1804,7 @@ mod tests {
             &u.pos,
             &u.mass,
             &NeighbourOptions {
-                periodic: Some(1.0),
+                periodic: Some([1.0; 3]),
                 ..NeighbourOptions::default()
             },
         )

@@ -380,24 +380,22 @@ pub(crate) struct Memo<T: Copy> {
 /// log2 of the entries of a [`Memo`].
 const MEMO_BITS: u32 = 12;
 
-impl<T: Copy + Default> Default for Memo<T> {
+impl<T: bytemuck::Pod> Default for Memo<T> {
     fn default() -> Self {
         Memo::new(true)
     }
 }
 
-impl<T: Copy + Default> Memo<T> {
+impl<T: bytemuck::Pod> Memo<T> {
     /// A memo, empty (no storage) when there is nothing remote to read.
     pub(crate) fn new(enabled: bool) -> Self {
         let n = if enabled { 1usize << MEMO_BITS } else { 0 };
         Memo {
             keys: vec![u64::MAX; n],
-            values: vec![T::default(); n],
+            values: vec![T::zeroed(); n],
         }
     }
-}
 
-impl<T: bytemuck::Pod + Default> Memo<T> {
     /// Element `index` of rank `rank`, through the memo (which must have
     /// been made enabled).
     #[inline]
