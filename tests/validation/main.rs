@@ -10,4 +10,5 @@ mod periodic_forces;
 mod plummer_run;
 mod restart;
 mod rungs_binary;
+mod sph_density;
 mod tree_gravity;

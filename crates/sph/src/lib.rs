@@ -1,1 +1,454 @@
-//! benzine-sph (filled by later issues).
+//! benzine's smoothed particle hydrodynamics: GASOLINE's SPH (Wadsley,
+//! Stadel & Quinn 2004) on the tree and the MDL.
+//!
+//! A physics library beside `benzine-tree`: kernels ([`kernel`]), the
+//! equation of state ([`eos`]), the symmetric density and velocity
+//! gradients ([`density`]), the momentum and energy equations with
+//! Monaghan's artificial viscosity ([`forces`]), the Balsara switch
+//! ([`balsara`]) and the Courant step ([`courant`]). It knows nothing of
+//! the step driver: [`sph_forces`] takes one force calculation's
+//! [`GlobalTree`] (the one gravity walked), the gas state and the active
+//! particles, and returns densities, accelerations, `du/dt` and time
+//! steps; `benzine-integrate` maps its `[gas]` parameters onto
+//! [`SphOptions`].
+//!
+//! # One force calculation
+//!
+//! 1. `h`: half the distance to the `n_smooth`-th nearest gas particle,
+//!    the particle itself counted (GASOLINE's `nSmooth`), floored at
+//!    `h_min_over_soft` times the softening ([`benzine_tree::neighbours`]).
+//! 2. Density by GASOLINE's symmetric rule, every gas particle:
+//!    `rho_i = sum_j m_j (W(r_ij, h_i) + W(r_ij, h_j)) / 2` over the pairs
+//!    with `r_ij < 2 max(h_i, h_j)` ([`benzine_tree::gather`]), and the
+//!    velocity divergence and curl for the Balsara switch.
+//! 3. Pressure forces, viscosity and `du/dt` of the active gas particles,
+//!    over the same pairs, with the symmetrised kernel gradient
+//!    `(grad W(h_i) + grad W(h_j)) / 2`, and their Courant steps.
+//!
+//! Inactive neighbours enter with their predicted velocity and internal
+//! energy (the caller's `vel` and `u` are the predicted ones). Every sum
+//! runs over a particle's neighbours in the order of the tree descent, so
+//! the results are the same bits for any thread count, and for the threads
+//! and MPI backends at the same rank count.
+//!
+//! # Frames
+//!
+//! Positions, `h` and `rho` are in the frame of the tree (comoving in
+//! cosmological runs); `u`, `c` and the Courant step are physical. With
+//! [`Expansion`] (GASOLINE's canonical comoving form) velocities are the
+//! stored ones (`p = a^2 dx/dt` in comoving runs) and the pair velocity is
+//! `v_fac (v_i - v_j) + H (x_i - x_j)`; the pressure acceleration is
+//! returned in the driver's comoving units (multiplied by `a`, as
+//! GASOLINE's `aFac`), `du/dt` physical per unit code time.
+//!
+//! ```
+//! use benzine_sph::{SphOptions, sph_density};
+//! // A 6^3 lattice of unit spacing in a periodic box: every density is
+//! // the mean density 1 to within the kernel's discretisation error.
+//! let pos: Vec<[f64; 3]> = (0..216)
+//!     .map(|i| [(i % 6) as f64 + 0.5, ((i / 6) % 6) as f64 + 0.5, (i / 36) as f64 + 0.5])
+//!     .collect();
+//! let opts = SphOptions { n_smooth: 33, ..SphOptions::default() };
+//! let (rho, h) = sph_density(&pos, &vec![1.0; 216], Some([6.0; 3]), &opts).unwrap();
+//! assert!(rho.iter().all(|r| (r - 1.0).abs() < 0.05));
+//! assert!(h.iter().all(|&h| h == h[0]));
+//! ```
+
+#![warn(missing_docs)]
+#![forbid(unsafe_code)]
+
+pub mod balsara;
+pub mod courant;
+pub mod density;
+pub mod eos;
+pub mod forces;
+pub mod kernel;
+
+use benzine_mdl::threads::ThreadsMdl;
+use benzine_mdl::{CacheStats, Mdl, MdlExt};
+use benzine_tree::TreeError;
+use benzine_tree::global::{FrameOrigin, GlobalTree, TreeOptions};
+use benzine_tree::neighbours::{KnnSelect, NeighbourOptions, knn_on_tree};
+
+pub use eos::GasModel;
+pub use kernel::Kernel;
+
+/// GASOLINE's default `nSmooth`.
+pub const DEFAULT_N_SMOOTH: usize = 64;
+
+/// Options of the SPH calculation (GASOLINE's names in brackets).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphOptions {
+    /// The smoothing kernel (default the M4 cubic spline).
+    pub kernel: Kernel,
+    /// Neighbours per smoothing sphere, the particle itself included
+    /// (`nSmooth`, default 64).
+    pub n_smooth: usize,
+    /// Adiabatic index (`dConstGamma`, default 5/3); above 1.
+    pub gamma: f64,
+    /// Adiabatic or isothermal (`iGasModel`).
+    pub gas_model: GasModel,
+    /// Viscosity alpha (`dConstAlpha`, default 1).
+    pub alpha: f64,
+    /// Viscosity beta (`dConstBeta`, default 2).
+    pub beta: f64,
+    /// Scale the viscosity by the Balsara switch (`bViscosityLimiter`,
+    /// default on).
+    pub balsara: bool,
+    /// Courant factor (`dEtaCourant`, default 0.4).
+    pub eta_courant: f64,
+    /// Floor on `h` in units of the particle's softening (`dhMinOverSoft`,
+    /// default 0: none).
+    pub h_min_over_soft: f64,
+    /// No particle's step longer than this factor times its neighbours'
+    /// shortest current step (Saitoh & Makino 2009); `None`: no limiter.
+    /// Default 4.
+    pub step_limiter: Option<f64>,
+}
+
+impl Default for SphOptions {
+    fn default() -> Self {
+        SphOptions {
+            kernel: Kernel::CubicSpline,
+            n_smooth: DEFAULT_N_SMOOTH,
+            gamma: 5.0 / 3.0,
+            gas_model: GasModel::Adiabatic,
+            alpha: 1.0,
+            beta: 2.0,
+            balsara: true,
+            eta_courant: 0.4,
+            h_min_over_soft: 0.0,
+            step_limiter: Some(4.0),
+        }
+    }
+}
+
+impl SphOptions {
+    /// Check every option's range.
+    pub fn validate(&self) -> Result<(), SphError> {
+        let bad = |name: &'static str, value: f64, reason: &'static str| {
+            Err(SphError::BadOption {
+                name,
+                value: value.to_string(),
+                reason,
+            })
+        };
+        if self.n_smooth < 2 {
+            return bad(
+                "n_smooth",
+                self.n_smooth as f64,
+                "at least 2: the particle and one neighbour",
+            );
+        }
+        if !(self.gamma.is_finite() && self.gamma > 1.0) {
+            return bad(
+                "gamma",
+                self.gamma,
+                "the adiabatic index must be finite and > 1",
+            );
+        }
+        if !(self.alpha.is_finite() && self.alpha >= 0.0) {
+            return bad("alpha", self.alpha, "must be finite and >= 0");
+        }
+        if !(self.beta.is_finite() && self.beta >= 0.0) {
+            return bad("beta", self.beta, "must be finite and >= 0");
+        }
+        if !(self.eta_courant.is_finite() && self.eta_courant > 0.0) {
+            return bad("eta_courant", self.eta_courant, "must be finite and > 0");
+        }
+        if !(self.h_min_over_soft.is_finite() && self.h_min_over_soft >= 0.0) {
+            return bad(
+                "h_min_over_soft",
+                self.h_min_over_soft,
+                "must be finite and >= 0",
+            );
+        }
+        if let Some(f) = self.step_limiter
+            && !(f.is_finite() && f >= 1.0)
+        {
+            return bad(
+                "step_limiter",
+                f,
+                "the limiter factor must be finite and >= 1",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// The expansion of a comoving frame at the time of a force calculation
+/// (GASOLINE's canonical form); [`Expansion::PHYSICAL`] otherwise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Expansion {
+    /// Expansion factor a.
+    pub a: f64,
+    /// Hubble rate H(a), per code time.
+    pub hubble: f64,
+    /// Factor from the stored velocity to the comoving coordinate velocity
+    /// `dx/dt` (`1 / a^2` for the canonical momentum, 1 for `dx/dt`).
+    pub v_fac: f64,
+}
+
+impl Expansion {
+    /// No expansion: physical coordinates and velocities.
+    pub const PHYSICAL: Expansion = Expansion {
+        a: 1.0,
+        hubble: 0.0,
+        v_fac: 1.0,
+    };
+}
+
+/// The gas state of one rank for a force calculation: every particle of
+/// the rank (all kinds, the tree's input order), with the gas marked.
+#[derive(Clone, Copy, Debug)]
+pub struct GasInput<'a> {
+    /// Positions the tree was built from (code length, its frame).
+    pub pos: &'a [[f64; 3]],
+    /// Masses (code mass).
+    pub mass: &'a [f64],
+    /// Gravitational softening (code length; for the `h` floor).
+    pub eps: &'a [f64],
+    /// Which particles are gas.
+    pub is_gas: &'a [bool],
+    /// Predicted velocities (stored form, see [`Expansion::v_fac`]).
+    pub vel: &'a [[f64; 3]],
+    /// Predicted specific internal energy (physical, code velocity^2).
+    pub u: &'a [f64],
+    /// Each particle's current time step (code time), for the step
+    /// limiter; `None`: no limiter.
+    pub dt: Option<&'a [f64]>,
+}
+
+/// What one force calculation gives, in the caller's order (zero for
+/// particles that are not gas, and for the per-step quantities of
+/// inactive gas).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SphResult {
+    /// Smoothing length `h` (kernel support `2h`; the tree's frame).
+    pub h: Vec<f64>,
+    /// Symmetric SPH density (the tree's frame).
+    pub rho: Vec<f64>,
+    /// Pressure `(gamma - 1) rho u` (the frame of `rho`).
+    pub pressure: Vec<f64>,
+    /// Sound speed (physical).
+    pub sound_speed: Vec<f64>,
+    /// Velocity divergence (physical, per code time).
+    pub div_v: Vec<f64>,
+    /// Balsara switch factor (1 without the switch).
+    pub balsara: Vec<f64>,
+    /// Hydrodynamic acceleration of active gas (the driver's units: times
+    /// `a` in comoving runs).
+    pub acc: Vec<[f64; 3]>,
+    /// `du/dt` of active gas (physical u per code time).
+    pub du_dt: Vec<f64>,
+    /// Largest viscous `|mu_ij|` of each active gas particle's pairs.
+    pub mu_max: Vec<f64>,
+    /// Gas time step of active gas: Courant, then the neighbour limiter
+    /// (code time; infinite where nothing limits it).
+    pub dt: Vec<f64>,
+    /// Pairs each gas particle summed (density pass, plus force pass if
+    /// active): the work of the calculation.
+    pub pairs: Vec<u32>,
+    /// Read-cache traffic of this rank over the three passes.
+    pub cache: CacheStats,
+}
+
+/// Errors of the SPH calculation. Every variant names the particle (its
+/// index in the caller's input) or the option.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+pub enum SphError {
+    /// An option is out of its range.
+    #[error("SPH option {name} = {value} is out of range: {reason}")]
+    BadOption {
+        /// The option.
+        name: &'static str,
+        /// Its value, printed.
+        value: String,
+        /// The valid range.
+        reason: &'static str,
+    },
+    /// A gas particle's field is invalid (zero or negative internal
+    /// energy, a non-finite velocity).
+    #[error("gas particle {index}: {field} = {value}: {reason}")]
+    BadParticle {
+        /// The particle's index in the caller's input.
+        index: usize,
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// An input array has the wrong length.
+    #[error("SPH input {field} has {found} entries, expected {expected}")]
+    LengthMismatch {
+        /// The array.
+        field: &'static str,
+        /// The number of particles.
+        expected: usize,
+        /// Its length.
+        found: usize,
+    },
+    /// The neighbour search or the tree refused its input.
+    #[error("SPH neighbours: {0}")]
+    Tree(#[from] TreeError),
+    /// Another rank found bad input (its own error is reported there).
+    #[error("another rank rejected its SPH input; see that rank's error")]
+    OtherRank,
+}
+
+fn check_input(gas: &GasInput<'_>, n: usize, active: &[bool]) -> Result<(), SphError> {
+    for (field, len) in [
+        ("pos", gas.pos.len()),
+        ("mass", gas.mass.len()),
+        ("eps", gas.eps.len()),
+        ("is_gas", gas.is_gas.len()),
+        ("vel", gas.vel.len()),
+        ("u", gas.u.len()),
+        ("active", active.len()),
+        ("dt", gas.dt.map_or(n, <[f64]>::len)),
+    ] {
+        if len != n {
+            return Err(SphError::LengthMismatch {
+                field,
+                expected: n,
+                found: len,
+            });
+        }
+    }
+    for i in (0..n).filter(|&i| gas.is_gas[i]) {
+        let u = gas.u[i];
+        if !(u.is_finite() && u > 0.0) {
+            return Err(SphError::BadParticle {
+                index: i,
+                field: "internal energy",
+                value: u,
+                reason: "must be positive and finite",
+            });
+        }
+        if let Some(&v) = gas.vel[i].iter().find(|v| !v.is_finite()) {
+            return Err(SphError::BadParticle {
+                index: i,
+                field: "predicted velocity",
+                value: v,
+                reason: "must be finite",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// `h` of every gas particle: half the distance to its `n_smooth`-th
+/// nearest gas neighbour (itself included), floored at `h_min_over_soft *
+/// eps`. Collective.
+fn smoothing_lengths<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    mass: &[f64],
+    eps: &[f64],
+    is_gas: &[bool],
+    opts: &SphOptions,
+) -> Result<(Vec<f64>, CacheStats), SphError> {
+    let nopts = NeighbourOptions {
+        n_smooth: opts.n_smooth,
+        periodic: tree.periodic,
+        lists: false,
+        n_bucket: tree.tree.n_bucket,
+        ..NeighbourOptions::default()
+    };
+    let select = KnnSelect {
+        sources: Some(is_gas),
+        targets: Some(is_gas),
+    };
+    let r = knn_on_tree(mdl, tree, mass, &select, &nopts)?;
+    let h =
+        r.h.iter()
+            .zip(eps)
+            .zip(is_gas)
+            .map(|((&h, &e), &g)| {
+                if g {
+                    h.max(opts.h_min_over_soft * e)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+    Ok((h, r.cache))
+}
+
+/// Densities, forces, `du/dt` and time steps of one force calculation on
+/// `tree` (built from `gas.pos`, `gas.mass`, `gas.eps`; this rank's
+/// particles in its input order), for the gas particles marked `active`.
+/// Collective over `mdl`; bad input on any rank makes every rank return an
+/// error (the rank that found it returns the precise one).
+pub fn sph_forces<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    gas: &GasInput<'_>,
+    active: &[bool],
+    opts: &SphOptions,
+    expansion: &Expansion,
+) -> Result<SphResult, SphError> {
+    let n = tree.len();
+    let check = opts.validate().and_then(|_| check_input(gas, n, active));
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(SphError::OtherRank);
+    }
+    let (h, mut cache) = smoothing_lengths(mdl, tree, gas.mass, gas.eps, gas.is_gas, opts)?;
+    let den = density::density_pass(mdl, tree, gas, &h, opts, expansion)?;
+    cache.merge(&den.cache);
+    let targets: Vec<bool> = (0..n).map(|i| active[i] && gas.is_gas[i]).collect();
+    let f = forces::force_pass(mdl, tree, gas, &h, &den, &targets, opts, expansion)?;
+    cache.merge(&f.cache);
+    let mut pairs = den.pairs;
+    for (p, q) in pairs.iter_mut().zip(&f.pairs) {
+        *p += q;
+    }
+    Ok(SphResult {
+        h,
+        rho: den.rho,
+        pressure: den.pressure,
+        sound_speed: den.sound_speed,
+        div_v: den.div_v,
+        balsara: den.balsara,
+        acc: f.acc,
+        du_dt: f.du_dt,
+        mu_max: f.mu_max,
+        dt: f.dt,
+        pairs,
+        cache,
+    })
+}
+
+/// GASOLINE's symmetric SPH density and smoothing length of particles
+/// `pos` (code length) with masses `mass` on one rank (rayon threads
+/// inside), every particle gas, in the input order; `periodic` the sides
+/// of a periodic box (a cube or a rectangular one). Only `n_smooth` and
+/// `kernel` of `opts` are used.
+pub fn sph_density(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    periodic: Option<[f64; 3]>,
+    opts: &SphOptions,
+) -> Result<(Vec<f64>, Vec<f64>), SphError> {
+    let mdl = ThreadsMdl::single();
+    let n = pos.len();
+    let zeros = vec![0.0; n];
+    let tree_opts = TreeOptions {
+        n_bucket: 16,
+        periodic,
+        origin: FrameOrigin::At([0.0; 3]),
+        moments: false,
+    };
+    let tree = GlobalTree::build(&mdl, pos, mass, &zeros, &tree_opts)?;
+    let is_gas = vec![true; n];
+    let check = opts.validate();
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+    }
+    let (h, _) = smoothing_lengths(&mdl, &tree, mass, &zeros, &is_gas, opts)?;
+    let rho = density::symmetric_density(&mdl, &tree, mass, &is_gas, &h, opts.kernel)?;
+    Ok((rho, h))
+}

@@ -1,0 +1,195 @@
+//! GASOLINE's symmetric SPH density and the velocity gradients of the
+//! Balsara switch (its `DensitySym` and `DenDVDX`).
+//!
+//! For every gas particle `i`, over the pairs with `r_ij < 2 max(h_i,
+//! h_j)` ([`benzine_tree::gather`]):
+//!
+//! ```text
+//! rho_i = 1/2 sum_j m_j [W(r_ij, h_i) + W(r_ij, h_j)]
+//! ```
+//!
+//! the self term included (GASOLINE's rule: each pair contributes with
+//! both particles' kernels, half each; its `bench.den` densities are this
+//! sum, see `../shared/reference/README.md`). The velocity gradient
+//! tensor is gathered with `i`'s kernel alone, as GASOLINE's `DenDVDX`:
+//! `T_ab = -(1/rho_i) sum_j m_j w_a dx_b (1/r) dW/dr (r, h_i)`, with `dx =
+//! x_i - x_j` and `w = v_fac (v_i - v_j) + H dx` the pair's physical
+//! velocity difference over `a`; `div v = tr T`, `curl v` its
+//! antisymmetric part (both physical: exact for a linear velocity field
+//! on a regular lattice up to the kernel's discretisation error).
+
+use crate::balsara::balsara;
+use crate::kernel::Kernel;
+use crate::{Expansion, GasInput, SphError, SphOptions};
+use benzine_mdl::{CacheStats, Mdl, Pod, Zeroable};
+use benzine_tree::gather::gather_pairs;
+use benzine_tree::global::GlobalTree;
+
+/// A neighbour's data in the density pass.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[repr(C)]
+struct DenData {
+    vel: [f64; 3],
+    mass: f64,
+    h: f64,
+}
+
+/// A neighbour's data when only the density is wanted.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[repr(C)]
+struct MassH {
+    mass: f64,
+    h: f64,
+}
+
+/// One particle's sums.
+#[derive(Clone, Copy, Debug, Default)]
+struct DenSums {
+    rho: f64,
+    div_v: f64,
+    curl_v: f64,
+    pairs: u32,
+}
+
+/// The density pass's results, in the caller's order (zero for non-gas).
+pub(crate) struct DensityPass {
+    pub rho: Vec<f64>,
+    pub pressure: Vec<f64>,
+    pub sound_speed: Vec<f64>,
+    /// `P / rho^2 = (gamma - 1) u / rho` (frame of `rho`).
+    pub p_over_rho2: Vec<f64>,
+    pub div_v: Vec<f64>,
+    pub balsara: Vec<f64>,
+    pub pairs: Vec<u32>,
+    pub cache: CacheStats,
+}
+
+/// The symmetric density of one particle from its neighbours.
+#[inline]
+fn rho_sum<T>(kernel: Kernel, h_i: f64, nb: impl Iterator<Item = (f64, f64, f64, T)>) -> f64 {
+    let mut rho = 0.0;
+    for (r2, m_j, h_j, _) in nb {
+        let r = r2.sqrt();
+        rho += m_j * (kernel.w(r, h_i) + kernel.w(r, h_j));
+    }
+    0.5 * rho
+}
+
+/// Densities, pressures, sound speeds, velocity divergences and Balsara
+/// factors of every gas particle. Collective.
+pub(crate) fn density_pass<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    gas: &GasInput<'_>,
+    h: &[f64],
+    opts: &SphOptions,
+    exp: &Expansion,
+) -> Result<DensityPass, SphError> {
+    let n = tree.len();
+    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
+    let data: Vec<DenData> = (0..n)
+        .map(|i| DenData {
+            vel: gas.vel[i],
+            mass: gas.mass[i],
+            h: h[i],
+        })
+        .collect();
+    let kernel = opts.kernel;
+    let (sums, cache) = gather_pairs(
+        mdl,
+        tree,
+        &radius,
+        gas.is_gas,
+        gas.is_gas,
+        &data,
+        |_, me, nb| {
+            let rho = rho_sum(
+                kernel,
+                me.h,
+                nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
+            );
+            // T_ab = sum m_j w_a dx_b (1/r) dW/dr(h_i), negated and over rho.
+            let mut t = [[0.0; 3]; 3];
+            for (hit, d) in nb.iter() {
+                if hit.r2 == 0.0 {
+                    continue;
+                }
+                let g = d.mass * kernel.grad_r(hit.r2.sqrt(), me.h);
+                let dx = hit.dx;
+                let w = [0, 1, 2].map(|k| exp.v_fac * (me.vel[k] - d.vel[k]) + exp.hubble * dx[k]);
+                for a in 0..3 {
+                    for b in 0..3 {
+                        t[a][b] += w[a] * dx[b] * g;
+                    }
+                }
+            }
+            let s = -1.0 / rho;
+            let div_v = s * (t[0][0] + t[1][1] + t[2][2]);
+            let curl = [
+                s * (t[2][1] - t[1][2]),
+                s * (t[0][2] - t[2][0]),
+                s * (t[1][0] - t[0][1]),
+            ];
+            DenSums {
+                rho,
+                div_v,
+                curl_v: (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt(),
+                pairs: nb.len() as u32,
+            }
+        },
+    )?;
+    let g1 = opts.gamma - 1.0;
+    let mut out = DensityPass {
+        rho: vec![0.0; n],
+        pressure: vec![0.0; n],
+        sound_speed: vec![0.0; n],
+        p_over_rho2: vec![0.0; n],
+        div_v: vec![0.0; n],
+        balsara: vec![0.0; n],
+        pairs: vec![0; n],
+        cache,
+    };
+    for i in (0..n).filter(|&i| gas.is_gas[i]) {
+        let s = sums[i];
+        let u = gas.u[i];
+        let c = opts.gas_model.sound_speed(opts.gamma, u);
+        out.rho[i] = s.rho;
+        out.pressure[i] = opts.gas_model.pressure(opts.gamma, s.rho, u);
+        out.sound_speed[i] = c;
+        out.p_over_rho2[i] = g1 * u / s.rho;
+        out.div_v[i] = s.div_v;
+        out.balsara[i] = if opts.balsara {
+            balsara(s.div_v, s.curl_v, c, exp.a * h[i])
+        } else {
+            1.0
+        };
+        out.pairs[i] = s.pairs;
+    }
+    Ok(out)
+}
+
+/// The symmetric density alone (no velocities), every particle marked
+/// `is_gas` a target and a source. Collective.
+pub(crate) fn symmetric_density<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    mass: &[f64],
+    is_gas: &[bool],
+    h: &[f64],
+    kernel: Kernel,
+) -> Result<Vec<f64>, SphError> {
+    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
+    let data: Vec<MassH> = mass
+        .iter()
+        .zip(h)
+        .map(|(&mass, &h)| MassH { mass, h })
+        .collect();
+    let (rho, _) = gather_pairs(mdl, tree, &radius, is_gas, is_gas, &data, |_, me, nb| {
+        rho_sum(
+            kernel,
+            me.h,
+            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
+        )
+    })?;
+    Ok(rho)
+}

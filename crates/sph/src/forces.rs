@@ -1,0 +1,175 @@
+//! The momentum and energy equations of GASOLINE (Wadsley, Stadel & Quinn
+//! 2004, eqs. 7-10; its `SphPressureTermsSym`), for the active gas
+//! particles, over the pairs with `r_ij < 2 max(h_i, h_j)`:
+//!
+//! ```text
+//! dv_i/dt = -a sum_j m_j (P_i/rho_i^2 + P_j/rho_j^2 + Pi_ij) gbar_ij dx
+//! du_i/dt =    sum_j m_j (P_i/rho_i^2 + Pi_ij / 2) (w . dx) gbar_ij
+//! ```
+//!
+//! with `dx = x_i - x_j`, `gbar = ((1/r) dW/dr(h_i) + (1/r) dW/dr(h_j)) / 2`
+//! (the symmetrised kernel gradient, so the pair forces are equal and
+//! opposite and momentum is conserved to round-off), `w . dx = v_fac (v_i -
+//! v_j) . dx + H r^2`, `P/rho^2 = (gamma - 1) u / rho` (comoving `rho` in
+//! cosmological runs, where the factor `a` turns the physical acceleration
+//! into the canonical momentum's rate, GASOLINE's `aFac`), and Monaghan's
+//! viscosity for approaching pairs (`w . dx < 0`):
+//!
+//! ```text
+//! mu_ij = a h_ij (w . dx) / (r^2 + 0.01 h_ij^2),   h_ij = (h_i + h_j) / 2
+//! Pi_ij = f_ij (alpha (c_i + c_j) |mu_ij| + 2 beta mu_ij^2) / (rho_i + rho_j)
+//! ```
+//!
+//! `f_ij` the mean of the pair's Balsara factors (1 without the switch).
+
+use crate::courant::courant_dt;
+use crate::density::DensityPass;
+use crate::{Expansion, GasInput, SphError, SphOptions};
+use benzine_mdl::{CacheStats, Mdl, Pod, Zeroable};
+use benzine_tree::gather::gather_pairs;
+use benzine_tree::global::GlobalTree;
+
+/// A neighbour's data in the force pass.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+#[repr(C)]
+struct ForceData {
+    vel: [f64; 3],
+    mass: f64,
+    h: f64,
+    rho: f64,
+    p_over_rho2: f64,
+    c: f64,
+    balsara: f64,
+    /// The current time step (for the limiter).
+    dt: f64,
+}
+
+/// One active particle's sums.
+#[derive(Clone, Copy, Debug, Default)]
+struct ForceSums {
+    acc: [f64; 3],
+    du_dt: f64,
+    mu_max: f64,
+    dt_nb: f64,
+    pairs: u32,
+}
+
+/// The force pass's results, in the caller's order.
+pub(crate) struct ForcePass {
+    pub acc: Vec<[f64; 3]>,
+    pub du_dt: Vec<f64>,
+    pub mu_max: Vec<f64>,
+    pub dt: Vec<f64>,
+    pub pairs: Vec<u32>,
+    pub cache: CacheStats,
+}
+
+/// Accelerations, `du/dt`, `mu_max` and gas time steps of the `targets`.
+/// Collective.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn force_pass<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    gas: &GasInput<'_>,
+    h: &[f64],
+    den: &DensityPass,
+    targets: &[bool],
+    opts: &SphOptions,
+    exp: &Expansion,
+) -> Result<ForcePass, SphError> {
+    let n = tree.len();
+    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
+    let data: Vec<ForceData> = (0..n)
+        .map(|i| ForceData {
+            vel: gas.vel[i],
+            mass: gas.mass[i],
+            h: h[i],
+            rho: den.rho[i],
+            p_over_rho2: den.p_over_rho2[i],
+            c: den.sound_speed[i],
+            balsara: den.balsara[i],
+            dt: gas.dt.map_or(f64::INFINITY, |d| d[i]),
+        })
+        .collect();
+    let (kernel, alpha, beta) = (opts.kernel, opts.alpha, opts.beta);
+    let evolves_u = opts.gas_model.evolves_u();
+    let (sums, cache) = gather_pairs(
+        mdl,
+        tree,
+        &radius,
+        gas.is_gas,
+        targets,
+        &data,
+        |_, me, nb| {
+            let mut s = ForceSums {
+                dt_nb: f64::INFINITY,
+                pairs: nb.len() as u32,
+                ..ForceSums::default()
+            };
+            for (hit, d) in nb.iter() {
+                s.dt_nb = s.dt_nb.min(d.dt);
+                if hit.r2 == 0.0 {
+                    continue;
+                }
+                let r = hit.r2.sqrt();
+                let gbar = 0.5 * (kernel.grad_r(r, me.h) + kernel.grad_r(r, d.h));
+                let dx = hit.dx;
+                let dv = [
+                    me.vel[0] - d.vel[0],
+                    me.vel[1] - d.vel[1],
+                    me.vel[2] - d.vel[2],
+                ];
+                let dvdotdr = exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2])
+                    + exp.hubble * hit.r2;
+                let mut pa = me.p_over_rho2 + d.p_over_rho2;
+                let mut pdv = me.p_over_rho2;
+                if dvdotdr < 0.0 {
+                    let hav = 0.5 * (me.h + d.h);
+                    let abs_mu = -hav * dvdotdr * exp.a / (hit.r2 + 0.01 * hav * hav);
+                    s.mu_max = s.mu_max.max(abs_mu);
+                    let switch = 0.5 * (me.balsara + d.balsara);
+                    let visc = switch * (alpha * (me.c + d.c) + 2.0 * beta * abs_mu) * abs_mu
+                        / (me.rho + d.rho);
+                    pa += visc;
+                    pdv += 0.5 * visc;
+                }
+                let f = exp.a * d.mass * pa * gbar;
+                for k in 0..3 {
+                    s.acc[k] -= f * dx[k];
+                }
+                if evolves_u {
+                    s.du_dt += d.mass * pdv * dvdotdr * gbar;
+                }
+            }
+            s
+        },
+    )?;
+    let mut out = ForcePass {
+        acc: vec![[0.0; 3]; n],
+        du_dt: vec![0.0; n],
+        mu_max: vec![0.0; n],
+        dt: vec![0.0; n],
+        pairs: vec![0; n],
+        cache,
+    };
+    for i in (0..n).filter(|&i| targets[i]) {
+        let s = sums[i];
+        out.acc[i] = s.acc;
+        out.du_dt[i] = s.du_dt;
+        out.mu_max[i] = s.mu_max;
+        let mut dt = courant_dt(
+            opts.eta_courant,
+            exp.a * h[i],
+            den.sound_speed[i],
+            alpha,
+            beta,
+            s.mu_max,
+        );
+        if let Some(f) = opts.step_limiter {
+            dt = dt.min(f * s.dt_nb);
+        }
+        out.dt[i] = dt;
+        out.pairs[i] = s.pairs;
+    }
+    Ok(out)
+}
