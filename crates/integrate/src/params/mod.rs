@@ -1,0 +1,348 @@
+//! Run parameters: one struct per TOML table, every field with a unit, a
+//! default and a check, read from a TOML file or from a GASOLINE/ChaNGa
+//! `.param` file.
+//!
+//! # Where each concern lives
+//!
+//! | file | what |
+//! | --- | --- |
+//! | `params/mod.rs` | the structs ([`Params`], [`RunParams`], [`GravityParams`], [`CosmologyParams`], [`GasParams`]), their [`Default`] (the defaults), the readers' entry points ([`Params::from_file`], [`Params::from_toml_str`], [`Params::from_gasoline_str`], [`Params::validate`]) |
+//! | `params/meta.rs` | the metadata table (`META`: [`ParamMeta`], `Kind`, `Range`), [`metadata`], [`TABLES`], the closest-key suggestions, [`Params::explain`] |
+//! | `params/toml_file.rs` | TOML reading (with lines) and writing ([`Params::to_toml_string`]) |
+//! | `params/gasoline.rs` | the GASOLINE `.param` reader and mapping (described below) |
+//! | `params/validate.rs` | ranges and the cross-field rules |
+//! | `params/error.rs` | [`ParamError`], [`Location`] |
+//! | `params/tests.rs` | the unit tests of all of the above |
+//!
+//! A new parameter is one field in its struct, its default in
+//! [`Params::default()`] and one `ParamMeta` entry in `meta.rs`; a rule
+//! between fields goes in `validate.rs`; a GASOLINE key that does not map
+//! one to one goes in `gasoline.rs`.
+//!
+//! # The contract
+//!
+//! * [`Params::default()`] is the single source of the defaults. The table of
+//!   parameter metadata ([`metadata`]) gives, for every field, its TOML key,
+//!   unit, valid range, GASOLINE name and a one-line description; the
+//!   validation messages, [`Params::explain`] and [`Params::to_toml_string`]
+//!   are all produced from that one table, so they cannot disagree.
+//! * A `Params` returned by any constructor here has passed
+//!   [`Params::validate`]: every value is finite and in its range, and the
+//!   cross-field rules hold (periodic gravity needs a cubic box, gravity
+//!   stepping needs gravity, a comoving run needs `H0 > 0`, a final redshift
+//!   needs a comoving run).
+//! * Unknown tables and keys are errors (with the closest valid key by edit
+//!   distance), never silently ignored. Errors name the file, the line where
+//!   the file gives one, the key, the value and the valid range.
+//! * Relative paths written in a file (`input`, `output`, GASOLINE
+//!   `achInFile`, `achOutName`) are taken relative to the folder of the file
+//!   when it is read with [`Params::from_file`] (GASOLINE runs in the folder
+//!   of its parameter file). The `*_str` readers leave paths as written.
+//!
+//! # GASOLINE `.param` files
+//!
+//! Lines `key = value`, `#` starts a comment, strings may be double-quoted,
+//! keys are GASOLINE's (case-sensitive). The file means what it means to
+//! GASOLINE (Wadsley, Stadel & Quinn 2004), as far as benzine shares the
+//! parameter: where a key is absent and GASOLINE's default differs from
+//! benzine's (`dTheta` 0.8, `iMaxRung` 1, `iLogInterval` 10,
+//! `iCheckInterval` 10, `nSmooth` 64, `nReplicas` 0, or 1 with `bPeriodic`),
+//! GASOLINE's default is used. Mappings that are not one to one:
+//!
+//! * `iMaxRung` counts rungs (GASOLINE's rungs are `0..iMaxRung`), benzine's
+//!   `max_rung` is the deepest rung: `max_rung = iMaxRung - 1`.
+//! * `iOrder` is GASOLINE's multipole expansion order (1 monopole,
+//!   2 quadrupole, 3 octupole, 4 hexadecapole), the same numbering as
+//!   `gravity.order`; it maps one to one.
+//! * `bPeriodic` with `dPeriod`, `dxPeriod`, `dyPeriod`, `dzPeriod` (each side
+//!   defaults to `dPeriod`, which defaults to 1) gives `gravity.periodic`
+//!   when the box is a cube. Periodic gravity supports cubic boxes only; a
+//!   non-cubic box is an error unless `bDoGravity = 0`, in which case it is
+//!   kept for SPH as `gas.periodic_box`.
+//! * `dSoft`, when present (even 0), sets every particle's softening, as in
+//!   GASOLINE; absent, the input file's softenings are used.
+//! * `bDoGas` absent leaves SPH off (benzine's default; GASOLINE's is on, so
+//!   a gravity-only file runs without SPH hooks); a warning says so when the
+//!   file gives gas parameters.
+//! * `dDelta = 0` is accepted when `nSteps = 0` (no step is taken; `dt` keeps
+//!   its default); `dRedTo` applies only with `bComove = 1`.
+//! * `bKDK = 0` (drift-kick-drift) is an error: benzine only has
+//!   kick-drift-kick. `bCannonical = 0` is an error in comoving runs and, as
+//!   in GASOLINE, reset to 1 with a warning otherwise. `bStandard = 0` is a
+//!   warning (benzine reads standard and native-endian Tipsy, and writes
+//!   standard).
+//! * `dMsolUnit` with `dKpcUnit` set `dGasConst` from the unit system as
+//!   GASOLINE does (with G = 1); the units are otherwise not used yet, which
+//!   a warning says.
+//!
+//! Every other key produces one warning that lists them all: those benzine
+//! does not implement and those known to be harmless (verbosity, parallel
+//! I/O, memory knobs).
+
+mod error;
+mod gasoline;
+mod meta;
+mod toml_file;
+mod validate;
+
+#[cfg(test)]
+mod tests;
+
+use std::path::{Path, PathBuf};
+
+pub use error::{Location, ParamError};
+pub use meta::{ParamMeta, TABLES, metadata};
+
+/// All parameters of a run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Params {
+    /// `[run]`: steps, output, time-step criteria.
+    pub run: RunParams,
+    /// `[gravity]`: tree gravity and softening.
+    pub gravity: GravityParams,
+    /// `[cosmology]`: comoving integration.
+    pub cosmology: CosmologyParams,
+    /// `[gas]`: SPH (used by later issues).
+    pub gas: GasParams,
+}
+
+/// `[run]` parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunParams {
+    /// Initial conditions (Tipsy binary); GASOLINE `achInFile`.
+    pub input: Option<PathBuf>,
+    /// Output base name; snapshots are `output.%06d`; GASOLINE `achOutName`.
+    pub output: PathBuf,
+    /// Number of base steps; GASOLINE `nSteps`.
+    pub n_steps: u64,
+    /// Base (largest) time step, code time units; GASOLINE `dDelta`. In
+    /// comoving runs with `redshift_final` set, the step is derived instead.
+    pub dt: f64,
+    /// Deepest rung: the smallest step is `dt / 2^max_rung`; GASOLINE `iMaxRung`.
+    pub max_rung: u8,
+    /// Accuracy parameter eta of the time-step criteria; GASOLINE `dEta`.
+    pub eta: f64,
+    /// Use eta sqrt(eps / |a|); GASOLINE `bEpsAccStep`.
+    pub eps_acc_step: bool,
+    /// Use eta sqrt(r_ij^3 / (m_i + m_j)) from the walk; GASOLINE `bGravStep`.
+    pub grav_step: bool,
+    /// Use eta / sqrt(G rho); GASOLINE `bDensityStep`. Gas uses its SPH
+    /// density, other particles the M4 kernel density of their
+    /// `gas.n_smooth` nearest neighbours (GASOLINE's `smooth`).
+    pub density_step: bool,
+    /// Write a snapshot every this many base steps (0: only at the end);
+    /// GASOLINE `iOutInterval`.
+    pub output_interval: u64,
+    /// Log every this many base steps; GASOLINE `iLogInterval`.
+    pub log_interval: u64,
+    /// Checkpoint every this many base steps (0: never); GASOLINE `iCheckInterval`.
+    pub checkpoint_interval: u64,
+    /// Rayon threads per rank (0: all cores).
+    pub threads: usize,
+    /// Ranks of the threads backend.
+    pub ranks: usize,
+}
+
+/// `[gravity]` parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GravityParams {
+    /// Compute gravity at all; GASOLINE `bDoGravity`.
+    pub enabled: bool,
+    /// Opening angle; GASOLINE `dTheta`.
+    pub theta: f64,
+    /// Opening angle from expansion factor [`GravityParams::a_switch_theta`]
+    /// on, in comoving runs (`None`: `theta` throughout); GASOLINE and
+    /// ChaNGa `dTheta2`.
+    pub theta2: Option<f64>,
+    /// Expansion factor at which a comoving run switches from `theta` to
+    /// `theta2`; GASOLINE `daSwitchTheta`.
+    pub a_switch_theta: f64,
+    /// GADGET's relative opening criterion (`ErrTolForceAcc` with
+    /// `TypeOfOpeningCriterion = 1`) on top of theta's; `None`: theta alone.
+    pub rel_tol: Option<f64>,
+    /// Multipole order 1..=6 (4 hexadecapole, the default); GASOLINE
+    /// `iOrder` (which stops at 4).
+    pub order: u8,
+    /// Softening eps for every particle when set (code length, comoving in
+    /// cosmological runs); otherwise the input file's; GASOLINE `dSoft`.
+    pub softening: Option<f64>,
+    /// Gravitational constant, code units.
+    pub g: f64,
+    /// Bucket size.
+    pub n_bucket: usize,
+    /// Periodic box side (code length), `None` for open boundaries;
+    /// GASOLINE `bPeriodic` with `dPeriod`/`dxPeriod`.
+    pub periodic: Option<f64>,
+    /// Replica layers of the periodic walk; GASOLINE `nReplicas`.
+    pub n_replicas: usize,
+}
+
+/// `[cosmology]` parameters.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CosmologyParams {
+    /// Comoving integration; GASOLINE `bComove`.
+    pub comoving: bool,
+    /// Hubble constant in code units; GASOLINE `dHubble0`.
+    pub hubble0: f64,
+    /// Matter density parameter; GASOLINE `dOmega0`.
+    pub omega_matter: f64,
+    /// Cosmological-constant density parameter; GASOLINE `dLambda`.
+    pub omega_lambda: f64,
+    /// Radiation density parameter.
+    pub omega_radiation: f64,
+    /// Final redshift; GASOLINE `dRedTo`.
+    pub redshift_final: Option<f64>,
+}
+
+/// `[gas]` parameters (SPH, later issues).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GasParams {
+    /// Do SPH; GASOLINE `bDoGas`.
+    pub enabled: bool,
+    /// Neighbours per smoothing sphere; GASOLINE `nSmooth`.
+    pub n_smooth: usize,
+    /// Courant factor; GASOLINE `dEtaCourant`.
+    pub eta_courant: f64,
+    /// Viscosity alpha; GASOLINE `dConstAlpha`.
+    pub alpha: f64,
+    /// Viscosity beta; GASOLINE `dConstBeta`.
+    pub beta: f64,
+    /// Adiabatic index; GASOLINE `dConstGamma`.
+    pub gamma: f64,
+    /// Gas constant in code units; GASOLINE `dGasConst`.
+    pub gas_const: f64,
+    /// Mean molecular weight; GASOLINE `dMeanMolWeight`.
+    pub mean_molecular_weight: f64,
+    /// Sides of a non-cubic periodic box (code length, comoving), for SPH
+    /// only: allowed only with gravity off, because the periodic gravity
+    /// walk needs a cube (then `gravity.periodic` is the side). `None`: the
+    /// box is `gravity.periodic`. GASOLINE `dxPeriod`/`dyPeriod`/`dzPeriod`.
+    pub periodic_box: Option<[f64; 3]>,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            run: RunParams {
+                input: None,
+                output: PathBuf::from("benzine"),
+                n_steps: 0,
+                dt: 0.01,
+                max_rung: 8,
+                eta: 0.1,
+                eps_acc_step: true,
+                grav_step: false,
+                density_step: false,
+                output_interval: 0,
+                log_interval: 1,
+                checkpoint_interval: 0,
+                threads: 0,
+                ranks: 1,
+            },
+            gravity: GravityParams {
+                enabled: true,
+                theta: 0.7,
+                theta2: None,
+                a_switch_theta: 1.0 / 3.0,
+                rel_tol: None,
+                order: 4,
+                softening: None,
+                g: 1.0,
+                n_bucket: 8,
+                periodic: None,
+                n_replicas: 1,
+            },
+            cosmology: CosmologyParams {
+                comoving: false,
+                hubble0: 0.0,
+                omega_matter: 1.0,
+                omega_lambda: 0.0,
+                omega_radiation: 0.0,
+                redshift_final: None,
+            },
+            gas: GasParams {
+                enabled: false,
+                n_smooth: 32,
+                eta_courant: 0.4,
+                alpha: 1.0,
+                beta: 2.0,
+                gamma: 5.0 / 3.0,
+                gas_const: 1.0,
+                mean_molecular_weight: 1.0,
+                periodic_box: None,
+            },
+        }
+    }
+}
+
+impl Params {
+    /// Reads parameters from TOML text. `origin` names the text in messages
+    /// (a file name, or e.g. `"<command line>"`). Relative paths are left
+    /// as written. Returns the parameters and warnings (none for TOML today;
+    /// the vector is there so callers treat both formats alike).
+    ///
+    /// ```
+    /// use benzine_integrate::params::Params;
+    /// let (p, _) = Params::from_toml_str("[gravity]\ntheta = 0.5\n", "example").unwrap();
+    /// assert_eq!(p.gravity.theta, 0.5);
+    /// let err = Params::from_toml_str("[gravity]\nthetta = 0.5\n", "example").unwrap_err();
+    /// assert!(err.to_string().contains("did you mean gravity.theta?"));
+    /// ```
+    pub fn from_toml_str(s: &str, origin: &str) -> Result<(Params, Vec<String>), ParamError> {
+        toml_file::parse_toml(s, origin, None)
+    }
+
+    /// Reads a GASOLINE/ChaNGa `.param` text (see the [module docs](self)
+    /// for the mapping). Relative paths are left as written. The warnings
+    /// list, in one message, every key benzine ignores.
+    pub fn from_gasoline_str(s: &str, origin: &str) -> Result<(Params, Vec<String>), ParamError> {
+        gasoline::parse_gasoline(s, origin, None)
+    }
+
+    /// Reads a parameter file: `.toml` as TOML, `.param` as GASOLINE, any
+    /// other name as TOML with a warning saying so. Relative `input` and
+    /// `output` paths in the file are resolved against the file's folder.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<(Params, Vec<String>), ParamError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ParamError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let origin = path.display().to_string();
+        let base = path.parent().unwrap_or(Path::new(""));
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if ext.eq_ignore_ascii_case("toml") {
+            toml_file::parse_toml(&text, &origin, Some(base))
+        } else if ext.eq_ignore_ascii_case("param") {
+            gasoline::parse_gasoline(&text, &origin, Some(base))
+        } else {
+            let why = "the name ends neither in .toml nor in .param, so it was read as TOML";
+            match toml_file::parse_toml(&text, &origin, Some(base)) {
+                Ok((p, mut w)) => {
+                    w.insert(0, format!("{origin}: {why}"));
+                    Ok((p, w))
+                }
+                Err(ParamError::Syntax { at, message }) => Err(ParamError::Syntax {
+                    at,
+                    message: format!(
+                        "{message} ({why}; a GASOLINE parameter file must end in .param)"
+                    ),
+                }),
+                Err(e) => Err(e),
+            }
+        }
+    }
+
+    /// Checks every value against its range and the rules between values
+    /// (see the [module docs](self)). The readers call it; call it on
+    /// parameters built in code.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        match validate::first_violation(self) {
+            Some(v) => {
+                let key = v.meta().toml_key();
+                Err(v.into_error(Location::new("parameters", None), key))
+            }
+            None => Ok(()),
+        }
+    }
+}

@@ -1,0 +1,107 @@
+//! Validation: every value against its range in the metadata table, then
+//! the rules between values (periodic gravity needs a cubic box, gravity
+//! stepping needs gravity, a comoving run needs `H0 > 0`, a final redshift
+//! needs a comoving run). Both readers and [`Params::validate`] end here.
+
+use super::Params;
+use super::error::{Location, ParamError};
+use super::meta::{META, ParamMeta, meta};
+
+/// The first rule a set of values breaks, blamed on one parameter.
+pub(super) enum Violation {
+    Range {
+        meta: &'static ParamMeta,
+        value: String,
+        range: String,
+    },
+    Rule {
+        meta: &'static ParamMeta,
+        message: String,
+    },
+}
+
+impl Violation {
+    pub(super) fn meta(&self) -> &'static ParamMeta {
+        match self {
+            Violation::Range { meta, .. } | Violation::Rule { meta, .. } => meta,
+        }
+    }
+
+    pub(super) fn into_error(self, at: Location, key: String) -> ParamError {
+        match self {
+            Violation::Range { value, range, .. } => ParamError::OutOfRange {
+                at,
+                key,
+                value,
+                range,
+            },
+            Violation::Rule { message, .. } => ParamError::Invalid { at, key, message },
+        }
+    }
+}
+
+fn rule(table: &str, name: &str, message: String) -> Violation {
+    // The table is static and every rule names an existing field, which
+    // the unit tests of each rule exercise.
+    let meta = meta(table, name).unwrap_or(&META[0]);
+    Violation::Rule { meta, message }
+}
+
+pub(super) fn first_violation(p: &Params) -> Option<Violation> {
+    for m in META {
+        if let Err((value, range)) = m.check(p) {
+            return Some(Violation::Range {
+                meta: m,
+                value,
+                range,
+            });
+        }
+    }
+    if let Some(b) = p.gas.periodic_box {
+        if p.gravity.periodic.is_some() {
+            return Some(rule(
+                "gas",
+                "periodic_box",
+                "give either gravity.periodic (a cubic box) or gas.periodic_box, not both"
+                    .to_string(),
+            ));
+        }
+        if p.gravity.enabled {
+            return Some(rule(
+                "gas",
+                "periodic_box",
+                format!(
+                    "the periodic box {} x {} x {} is for SPH only: benzine's periodic \
+                     gravity supports cubic boxes only (set gravity.periodic for a cube, \
+                     or gravity.enabled = false)",
+                    b[0], b[1], b[2]
+                ),
+            ));
+        }
+    }
+    if p.run.grav_step && !p.gravity.enabled {
+        return Some(rule(
+            "run",
+            "grav_step",
+            "needs gravity.enabled = true: the step comes from the gravity walk".to_string(),
+        ));
+    }
+    if p.cosmology.comoving && p.cosmology.hubble0 <= 0.0 {
+        return Some(rule(
+            "cosmology",
+            "hubble0",
+            format!(
+                "a comoving run needs a Hubble constant > 0 (it is {})",
+                p.cosmology.hubble0
+            ),
+        ));
+    }
+    if p.cosmology.redshift_final.is_some() && !p.cosmology.comoving {
+        return Some(rule(
+            "cosmology",
+            "redshift_final",
+            "needs cosmology.comoving = true".to_string(),
+        ));
+    }
+    None
+}
