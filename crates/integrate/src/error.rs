@@ -43,6 +43,17 @@ pub enum IntegrateError {
     /// The particles failed their checks.
     #[error("particles: {0}")]
     Particles(#[from] ParticleError),
+    /// A gas particle's state is invalid or became invalid.
+    #[error("gas particle id {id}: {reason}")]
+    Gas {
+        /// The particle's id.
+        id: u64,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The SPH calculation refused its input.
+    #[error("SPH: {0}")]
+    Sph(#[from] benzine_sph::SphError),
     /// The gravity calculation refused its input.
     #[error("gravity: {0}")]
     Tree(#[from] TreeError),

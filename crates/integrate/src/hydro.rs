@@ -8,10 +8,13 @@
 //!   particles: the predicted velocities and internal energies of inactive
 //!   gas (`vel_pred`, `u_pred`) are advanced here, so that active
 //!   neighbours see them at the current time;
-//! - [`Hydro::forces`] after gravity, for the active particles: density,
+//! - [`Hydro::forces`] after gravity, for the active particles, on the
+//!   force calculation's tree (the one gravity walked): density,
 //!   pressure, the hydrodynamic acceleration (added to `acc`) and `du/dt`;
 //! - [`Hydro::kick`] with every kick of the momenta, for the kicked
-//!   particles: the internal energy is advanced with `du/dt`;
+//!   particles: the internal energy is advanced with `du/dt`; after a
+//!   closing kick ([`HydroContext::closing`]) the particles are
+//!   synchronised and their predicted values become the kicked ones;
 //! - [`Hydro::courant_dt`] where time steps are chosen: the Courant step
 //!   `eta_C h / (c + 1.2 (alpha c + beta mu_max))` of a gas particle.
 //!
@@ -20,6 +23,7 @@
 
 use benzine_mdl::Mdl;
 use benzine_particles::Particles;
+use benzine_tree::global::GlobalTree;
 
 use crate::cosmology::Frame;
 use crate::error::IntegrateError;
@@ -36,6 +40,13 @@ pub struct HydroContext<'a> {
     pub time: f64,
     /// Expansion factor at `time`.
     pub a: f64,
+    /// The base (largest) step of the run, code time: a particle on rung
+    /// `r` steps with `base_step / 2^r`.
+    pub base_step: f64,
+    /// For [`Hydro::kick`]: whether the kick closes the particles' steps
+    /// (their positions are at the end of the kick, so they are
+    /// synchronised); false for an opening kick and for the other hooks.
+    pub closing: bool,
 }
 
 /// SPH hooks of the step driver. Every method has a do-nothing default.
@@ -47,15 +58,18 @@ pub trait Hydro {
     }
 
     /// Density and hydrodynamic forces for the particles in `active`,
-    /// after gravity has set their `acc`. Collective over `mdl`.
+    /// after gravity has set their `acc`, on `tree` (built from the
+    /// particles' current positions, masses and softenings, in their
+    /// order). Collective over `mdl`.
     fn forces<M: Mdl>(
         &mut self,
         mdl: &M,
         particles: &mut Particles,
         active: &[bool],
+        tree: &GlobalTree,
         ctx: &HydroContext<'_>,
     ) -> Result<(), IntegrateError> {
-        let _ = (mdl, particles, active, ctx);
+        let _ = (mdl, particles, active, tree, ctx);
         Ok(())
     }
 

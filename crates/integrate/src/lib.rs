@@ -13,6 +13,7 @@ pub mod logger;
 pub mod params;
 pub mod rungs;
 pub mod simulation;
+pub mod sph;
 pub mod stop;
 pub mod timestep;
 

@@ -82,9 +82,15 @@
 //!   is requested ([`crate::stop`]). Restarting from one with the same
 //!   number of ranks continues bit for bit.
 //!
-//! # Not yet available
+//! # Gas
 //!
-//! - SPH (`gas.enabled`): needs a [`Hydro`] that evolves gas.
+//! [`Simulation::new`], [`Simulation::new_at`], [`Simulation::from_input`]
+//! and [`Simulation::restart`] run with GASOLINE's SPH ([`SphHydro`]),
+//! which evolves the gas particles when `gas.enabled` and does nothing
+//! otherwise; [`Simulation::with_hydro`] takes any other [`Hydro`]. One
+//! tree per force calculation serves gravity, DensityStep's neighbour
+//! search and SPH (a geometry-only build in the SPH box when gravity is
+//! off).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -95,13 +101,17 @@ use benzine_io::tipsy::{
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReduceOp};
 use benzine_particles::{Kind, ParticleRecord, Particles, Rung};
 use benzine_tree::domain::{Aabb, OrbOptions, decompose};
-use benzine_tree::gravity::{GravityOptions, gravity_collective_from};
-use benzine_tree::neighbours::{NeighbourOptions, neighbours_collective};
+use benzine_tree::global::{FrameOrigin, GlobalTree, TreeOptions};
+use benzine_tree::gravity::{
+    GravityOptions, gravity_collective_from, gravity_on_tree, tree_options,
+};
+use benzine_tree::neighbours::{KnnSelect, NeighbourOptions, knn_on_tree};
 
 use crate::checkpoint::{Checkpoint, CosmicEnergy, read_checkpoint, write_checkpoint};
 use crate::cosmology::{Cosmology, Frame, redshift};
 use crate::error::IntegrateError;
-use crate::hydro::{Hydro, HydroContext, NoHydro};
+use crate::hydro::{Hydro, HydroContext};
+use crate::sph::SphHydro;
 use crate::leapfrog::{self, Kdk};
 use crate::logger::{LogRecord, Logger, PhaseTimes};
 use crate::params::Params;
@@ -230,7 +240,7 @@ pub struct RunOutcome {
 }
 
 /// One rank's share of a run: its particles, the clock and the parameters.
-pub struct Simulation<H: Hydro = NoHydro> {
+pub struct Simulation<H: Hydro = SphHydro> {
     params: Params,
     frame: Frame,
     gravity: GravityOptions,
@@ -259,9 +269,10 @@ pub struct Simulation<H: Hydro = NoHydro> {
     refresh_rung_data: bool,
 }
 
-impl Simulation<NoHydro> {
-    /// A gravity-only run of `particles` (this rank's; velocities dx/dt)
-    /// starting at time 0. Comoving runs need [`Simulation::new_at`].
+impl Simulation<SphHydro> {
+    /// A run of `particles` (this rank's; velocities dx/dt) starting at
+    /// time 0, with SPH for the gas when `gas.enabled`. Comoving runs need
+    /// [`Simulation::new_at`].
     pub fn new(params: Params, particles: Particles) -> Result<Simulation, IntegrateError> {
         if params.cosmology.comoving {
             return Err(param_err(
@@ -271,20 +282,20 @@ impl Simulation<NoHydro> {
                  with Start::Expansion, or Simulation::from_input",
             ));
         }
-        Simulation::with_hydro(params, particles, Start::Time(0.0), NoHydro)
+        Simulation::with_hydro(params, particles, Start::Time(0.0), SphHydro)
     }
 
-    /// A gravity-only run of `particles` (this rank's; velocities dx/dt)
-    /// starting at `start`.
+    /// A run of `particles` (this rank's; velocities dx/dt) starting at
+    /// `start`, with SPH for the gas when `gas.enabled`.
     pub fn new_at(
         params: Params,
         particles: Particles,
         start: Start,
     ) -> Result<Simulation, IntegrateError> {
-        Simulation::with_hydro(params, particles, start, NoHydro)
+        Simulation::with_hydro(params, particles, start, SphHydro)
     }
 
-    /// A gravity-only run of the Tipsy file `params.run.input`, read on rank
+    /// A run of the Tipsy file `params.run.input`, read on rank
     /// 0 and dealt out to the ranks in file order (domain decomposition
     /// sorts them on the first step). The header time is the start: a in
     /// comoving runs, t otherwise. Collective.
@@ -312,7 +323,7 @@ impl Simulation<NoHydro> {
             ck?;
             return Err(IntegrateError::OtherRank);
         }
-        Simulation::from_checkpoint(mdl, ck?, NoHydro)
+        Simulation::from_checkpoint(mdl, ck?, SphHydro)
     }
 }
 
@@ -390,6 +401,19 @@ impl<H: Hydro> Simulation<H> {
         }
         for r in &mut particles.rung {
             *r = Rung(0);
+        }
+        // The run starts synchronised: the predicted gas quantities are
+        // the state itself (velocities as stored, canonical in comoving
+        // runs), and no gas step is known yet.
+        let (vel, kind) = (&particles.vel, &particles.kind);
+        if let Some(g) = particles.gas.as_mut() {
+            for i in 0..kind.len() {
+                if kind[i] == Kind::Gas {
+                    g.vel_pred[i] = vel[i];
+                    g.u_pred[i] = g.u[i];
+                    g.dt[i] = f64::INFINITY;
+                }
+            }
         }
         Ok(Simulation {
             params,
@@ -534,7 +558,11 @@ impl<H: Hydro> Simulation<H> {
             return Ok(());
         }
         {
-            let mut s = Stepper { sim: self, mdl };
+            let mut s = Stepper {
+                sim: self,
+                mdl,
+                pos_tick: 0,
+            };
             s.forces(0, 0)?;
         }
         self.started = true;
@@ -580,12 +608,19 @@ impl<H: Hydro> Simulation<H> {
                 )?;
                 self.grav_r3 = r.min_r3_over_m;
             }
-            if let Some(rho) = knn_density(mdl, &self.params, &self.gravity, &self.particles)? {
-                self.knn_rho = rho;
+            if self.params.run.density_step {
+                let tree = build_tree(mdl, &self.params, &self.gravity, &self.particles)?;
+                if let Some(rho) = knn_density(mdl, &self.params, &tree, &self.particles)? {
+                    self.knn_rho = rho;
+                }
             }
         }
         {
-            let mut s = Stepper { sim: self, mdl };
+            let mut s = Stepper {
+                sim: self,
+                mdl,
+                pos_tick: 0,
+            };
             leapfrog::base_step(&mut s)?;
         }
         self.step += 1;
@@ -902,14 +937,39 @@ fn read_and_scatter<M: Mdl>(mdl: &M, params: &Params) -> Result<(Particles, f64)
     Ok((Particles::from_records(&mine), time[0]))
 }
 
-/// DensityStep's density for particles without an SPH one (every
-/// particle's entry filled): the M4 kernel density of the `n_smooth`
-/// nearest neighbours, or `None` when DensityStep is off or every particle
-/// is gas with an SPH density. Collective.
-fn knn_density<M: Mdl>(
+/// The tree of a force calculation: gravity's (its bucket size, periodic
+/// cube and frame, with moments) when gravity is on, else a geometry-only
+/// build in the SPH box (a cube or a rectangle). Collective.
+fn build_tree<M: Mdl>(
     mdl: &M,
     params: &Params,
     gravity: &GravityOptions,
+    p: &Particles,
+) -> Result<GlobalTree, IntegrateError> {
+    let opts = if params.gravity.enabled {
+        tree_options(gravity)
+    } else {
+        let periodic = periodic_box(params);
+        TreeOptions {
+            n_bucket: gravity.n_bucket,
+            periodic,
+            // The driver keeps positions in [-L/2, L/2).
+            origin: FrameOrigin::At(periodic.map_or([0.0; 3], |l| l.map(|x| -0.5 * x))),
+            moments: false,
+        }
+    };
+    Ok(GlobalTree::build(mdl, &p.pos, &p.mass, &p.eps, &opts)?)
+}
+
+/// DensityStep's density for particles without an SPH one (every
+/// particle's entry filled): the M4 kernel density of the `n_smooth`
+/// nearest neighbours (of every kind), on the force calculation's tree, or
+/// `None` when DensityStep is off or every particle is gas with an SPH
+/// density. Collective.
+fn knn_density<M: Mdl>(
+    mdl: &M,
+    params: &Params,
+    tree: &GlobalTree,
     p: &Particles,
 ) -> Result<Option<Vec<f64>>, IntegrateError> {
     let without = p
@@ -922,12 +982,12 @@ fn knn_density<M: Mdl>(
     }
     let opts = NeighbourOptions {
         n_smooth: params.gas.n_smooth,
-        periodic: gravity.periodic.map(|l| [l; 3]),
+        periodic: tree.periodic,
         lists: false,
         ..NeighbourOptions::default()
     };
     Ok(Some(
-        neighbours_collective(mdl, &p.pos, &p.mass, &opts)?.rho,
+        knn_on_tree(mdl, tree, &p.mass, &KnnSelect::default(), &opts)?.rho,
     ))
 }
 
@@ -935,6 +995,8 @@ fn knn_density<M: Mdl>(
 struct Stepper<'a, M: Mdl, H: Hydro> {
     sim: &'a mut Simulation<H>,
     mdl: &'a M,
+    /// The tick of the positions (the end of the last drift).
+    pos_tick: u64,
 }
 
 impl<M: Mdl, H: Hydro> Stepper<'_, M, H> {
@@ -957,6 +1019,8 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             frame: &sim.frame,
             time: t,
             a,
+            base_step: sim.dt,
+            closing: false,
         };
         let mut new = Vec::with_capacity(p.len());
         for i in 0..p.len() {
@@ -966,7 +1030,9 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
                 continue;
             }
             let mut dt = None;
-            if run.eps_acc_step {
+            // A gravity criterion: without gravity the acceleration is the
+            // gas's own, which the Courant condition limits.
+            if run.eps_acc_step && sim.params.gravity.enabled {
                 dt = timestep::min_dt(dt, timestep::eps_acc_dt(eta, p.eps[i], p.acc[i], a));
             }
             if run.density_step {
@@ -1015,6 +1081,8 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
                 frame: &sim.frame,
                 time: tb,
                 a,
+                base_step: sim.dt,
+                closing: self.pos_tick == t2,
             };
             sim.hydro.kick(&mut sim.particles, &mask, ta, tb, k, &ctx)?;
         }
@@ -1035,8 +1103,11 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             frame: &sim.frame,
             time: tb,
             a,
+            base_step: sim.dt,
+            closing: false,
         };
         sim.hydro.drift(&mut sim.particles, ta, tb, d, &ctx)?;
+        self.pos_tick = t2;
         sim.stats.times.drift += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -1066,6 +1137,8 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         }
         let t0 = Instant::now();
         let p = &mut sim.particles;
+        // One tree serves gravity, DensityStep's neighbours and SPH.
+        let tree = build_tree(mdl, &sim.params, &sim.gravity, p)?;
         if sim.params.gravity.enabled {
             let opts = GravityOptions {
                 theta: theta_at(&sim.params, a),
@@ -1075,8 +1148,9 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             // ones computed (none before the first force calculation,
             // when the tree makes its own first pass at theta).
             let acc_old = sim.started.then_some(&p.acc[..]);
-            let r = gravity_collective_from(
+            let r = gravity_on_tree(
                 mdl,
+                &tree,
                 &p.pos,
                 &p.mass,
                 &p.eps,
@@ -1100,6 +1174,7 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
                 if active[i] {
                     p.acc[i] = [0.0; 3];
                     p.pot[i] = 0.0;
+                    p.work[i] = 1.0;
                 }
             }
         }
@@ -1108,7 +1183,7 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
         // smooth density over the n_smooth nearest neighbours. (Every
         // particle's, though only the active ones' are used.)
         let t0 = Instant::now();
-        if let Some(rho) = knn_density(mdl, &sim.params, &sim.gravity, p)? {
+        if let Some(rho) = knn_density(mdl, &sim.params, &tree, p)? {
             sim.knn_rho = rho;
             for (x, &a) in sim.knn_rho.iter_mut().zip(&active) {
                 if !a {
@@ -1123,8 +1198,11 @@ impl<M: Mdl, H: Hydro> Kdk for Stepper<'_, M, H> {
             frame: &sim.frame,
             time: t,
             a,
+            base_step: sim.dt,
+            closing: false,
         };
-        sim.hydro.forces(mdl, &mut sim.particles, &active, &ctx)?;
+        sim.hydro
+            .forces(mdl, &mut sim.particles, &active, &tree, &ctx)?;
         sim.stats.times.hydro += t0.elapsed().as_secs_f64();
         sim.stats.force_evaluations += n_active;
         sim.stats.force_calculations += 1;

@@ -98,10 +98,14 @@ pub struct GasFields {
     pub vel_pred: Vec<[f64; 3]>,
     /// Predicted specific internal energy.
     pub u_pred: Vec<f64>,
+    /// The gas time step (Courant and limiter) from the particle's last
+    /// force calculation, code time; infinite where none limits it.
+    pub dt: Vec<f64>,
 }
 
 impl GasFields {
-    fn with_len(n: usize) -> GasFields {
+    /// Gas fields for `n` particles: zero, with no time step (infinite).
+    pub fn with_len(n: usize) -> GasFields {
         GasFields {
             u: vec![0.0; n],
             rho: vec![0.0; n],
@@ -112,6 +116,7 @@ impl GasFields {
             metals: vec![0.0; n],
             vel_pred: vec![[0.0; 3]; n],
             u_pred: vec![0.0; n],
+            dt: vec![f64::INFINITY; n],
         }
     }
 }
@@ -291,6 +296,7 @@ impl Particles {
             g.metals.push(0.0);
             g.vel_pred.push([0.0; 3]);
             g.u_pred.push(0.0);
+            g.dt.push(f64::INFINITY);
         }
     }
 
@@ -374,6 +380,7 @@ impl Particles {
                 ("metallicity", g.metals.len()),
                 ("predicted velocity", g.vel_pred.len()),
                 ("predicted internal energy", g.u_pred.len()),
+                ("gas time step", g.dt.len()),
             ] {
                 if len != n {
                     return Err(ParticleError::LengthMismatch {
@@ -441,6 +448,7 @@ impl Particles {
             apply(&mut g.metals, order);
             apply(&mut g.vel_pred, order);
             apply(&mut g.u_pred, order);
+            apply(&mut g.dt, order);
         }
     }
 

@@ -41,6 +41,8 @@ pub struct ParticleRecord {
     pub metals: f64,
     /// Predicted internal energy (gas).
     pub u_pred: f64,
+    /// Gas time step of the last force calculation (gas; infinite for none).
+    pub dt_gas: f64,
     /// Id.
     pub id: u64,
     /// Kind code (see [`Kind::from_code`]).
@@ -76,6 +78,7 @@ impl ParticleRecord {
             r.du_dt = g.du_dt[i];
             r.metals = g.metals[i];
             r.u_pred = g.u_pred[i];
+            r.dt_gas = g.dt[i];
         }
         r
     }
@@ -98,6 +101,7 @@ impl ParticleRecord {
             g.du_dt[i] = self.du_dt;
             g.metals[i] = self.metals;
             g.u_pred[i] = self.u_pred;
+            g.dt[i] = self.dt_gas;
         }
     }
 }

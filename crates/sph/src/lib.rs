@@ -251,6 +251,19 @@ pub struct SphResult {
     pub pairs: Vec<u32>,
     /// Read-cache traffic of this rank over the three passes.
     pub cache: CacheStats,
+    /// Wall-clock seconds of the three passes on this rank.
+    pub timings: SphTimings,
+}
+
+/// Where a force calculation's time went (wall-clock seconds, this rank).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SphTimings {
+    /// The `n_smooth`-nearest search for `h`.
+    pub neighbours: f64,
+    /// The density pass (symmetric density, velocity gradients).
+    pub density: f64,
+    /// The force pass (pressure, viscosity, `du/dt`, time steps).
+    pub forces: f64,
 }
 
 /// Errors of the SPH calculation. Every variant names the particle (its
@@ -354,6 +367,7 @@ fn smoothing_lengths<M: Mdl>(
         n_smooth: opts.n_smooth,
         periodic: tree.periodic,
         lists: false,
+        density: false,
         n_bucket: tree.tree.n_bucket,
         ..NeighbourOptions::default()
     };
@@ -396,12 +410,20 @@ pub fn sph_forces<M: Mdl>(
         check?;
         return Err(SphError::OtherRank);
     }
+    let t0 = std::time::Instant::now();
     let (h, mut cache) = smoothing_lengths(mdl, tree, gas.mass, gas.eps, gas.is_gas, opts)?;
+    let t1 = std::time::Instant::now();
     let den = density::density_pass(mdl, tree, gas, &h, opts, expansion)?;
     cache.merge(&den.cache);
+    let t2 = std::time::Instant::now();
     let targets: Vec<bool> = (0..n).map(|i| active[i] && gas.is_gas[i]).collect();
     let f = forces::force_pass(mdl, tree, gas, &h, &den, &targets, opts, expansion)?;
     cache.merge(&f.cache);
+    let timings = SphTimings {
+        neighbours: (t1 - t0).as_secs_f64(),
+        density: (t2 - t1).as_secs_f64(),
+        forces: t2.elapsed().as_secs_f64(),
+    };
     let mut pairs = den.pairs;
     for (p, q) in pairs.iter_mut().zip(&f.pairs) {
         *p += q;
@@ -419,6 +441,7 @@ pub fn sph_forces<M: Mdl>(
         dt: f.dt,
         pairs,
         cache,
+        timings,
     })
 }
 

@@ -1208,17 +1208,7 @@ pub fn decompose<M: Mdl>(
 }
 
 fn zero_gas(n: usize) -> GasFields {
-    GasFields {
-        u: vec![0.0; n],
-        rho: vec![0.0; n],
-        h: vec![0.0; n],
-        pressure: vec![0.0; n],
-        sound_speed: vec![0.0; n],
-        du_dt: vec![0.0; n],
-        metals: vec![0.0; n],
-        vel_pred: vec![[0.0; 3]; n],
-        u_pred: vec![0.0; n],
-    }
+    GasFields::with_len(n)
 }
 
 #[cfg(test)]

@@ -196,6 +196,10 @@ pub struct NeighbourOptions {
     /// Return the neighbour lists ([`NeighbourResult::neighbours`]), 16
     /// bytes per neighbour (default true); without them only `h` and `rho`.
     pub lists: bool,
+    /// Compute the kernel density [`NeighbourResult::rho`] (default true);
+    /// without it and without lists only `h` is found, which saves
+    /// sorting each particle's neighbours (SPH's smoothing lengths).
+    pub density: bool,
 }
 
 impl Default for NeighbourOptions {
@@ -206,6 +210,7 @@ impl Default for NeighbourOptions {
             kernel: Kernel::CubicSpline,
             n_bucket: 24,
             lists: true,
+            density: true,
         }
     }
 }
@@ -477,6 +482,7 @@ pub fn knn_on_tree<M: Mdl>(
             metric,
             k: opts.n_smooth,
             kernel: opts.kernel,
+            sorted: opts.lists || opts.density,
             scale,
         };
         search_all(&src, targets_tree.as_deref(), opts.lists)
@@ -754,6 +760,8 @@ struct Sources<'a> {
     metric: Metric,
     k: usize,
     kernel: Kernel,
+    /// Whether the neighbours are wanted in order (lists or the density).
+    sorted: bool,
     /// Length scale of the absolute slack of the previous-particle bound.
     scale: f64,
 }
@@ -989,8 +997,12 @@ fn search_chunk<const P: bool>(
         }
         ws.cand.select();
         let v = &mut ws.cand.buf[..k];
-        v.sort_unstable_by_key(Cand::key);
-        let r2_max = v[k - 1].r2;
+        let r2_max = if src.sorted {
+            v.sort_unstable_by_key(Cand::key);
+            v[k - 1].r2
+        } else {
+            v.iter().map(|c| c.r2).fold(0.0, f64::max)
+        };
         if r2_max == 0.0 {
             failure = failure.or(Some((t as u32, Failure::Coincident)));
             prev = None;
@@ -999,12 +1011,14 @@ fn search_chunk<const P: bool>(
         }
         let r_k = r2_max.sqrt();
         let hi = 0.5 * r_k;
-        let mut sum = 0.0;
-        for c in v.iter() {
-            sum += c.mass * src.kernel.shape(c.r2.sqrt() / hi);
-        }
         h[j] = hi;
-        rho[j] = sum * src.kernel.norm(hi);
+        if src.sorted {
+            let mut sum = 0.0;
+            for c in v.iter() {
+                sum += c.mass * src.kernel.shape(c.r2.sqrt() / hi);
+            }
+            rho[j] = sum * src.kernel.norm(hi);
+        }
         if !nb.is_empty() {
             for (o, c) in nb[slot * k..(slot + 1) * k].iter_mut().zip(v.iter()) {
                 *o = Neighbour { id: c.id, r2: c.r2 };

@@ -36,6 +36,9 @@ const GASOLINE_SPECIAL: &[&str] = &[
     "bCannonical",
     "dMsolUnit",
     "dKpcUnit",
+    "iGasModel",
+    "bGasAdiabatic",
+    "bGasIsothermal",
 ];
 
 /// GASOLINE keys that change nothing benzine computes (verbosity, parallel
@@ -73,7 +76,9 @@ const GASOLINE_HARMLESS: &[(&str, Option<&str>)] = &[
     ("bStarForm", Some("0")),
     ("bFeedBack", Some("0")),
     ("bGasCooling", Some("0")),
-    ("bGasIsothermal", Some("0")),
+    // The limiter's type: 1 is Balsara's, the only one (bViscosityLimiter
+    // turns it on and off).
+    ("iViscosityLimiter", Some("1")),
 ];
 
 // GASOLINE's own rounded cgs constants (master.c), kept as GASOLINE has
@@ -179,7 +184,9 @@ fn apply_gasoline(
         Kind::Float { .. } | Kind::OptFloat { .. } | Kind::OptVec3 { .. } => {
             Raw::Float(e.value.parse().map_err(|_| wrong("a number"))?)
         }
-        Kind::Path { .. } | Kind::OptPath { .. } => Raw::Str(e.value.clone()),
+        Kind::Path { .. } | Kind::OptPath { .. } | Kind::Choice { .. } => {
+            Raw::Str(e.value.clone())
+        }
     };
     m.apply(p, &raw).map_err(|prob| match prob {
         Problem::WrongType(expected) => wrong(expected),
@@ -483,20 +490,50 @@ pub(super) fn parse_gasoline(
         (None, None) => {}
     }
 
-    if get("bDoGas").is_none() {
-        let gas_keys: Vec<&str> = META
-            .iter()
-            .filter(|m| m.table == "gas" && m.name != "periodic_box")
-            .filter_map(|m| m.gasoline)
-            .filter(|g| get(g).is_some())
-            .collect();
-        if !gas_keys.is_empty() {
-            warnings.push(format!(
-                "{origin}: bDoGas is absent, so SPH is off (benzine's default; GASOLINE's \
-                 default is on) although the file sets {}: add bDoGas = 1 to do SPH",
-                gas_keys.join(", ")
-            ));
+    // The gas model: iGasModel, or GASOLINE's older switches.
+    let model_meta = meta("gas", "model").unwrap_or(&META[0]);
+    for (key, model) in [("bGasAdiabatic", "adiabatic"), ("bGasIsothermal", "isothermal")] {
+        if let Some(e) = get(key)
+            && g_int(e, origin)? != 0
+        {
+            model_meta
+                .apply(&mut p, &Raw::Str(model.to_string()))
+                .map_err(|_| ParamError::Invalid {
+                    at: Location::new(origin, Some(e.line)),
+                    key: key.to_string(),
+                    message: "cannot set the gas model".to_string(),
+                })?;
         }
+    }
+    if let Some(e) = get("iGasModel") {
+        let model = match g_int(e, origin)? {
+            0 => "adiabatic",
+            1 => "isothermal",
+            2 => {
+                return Err(ParamError::Invalid {
+                    at: Location::new(origin, Some(e.line)),
+                    key: gasoline_key_text("iGasModel", model_meta),
+                    message: "2 (radiative cooling) is not implemented yet: use 0 (adiabatic) \
+                              or 1 (isothermal)"
+                        .to_string(),
+                });
+            }
+            _ => {
+                return Err(ParamError::OutOfRange {
+                    at: Location::new(origin, Some(e.line)),
+                    key: gasoline_key_text("iGasModel", model_meta),
+                    value: e.value.clone(),
+                    range: "0 (adiabatic) or 1 (isothermal)".to_string(),
+                });
+            }
+        };
+        let _ = model_meta.apply(&mut p, &Raw::Str(model.to_string()));
+    }
+
+    // GASOLINE's bDoGas defaults to on: its problems run unchanged, and a
+    // file without gas particles does no SPH either way.
+    if get("bDoGas").is_none() {
+        p.gas.enabled = true;
     }
 
     if let Some(v) = first_violation(&p) {

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use super::Params;
+use benzine_sph::{GasModel, Kernel};
 
 /// The TOML tables, in the order they are printed.
 pub const TABLES: [&str; 4] = ["run", "gravity", "cosmology", "gas"];
@@ -105,6 +106,12 @@ pub(super) enum Kind {
         range: Range,
         none: &'static str,
     },
+    /// One of a few names (an enum).
+    Choice {
+        get: fn(&Params) -> &'static str,
+        set: fn(&mut Params, &str),
+        choices: &'static [&'static str],
+    },
 }
 
 /// One parameter: where it lives, its unit, range, GASOLINE name and what
@@ -143,6 +150,7 @@ impl ParamMeta {
             Kind::Float { range, .. } | Kind::OptFloat { range, .. } => range.text(),
             Kind::Path { .. } | Kind::OptPath { .. } => "a non-empty path".to_string(),
             Kind::OptVec3 { range, .. } => format!("3 numbers, each {}", range.text()),
+            Kind::Choice { choices, .. } => format!("one of \"{}\"", choices.join("\", \"")),
         }
     }
 
@@ -182,6 +190,7 @@ impl ParamMeta {
                     toml_float(v[2])
                 )
             }),
+            Kind::Choice { get, .. } => Some(toml::Value::String(get(p).to_string()).to_string()),
         }
     }
 
@@ -228,6 +237,14 @@ impl ParamMeta {
                 }
                 _ => Ok(()),
             },
+            Kind::Choice { get, choices, .. } => {
+                let v = get(p);
+                if choices.contains(&v) {
+                    Ok(())
+                } else {
+                    bad(format!("\"{v}\""))
+                }
+            }
         }
     }
 
@@ -290,6 +307,11 @@ impl ParamMeta {
                 }
                 set(p, Some(v))
             }
+            Kind::Choice { set, choices, .. } => match raw {
+                Raw::Str(s) if choices.contains(&s.as_str()) => set(p, s),
+                Raw::Str(_) => return Err(out_of_range()),
+                _ => return Err(Problem::WrongType("a name (a quoted string)")),
+            },
         }
         Ok(())
     }
@@ -847,7 +869,7 @@ pub(super) static META: &[ParamMeta] = &[
         unit: "neighbours",
         gasoline: Some("nSmooth"),
         gasoline_note: None,
-        gasoline_default: Some("64"),
+        gasoline_default: None,
         description: "neighbours per smoothing sphere",
         kind: Kind::Uint {
             get: |p| p.gas.n_smooth as u64,
@@ -938,6 +960,85 @@ pub(super) static META: &[ParamMeta] = &[
             get: |p| p.gas.mean_molecular_weight,
             set: |p, v| p.gas.mean_molecular_weight = v,
             range: Range::above(0.0),
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "kernel",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "SPH kernel, support 2h: m4 (cubic spline), wendland_c2, wendland_c4",
+        kind: Kind::Choice {
+            get: |p| p.gas.kernel.name(),
+            set: |p, v| p.gas.kernel = Kernel::from_name(v).unwrap_or_default(),
+            choices: &["m4", "wendland_c2", "wendland_c4"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "model",
+        unit: "name",
+        gasoline: Some("iGasModel"),
+        gasoline_note: Some("0 adiabatic, 1 isothermal (2, cooling, is not implemented)"),
+        gasoline_default: None,
+        description: "equation of state: adiabatic (u evolves) or isothermal (u fixed)",
+        kind: Kind::Choice {
+            get: |p| match p.gas.model {
+                GasModel::Adiabatic => "adiabatic",
+                GasModel::Isothermal => "isothermal",
+            },
+            set: |p, v| {
+                p.gas.model = if v == "isothermal" {
+                    GasModel::Isothermal
+                } else {
+                    GasModel::Adiabatic
+                }
+            },
+            choices: &["adiabatic", "isothermal"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "viscosity_limiter",
+        unit: "on/off",
+        gasoline: Some("bViscosityLimiter"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "scale the artificial viscosity by the Balsara (1995) switch",
+        kind: Kind::Bool {
+            get: |p| p.gas.viscosity_limiter,
+            set: |p, v| p.gas.viscosity_limiter = v,
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "h_min_over_soft",
+        unit: "softening lengths",
+        gasoline: Some("dhMinOverSoft"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "floor on the smoothing length h in units of the softening (0: none)",
+        kind: Kind::Float {
+            get: |p| p.gas.h_min_over_soft,
+            set: |p, v| p.gas.h_min_over_soft = v,
+            range: Range::at_least(0.0),
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "step_limiter",
+        unit: "dimensionless",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "no gas step longer than this (>= 1) times its neighbours' shortest \
+                      (Saitoh & Makino 2009); 0: no limiter",
+        kind: Kind::Float {
+            get: |p| p.gas.step_limiter,
+            set: |p, v| p.gas.step_limiter = v,
+            range: Range::at_least(0.0),
         },
     },
     ParamMeta {

@@ -46,7 +46,7 @@
 //! GASOLINE (Wadsley, Stadel & Quinn 2004), as far as benzine shares the
 //! parameter: where a key is absent and GASOLINE's default differs from
 //! benzine's (`dTheta` 0.8, `iMaxRung` 1, `iLogInterval` 10,
-//! `iCheckInterval` 10, `nSmooth` 64, `nReplicas` 0, or 1 with `bPeriodic`),
+//! `iCheckInterval` 10, `nReplicas` 0, or 1 with `bPeriodic`),
 //! GASOLINE's default is used. Mappings that are not one to one:
 //!
 //! * `iMaxRung` counts rungs (GASOLINE's rungs are `0..iMaxRung`), benzine's
@@ -88,6 +88,7 @@ mod validate;
 #[cfg(test)]
 mod tests;
 
+use benzine_sph::{GasModel, Kernel};
 use std::path::{Path, PathBuf};
 
 pub use error::{Location, ParamError};
@@ -218,6 +219,18 @@ pub struct GasParams {
     /// walk needs a cube (then `gravity.periodic` is the side). `None`: the
     /// box is `gravity.periodic`. GASOLINE `dxPeriod`/`dyPeriod`/`dzPeriod`.
     pub periodic_box: Option<[f64; 3]>,
+    /// The SPH kernel (support `2h`).
+    pub kernel: Kernel,
+    /// Adiabatic or isothermal; GASOLINE `iGasModel` 0 or 1.
+    pub model: GasModel,
+    /// Scale the viscosity by the Balsara switch; GASOLINE
+    /// `bViscosityLimiter`.
+    pub viscosity_limiter: bool,
+    /// Floor on `h` in units of the softening; GASOLINE `dhMinOverSoft`.
+    pub h_min_over_soft: f64,
+    /// No gas step longer than this factor (at least 1) times its
+    /// neighbours' shortest (Saitoh & Makino 2009); 0: no limiter.
+    pub step_limiter: f64,
 }
 
 impl Default for Params {
@@ -262,7 +275,7 @@ impl Default for Params {
             },
             gas: GasParams {
                 enabled: false,
-                n_smooth: 32,
+                n_smooth: 64,
                 eta_courant: 0.4,
                 alpha: 1.0,
                 beta: 2.0,
@@ -270,6 +283,11 @@ impl Default for Params {
                 gas_const: 1.0,
                 mean_molecular_weight: 1.0,
                 periodic_box: None,
+                kernel: Kernel::CubicSpline,
+                model: GasModel::Adiabatic,
+                viscosity_limiter: true,
+                h_min_over_soft: 0.0,
+                step_limiter: 4.0,
             },
         }
     }

@@ -385,8 +385,13 @@ fn everything_changed() -> [Params; 2] {
     a.cosmology.omega_radiation = 8.4e-5;
     a.cosmology.redshift_final = Some(-0.5);
     a.gas.enabled = true;
-    a.gas.n_smooth = 64;
+    a.gas.n_smooth = 48;
     a.gas.eta_courant = 0.2;
+    a.gas.kernel = benzine_sph::Kernel::WendlandC4;
+    a.gas.model = benzine_sph::GasModel::Isothermal;
+    a.gas.viscosity_limiter = false;
+    a.gas.h_min_over_soft = 0.25;
+    a.gas.step_limiter = 0.0;
     a.gas.alpha = 0.0;
     a.gas.beta = 0.0;
     a.gas.gamma = 1.4;
@@ -562,7 +567,8 @@ fn gasoline_defaults_apply_where_the_file_is_silent() {
     assert_eq!(p.run.log_interval, 10);
     assert_eq!(p.run.checkpoint_interval, 10);
     assert_eq!(p.gas.n_smooth, 64);
-    assert!(!p.gas.enabled, "benzine's default, not GASOLINE's");
+    // GASOLINE's default: on (a file without gas does no SPH either way).
+    assert!(p.gas.enabled);
     assert_eq!((p.gravity.periodic, p.gravity.n_replicas), (None, 0));
     assert_eq!(p.gravity.softening, None);
     // Periodic without sides: GASOLINE's unit box and one replica layer.
@@ -828,9 +834,8 @@ fn gasoline_density_test_file() {
         w[0].contains("not implemented by benzine: bDoDensity = 1"),
         "{w:?}"
     );
-    assert!(!p.gas.enabled);
-    assert_eq!(w.len(), 2, "{w:?}");
-    assert!(w[1].contains("bDoGas is absent"), "{w:?}");
+    assert!(p.gas.enabled, "GASOLINE's default bDoGas = 1");
+    assert_eq!(w.len(), 1, "{w:?}");
 }
 
 #[test]
@@ -847,13 +852,11 @@ fn gasoline_shock_tube_file() {
     assert_eq!(p.gravity.periodic, None);
     assert_eq!(p.gas.periodic_box, Some([30.0, 2.0, 2.0]));
     assert_eq!(p.gravity.n_replicas, 1);
-    // No bDoGas: SPH stays off, and a warning says so.
-    assert!(!p.gas.enabled);
-    assert!(
-        w.iter()
-            .any(|w| w.contains("bDoGas is absent") && w.contains("nSmooth")),
-        "{w:?}"
-    );
+    // No bDoGas: SPH is on, GASOLINE's default, so the problem runs as
+    // GASOLINE runs it.
+    assert!(p.gas.enabled);
+    assert!(p.gas.viscosity_limiter);
+    assert_eq!(p.gas.model, benzine_sph::GasModel::Adiabatic);
     assert_eq!(p.gas.alpha, 2.0);
     assert_eq!(p.gas.beta, 2.0);
     assert_eq!(p.gas.n_smooth, 64);
@@ -876,9 +879,9 @@ fn gasoline_shock_tube_file() {
         dir.join("flatiron-tests/sod_shocktube/shocktube.std")
     );
     assert!(input.is_file());
-    assert_eq!(w.len(), 2, "{w:?}");
-    for k in ["bViscosityLimiter = 1", "iGasModel = 0"] {
-        assert!(w[0].contains(k), "{k} not in {w:?}");
+    assert_eq!(w.len(), 1, "{w:?}");
+    for k in ["bViscosityLimiter", "iGasModel"] {
+        assert!(!w[0].contains(k), "{k} is read, not ignored: {w:?}");
     }
     assert!(!w[0].contains("dTheta2"), "{w:?}");
     for k in [
@@ -915,13 +918,15 @@ fn gasoline_evrard_collapse_file() {
     assert_eq!(p.cosmology.hubble0, 1.0);
     let input = p.run.input.unwrap();
     assert!(input.is_file(), "{}", input.display());
+    assert_eq!(p.gas.h_min_over_soft, 0.25);
+    assert_eq!(p.gas.model, benzine_sph::GasModel::Adiabatic);
+    assert!(p.gas.viscosity_limiter);
     assert_eq!(w.len(), 1, "{w:?}");
-    for k in [
-        "iViscosityLimiter = 1",
-        "bGasAdiabatic = 1",
-        "dhMinOverSoft = 0.25",
-    ] {
-        assert!(w[0].contains(k), "{k} not in {w:?}");
+    // iViscosityLimiter = 1 (Balsara's, the only type) is harmless;
+    // bGasAdiabatic and dhMinOverSoft are read.
+    assert!(w[0].contains("harmless: ") && w[0].contains("iViscosityLimiter"), "{w:?}");
+    for k in ["bGasAdiabatic", "dhMinOverSoft"] {
+        assert!(!w[0].contains(k), "{k} is read, not ignored: {w:?}");
     }
 }
 

@@ -79,6 +79,17 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             ));
         }
     }
+    if p.gas.step_limiter > 0.0 && p.gas.step_limiter < 1.0 {
+        return Some(rule(
+            "gas",
+            "step_limiter",
+            format!(
+                "{} would force every particle's step below its neighbours': use 0 (no \
+                 limiter) or a factor >= 1 (4 is Saitoh & Makino's)",
+                p.gas.step_limiter
+            ),
+        ));
+    }
     if p.run.grav_step && !p.gravity.enabled {
         return Some(rule(
             "run",

@@ -1,0 +1,61 @@
+//! Times one SPH force calculation on GASOLINE's Sod tube (25,764 gas
+//! particles, periodic 30 x 2 x 2, n_smooth 64), pass by pass:
+//! `cargo run --release -p benzine-sph --example sod_step [repeats]`.
+
+use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
+use benzine_mdl::threads::ThreadsMdl;
+use benzine_sph::{Expansion, GasInput, SphOptions, sph_forces};
+use benzine_tree::global::{FrameOrigin, GlobalTree, TreeOptions};
+
+fn main() {
+    let repeats: usize = std::env::args().nth(1).map_or(5, |s| s.parse().unwrap());
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/reference/flatiron-tests/sod_shocktube/shocktube.std"
+    );
+    let p = read_tipsy(path, &TipsyReadOptions::default())
+        .expect("the Sod tube in ../shared/reference")
+        .particles;
+    let n = p.len();
+    let l = [30.0, 2.0, 2.0];
+    let mdl = ThreadsMdl::single();
+    let g = p.gas.as_ref().unwrap();
+    let is_gas = vec![true; n];
+    let opts = SphOptions {
+        n_smooth: 64,
+        gamma: 1.4,
+        alpha: 2.0,
+        ..SphOptions::default()
+    };
+    for _ in 0..repeats {
+        let t0 = std::time::Instant::now();
+        let tree_opts = TreeOptions {
+            periodic: Some(l),
+            origin: FrameOrigin::At([-15.0, -1.0, -1.0]),
+            moments: false,
+            ..TreeOptions::default()
+        };
+        let tree = GlobalTree::build(&mdl, &p.pos, &p.mass, &p.eps, &tree_opts).unwrap();
+        let t_tree = t0.elapsed().as_secs_f64();
+        let input = GasInput {
+            pos: &p.pos,
+            mass: &p.mass,
+            eps: &p.eps,
+            is_gas: &is_gas,
+            vel: &p.vel,
+            u: &g.u,
+            dt: None,
+        };
+        let r = sph_forces(&mdl, &tree, &input, &is_gas, &opts, &Expansion::PHYSICAL).unwrap();
+        let t = r.timings;
+        let pairs: u64 = r.pairs.iter().map(|&x| u64::from(x)).sum();
+        println!(
+            "tree {t_tree:.3} s, neighbours {:.3} s, density {:.3} s, forces {:.3} s, total {:.3} s; pairs per particle {:.1}",
+            t.neighbours,
+            t.density,
+            t.forces,
+            t0.elapsed().as_secs_f64(),
+            pairs as f64 / n as f64 / 2.0
+        );
+    }
+}
