@@ -9,5 +9,6 @@ mod lambs_forces;
 mod periodic_forces;
 mod plummer_run;
 mod restart;
+mod riemann;
 mod rungs_binary;
 mod tree_gravity;
