@@ -11,4 +11,5 @@ mod plummer_run;
 mod restart;
 mod riemann;
 mod rungs_binary;
+mod sod;
 mod tree_gravity;
