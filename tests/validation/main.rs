@@ -4,6 +4,7 @@
 
 mod common;
 mod comoving;
+mod evrard;
 mod kepler;
 mod lambs_forces;
 mod periodic_forces;
