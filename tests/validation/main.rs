@@ -12,5 +12,6 @@ mod plummer_run;
 mod restart;
 mod riemann;
 mod rungs_binary;
+mod sedov;
 mod sod;
 mod tree_gravity;
