@@ -5,6 +5,7 @@
 mod common;
 mod comoving;
 mod evrard;
+mod glass;
 mod kepler;
 mod lambs_forces;
 mod periodic_forces;

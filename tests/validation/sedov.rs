@@ -185,13 +185,15 @@ pub struct FrontEstimate {
 }
 
 impl FrontEstimate {
-    /// `(peak + half) / 2`. On the exact profile both sit at the jump; when
-    /// the shock is smeared over a kernel of smoothing length h, the peak
-    /// moves inside (2 to 4 percent of R, as the thin shell's density is
-    /// spread both ways) and the halfway point outside (by about 0.2 to
-    /// 0.45 h): the mean stays within 1 percent of R for h / R up to 0.12,
-    /// where either alone is off by 4 percent
-    /// (`front_radius_on_a_kernel_smoothed_profile` has the table).
+    /// `(peak + half) / 2`, the estimate for SPH output. When the shock is
+    /// smeared over a kernel of smoothing length h, the peak moves inside
+    /// (2 to 4 percent of R, as the thin shell's density is spread both
+    /// ways) and the halfway point outside (by about 0.2 to 0.45 h): the
+    /// mean stays within 1 percent of R for h / R up to 0.12, where either
+    /// alone is off by 4 percent (`front_radius_on_a_kernel_smoothed_profile`
+    /// has the table). On a sharp jump (the exact profile) `half` is the
+    /// better one: the peak then sits in the bin or two inside the jump,
+    /// so the mean is low by about half a bin or more.
     pub fn radius(&self) -> f64 {
         0.5 * (self.peak + self.half)
     }
@@ -341,6 +343,45 @@ pub fn smoothed_radial(rho: &dyn Fn(f64) -> f64, r: f64, h: f64, kinks: &[f64]) 
         .sum()
 }
 
+/// The Sedov density profile as an SPH code of smoothing length `h` sees
+/// it: [`smoothed_radial`] of the exact profile, tabulated on 2,000
+/// radii to `r_max` and interpolated linearly (beyond `r_max`, or beyond
+/// `r_shock + 2h`, the ambient density). A forward model: run the front
+/// estimator on it to know what an ideal SPH run would give.
+#[derive(Clone, Debug)]
+pub struct SmoothedSedov {
+    r_max: f64,
+    rho0: f64,
+    table: Vec<f64>,
+}
+
+impl SmoothedSedov {
+    /// Tabulate the blast of radius `r_shock` in ambient density `rho0`.
+    pub fn new(sol: &SedovSolution, r_shock: f64, rho0: f64, h: f64, r_max: f64) -> SmoothedSedov {
+        let n = 2000;
+        let exact = |x: f64| sol.density(x, r_shock, rho0);
+        let table = (0..=n)
+            .map(|k| {
+                // Off r = 0, where the shell average is 0/0.
+                let x = (k as f64 + 1e-3) * r_max / n as f64;
+                smoothed_radial(&exact, x, h, &[r_shock])
+            })
+            .collect();
+        SmoothedSedov { r_max, rho0, table }
+    }
+
+    /// The smoothed density at radius `r`.
+    pub fn density(&self, r: f64) -> f64 {
+        let n = self.table.len() - 1;
+        if r >= self.r_max {
+            return self.rho0;
+        }
+        let f = (r / self.r_max * n as f64).min(n as f64 - 1e-9);
+        let k = f as usize;
+        self.table[k] + (f - k as f64) * (self.table[k + 1] - self.table[k])
+    }
+}
+
 /// SplitMix64: a seeded stream of uniform numbers in [0, 1) for the
 /// synthetic particle sets (no crate dependency).
 pub struct SplitMix(pub u64);
@@ -460,27 +501,11 @@ mod tests {
         let sol = SedovSolution::new(5.0 / 3.0);
         let r = random_radii(1 << 18, 1.0, 29);
         let r_shock = 0.3;
-        let exact = |x: f64| sol.density(x, r_shock, 1.0);
         let mut worst = 0.0f64;
         for spacing_h in [0.5, 1.0, 1.5, 2.0] {
             let h = spacing_h / 64.0;
-            // Tabulate the smoothed profile and interpolate.
-            let n = 2000;
-            let rmax = 0.9;
-            let table: Vec<f64> = (0..=n)
-                .map(|k| {
-                    let x = (k as f64 + 1e-3) * rmax / n as f64;
-                    smoothed_radial(&exact, x, h, &[r_shock])
-                })
-                .collect();
-            let rho: Vec<f64> = r
-                .iter()
-                .map(|&x| {
-                    let f = (x / rmax * n as f64).min(n as f64 - 1e-9);
-                    let k = f as usize;
-                    table[k] + (f - k as f64) * (table[k + 1] - table[k])
-                })
-                .collect();
+            let table = SmoothedSedov::new(&sol, r_shock, 1.0, h, 0.9);
+            let rho: Vec<f64> = r.iter().map(|&x| table.density(x)).collect();
             let e = front_estimate(&r, &rho, 1.0 / 192.0, 1.0);
             eprintln!(
                 "Sedov front, smoothed, h / R = {:.3}: peak {:.3} at {:+.2} %, half {:+.2} %, estimate {:+.2} %",
