@@ -451,6 +451,51 @@ mod tests {
         assert_eq!(potential_energy(&p, Softening::Spline), w);
     }
 
+    #[test]
+    fn direct_sums_do_not_depend_on_the_thread_count() {
+        // 3,000 points of a seeded random cloud, softened: W and every
+        // phi bit-identical on 1, 2 and 3 threads (rows summed in order).
+        let mut rng = crate::sedov::SplitMix(11);
+        let mut p = Particles::new();
+        for i in 0..3000 {
+            let x = [rng.uniform(), rng.uniform(), rng.uniform()];
+            p.push(
+                benzine_particles::Kind::Dark,
+                i,
+                x,
+                [0.0; 3],
+                1.0 / 3000.0,
+                0.02,
+            );
+        }
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    (
+                        potential_energy(&p, Softening::Spline),
+                        direct_potentials(&p.pos, &p.mass, &p.eps, Softening::Spline),
+                    )
+                })
+        };
+        let one = run(1);
+        for t in [2, 3] {
+            let other = run(t);
+            assert_eq!(one.0.to_bits(), other.0.to_bits(), "{t} threads");
+            assert!(
+                one.1
+                    .iter()
+                    .zip(&other.1)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            );
+        }
+        // And the two sums agree: W = sum m phi / 2 to rounding.
+        let w2 = 0.5 * p.mass.iter().zip(&one.1).map(|(m, f)| m * f).sum::<f64>();
+        assert!((w2 / one.0 - 1.0).abs() < 1e-12);
+    }
+
     fn evrard_files() -> Option<((f64, Particles), (f64, Particles))> {
         let ic = reference("flatiron-tests/evrardcollapse/evrardcollapse_28721.std")?;
         let s30 = reference("flatiron-tests/evrardcollapse/evrardcollapse_cheat.000030")?;

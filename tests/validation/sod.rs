@@ -52,7 +52,8 @@
 //!
 //! (the first five are printed by `gasoline_shocktube_000400_errors`; the
 //! last two were measured while writing this module). No shift of the
-//! origin between -0.2 and 0.2 brings v below 0.0284.
+//! origin between -0.2 and 0.2 brings v below 0.0283 (its least,
+//! 0.02839, is at x0 = -0.07, scanned in steps of 0.005).
 //!
 //! By the issue's own words its figures are those of GASOLINE "rebuilt and
 //! rerun on this kind of machine", whose output overwrites
@@ -225,8 +226,8 @@ mod tests {
         for q in &p.pos {
             assert!(q[0] >= -15.0 && q[0] < 15.0 && q[1].abs() <= 1.0 && q[2].abs() <= 1.0);
         }
-        // The states away from the interfaces (beyond 1.5, three smoothing
-        // lengths of the thin side, where the IC is exactly uniform in T).
+        // The states away from the interfaces: beyond 1.5 of either (the
+        // IC's T is exactly uniform from 0.8 away, measured in bins of 0.1).
         for i in 0..p.len() {
             let x = p.pos[i][0];
             let u = g.u[i];
