@@ -4,11 +4,16 @@
 
 mod common;
 mod comoving;
+mod evrard;
+mod glass;
 mod kepler;
 mod lambs_forces;
 mod periodic_forces;
 mod plummer_run;
 mod restart;
+mod riemann;
 mod rungs_binary;
+mod sedov;
+mod sod;
 mod sph_density;
 mod tree_gravity;
