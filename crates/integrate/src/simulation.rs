@@ -111,11 +111,11 @@ use crate::checkpoint::{Checkpoint, CosmicEnergy, read_checkpoint, write_checkpo
 use crate::cosmology::{Cosmology, Frame, redshift};
 use crate::error::IntegrateError;
 use crate::hydro::{Hydro, HydroContext};
-use crate::sph::SphHydro;
 use crate::leapfrog::{self, Kdk};
 use crate::logger::{LogRecord, Logger, PhaseTimes};
 use crate::params::Params;
 use crate::rungs::{self, MAX_RUNG_LIMIT, TICKS_PER_STEP};
+use crate::sph::SphHydro;
 use crate::stop::StopFlag;
 use crate::timestep;
 

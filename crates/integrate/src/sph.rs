@@ -113,6 +113,7 @@ impl Hydro for SphHydro {
             vel: &g.vel_pred,
             u: &g.u_pred,
             dt: Some(&dt_now),
+            h_old: Some(&g.h),
         };
         let exp = expansion(ctx.frame, ctx.a);
         let r = sph_forces(mdl, tree, &input, active, &opts, &exp).map_err(|e| match e {

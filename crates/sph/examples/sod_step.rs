@@ -27,6 +27,7 @@ fn main() {
         alpha: 2.0,
         ..SphOptions::default()
     };
+    let mut h_old: Option<Vec<f64>> = None;
     for _ in 0..repeats {
         let t0 = std::time::Instant::now();
         let tree_opts = TreeOptions {
@@ -45,9 +46,11 @@ fn main() {
             vel: &p.vel,
             u: &g.u,
             dt: None,
+            h_old: h_old.as_deref(),
         };
         let r = sph_forces(&mdl, &tree, &input, &is_gas, &opts, &Expansion::PHYSICAL).unwrap();
         let t = r.timings;
+        h_old = Some(r.h.clone());
         let pairs: u64 = r.pairs.iter().map(|&x| u64::from(x)).sum();
         println!(
             "tree {t_tree:.3} s, neighbours {:.3} s, density {:.3} s, forces {:.3} s, total {:.3} s; pairs per particle {:.1}",
@@ -57,5 +60,6 @@ fn main() {
             t0.elapsed().as_secs_f64(),
             pairs as f64 / n as f64 / 2.0
         );
+        println!("  {:?}", r.neighbour_stats);
     }
 }

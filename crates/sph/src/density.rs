@@ -22,8 +22,8 @@ use crate::balsara::balsara;
 use crate::kernel::Kernel;
 use crate::{Expansion, GasInput, SphError, SphOptions};
 use benzine_mdl::{CacheStats, Mdl, Pod, Zeroable};
-use benzine_tree::gather::gather_pairs;
 use benzine_tree::global::GlobalTree;
+use benzine_tree::pairs::PairLists;
 
 /// A neighbour's data in the density pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -80,13 +80,13 @@ fn rho_sum<T>(kernel: Kernel, h_i: f64, nb: impl Iterator<Item = (f64, f64, f64,
 pub(crate) fn density_pass<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,
+    pairs: &PairLists,
     gas: &GasInput<'_>,
-    h: &[f64],
     opts: &SphOptions,
     exp: &Expansion,
 ) -> Result<DensityPass, SphError> {
     let n = tree.len();
-    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
+    let h = &pairs.h;
     let data: Vec<DenData> = (0..n)
         .map(|i| DenData {
             vel: gas.vel[i],
@@ -95,49 +95,41 @@ pub(crate) fn density_pass<M: Mdl>(
         })
         .collect();
     let kernel = opts.kernel;
-    let (sums, cache) = gather_pairs(
-        mdl,
-        tree,
-        &radius,
-        gas.is_gas,
-        gas.is_gas,
-        &data,
-        |_, me, nb| {
-            let rho = rho_sum(
-                kernel,
-                me.h,
-                nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
-            );
-            // T_ab = sum m_j w_a dx_b (1/r) dW/dr(h_i), negated and over rho.
-            let mut t = [[0.0; 3]; 3];
-            for (hit, d) in nb.iter() {
-                if hit.r2 == 0.0 {
-                    continue;
-                }
-                let g = d.mass * kernel.grad_r(hit.r2.sqrt(), me.h);
-                let dx = hit.dx;
-                let w = [0, 1, 2].map(|k| exp.v_fac * (me.vel[k] - d.vel[k]) + exp.hubble * dx[k]);
-                for a in 0..3 {
-                    for b in 0..3 {
-                        t[a][b] += w[a] * dx[b] * g;
-                    }
+    let (sums, cache) = pairs.for_each(mdl, tree, &data, None, |_, me, nb| {
+        let rho = rho_sum(
+            kernel,
+            me.h,
+            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
+        );
+        // T_ab = sum m_j w_a dx_b (1/r) dW/dr(h_i), negated and over rho.
+        let mut t = [[0.0; 3]; 3];
+        for (hit, d) in nb.iter() {
+            if hit.r2 == 0.0 {
+                continue;
+            }
+            let g = d.mass * kernel.grad_r(hit.r2.sqrt(), me.h);
+            let dx = hit.dx;
+            let w = [0, 1, 2].map(|k| exp.v_fac * (me.vel[k] - d.vel[k]) + exp.hubble * dx[k]);
+            for a in 0..3 {
+                for b in 0..3 {
+                    t[a][b] += w[a] * dx[b] * g;
                 }
             }
-            let s = -1.0 / rho;
-            let div_v = s * (t[0][0] + t[1][1] + t[2][2]);
-            let curl = [
-                s * (t[2][1] - t[1][2]),
-                s * (t[0][2] - t[2][0]),
-                s * (t[1][0] - t[0][1]),
-            ];
-            DenSums {
-                rho,
-                div_v,
-                curl_v: (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt(),
-                pairs: nb.len() as u32,
-            }
-        },
-    )?;
+        }
+        let s = -1.0 / rho;
+        let div_v = s * (t[0][0] + t[1][1] + t[2][2]);
+        let curl = [
+            s * (t[2][1] - t[1][2]),
+            s * (t[0][2] - t[2][0]),
+            s * (t[1][0] - t[0][1]),
+        ];
+        DenSums {
+            rho,
+            div_v,
+            curl_v: (curl[0] * curl[0] + curl[1] * curl[1] + curl[2] * curl[2]).sqrt(),
+            pairs: nb.len() as u32,
+        }
+    })?;
     let g1 = opts.gamma - 1.0;
     let mut out = DensityPass {
         rho: vec![0.0; n],
@@ -168,23 +160,21 @@ pub(crate) fn density_pass<M: Mdl>(
     Ok(out)
 }
 
-/// The symmetric density alone (no velocities), every particle marked
-/// `is_gas` a target and a source. Collective.
+/// The symmetric density alone (no velocities) of the targets of
+/// `pairs`. Collective.
 pub(crate) fn symmetric_density<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,
+    pairs: &PairLists,
     mass: &[f64],
-    is_gas: &[bool],
-    h: &[f64],
     kernel: Kernel,
 ) -> Result<Vec<f64>, SphError> {
-    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
     let data: Vec<MassH> = mass
         .iter()
-        .zip(h)
+        .zip(&pairs.h)
         .map(|(&mass, &h)| MassH { mass, h })
         .collect();
-    let (rho, _) = gather_pairs(mdl, tree, &radius, is_gas, is_gas, &data, |_, me, nb| {
+    let (rho, _) = pairs.for_each(mdl, tree, &data, None, |_, me, nb| {
         rho_sum(
             kernel,
             me.h,

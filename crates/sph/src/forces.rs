@@ -26,8 +26,8 @@ use crate::courant::courant_dt;
 use crate::density::DensityPass;
 use crate::{Expansion, GasInput, SphError, SphOptions};
 use benzine_mdl::{CacheStats, Mdl, Pod, Zeroable};
-use benzine_tree::gather::gather_pairs;
 use benzine_tree::global::GlobalTree;
+use benzine_tree::pairs::PairLists;
 
 /// A neighbour's data in the force pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -70,15 +70,15 @@ pub(crate) struct ForcePass {
 pub(crate) fn force_pass<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,
+    pairs: &PairLists,
     gas: &GasInput<'_>,
-    h: &[f64],
     den: &DensityPass,
     targets: &[bool],
     opts: &SphOptions,
     exp: &Expansion,
 ) -> Result<ForcePass, SphError> {
     let n = tree.len();
-    let radius: Vec<f64> = h.iter().map(|&h| 2.0 * h).collect();
+    let h = &pairs.h;
     let data: Vec<ForceData> = (0..n)
         .map(|i| ForceData {
             vel: gas.vel[i],
@@ -93,57 +93,49 @@ pub(crate) fn force_pass<M: Mdl>(
         .collect();
     let (kernel, alpha, beta) = (opts.kernel, opts.alpha, opts.beta);
     let evolves_u = opts.gas_model.evolves_u();
-    let (sums, cache) = gather_pairs(
-        mdl,
-        tree,
-        &radius,
-        gas.is_gas,
-        targets,
-        &data,
-        |_, me, nb| {
-            let mut s = ForceSums {
-                dt_nb: f64::INFINITY,
-                pairs: nb.len() as u32,
-                ..ForceSums::default()
-            };
-            for (hit, d) in nb.iter() {
-                s.dt_nb = s.dt_nb.min(d.dt);
-                if hit.r2 == 0.0 {
-                    continue;
-                }
-                let r = hit.r2.sqrt();
-                let gbar = 0.5 * (kernel.grad_r(r, me.h) + kernel.grad_r(r, d.h));
-                let dx = hit.dx;
-                let dv = [
-                    me.vel[0] - d.vel[0],
-                    me.vel[1] - d.vel[1],
-                    me.vel[2] - d.vel[2],
-                ];
-                let dvdotdr = exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2])
-                    + exp.hubble * hit.r2;
-                let mut pa = me.p_over_rho2 + d.p_over_rho2;
-                let mut pdv = me.p_over_rho2;
-                if dvdotdr < 0.0 {
-                    let hav = 0.5 * (me.h + d.h);
-                    let abs_mu = -hav * dvdotdr * exp.a / (hit.r2 + 0.01 * hav * hav);
-                    s.mu_max = s.mu_max.max(abs_mu);
-                    let switch = 0.5 * (me.balsara + d.balsara);
-                    let visc = switch * (alpha * (me.c + d.c) + 2.0 * beta * abs_mu) * abs_mu
-                        / (me.rho + d.rho);
-                    pa += visc;
-                    pdv += 0.5 * visc;
-                }
-                let f = exp.a * d.mass * pa * gbar;
-                for k in 0..3 {
-                    s.acc[k] -= f * dx[k];
-                }
-                if evolves_u {
-                    s.du_dt += d.mass * pdv * dvdotdr * gbar;
-                }
+    let (sums, cache) = pairs.for_each(mdl, tree, &data, Some(targets), |_, me, nb| {
+        let mut s = ForceSums {
+            dt_nb: f64::INFINITY,
+            pairs: nb.len() as u32,
+            ..ForceSums::default()
+        };
+        for (hit, d) in nb.iter() {
+            s.dt_nb = s.dt_nb.min(d.dt);
+            if hit.r2 == 0.0 {
+                continue;
             }
-            s
-        },
-    )?;
+            let r = hit.r2.sqrt();
+            let gbar = 0.5 * (kernel.grad_r(r, me.h) + kernel.grad_r(r, d.h));
+            let dx = hit.dx;
+            let dv = [
+                me.vel[0] - d.vel[0],
+                me.vel[1] - d.vel[1],
+                me.vel[2] - d.vel[2],
+            ];
+            let dvdotdr =
+                exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2]) + exp.hubble * hit.r2;
+            let mut pa = me.p_over_rho2 + d.p_over_rho2;
+            let mut pdv = me.p_over_rho2;
+            if dvdotdr < 0.0 {
+                let hav = 0.5 * (me.h + d.h);
+                let abs_mu = -hav * dvdotdr * exp.a / (hit.r2 + 0.01 * hav * hav);
+                s.mu_max = s.mu_max.max(abs_mu);
+                let switch = 0.5 * (me.balsara + d.balsara);
+                let visc = switch * (alpha * (me.c + d.c) + 2.0 * beta * abs_mu) * abs_mu
+                    / (me.rho + d.rho);
+                pa += visc;
+                pdv += 0.5 * visc;
+            }
+            let f = exp.a * d.mass * pa * gbar;
+            for k in 0..3 {
+                s.acc[k] -= f * dx[k];
+            }
+            if evolves_u {
+                s.du_dt += d.mass * pdv * dvdotdr * gbar;
+            }
+        }
+        s
+    })?;
     let mut out = ForcePass {
         acc: vec![[0.0; 3]; n],
         du_dt: vec![0.0; n],

@@ -51,7 +51,7 @@
 //! let opts = SphOptions { n_smooth: 33, ..SphOptions::default() };
 //! let (rho, h) = sph_density(&pos, &vec![1.0; 216], Some([6.0; 3]), &opts).unwrap();
 //! assert!(rho.iter().all(|r| (r - 1.0).abs() < 0.05));
-//! assert!(h.iter().all(|&h| h == h[0]));
+//! assert!(h.iter().all(|&x| x == h[0]));
 //! ```
 
 #![warn(missing_docs)]
@@ -68,7 +68,7 @@ use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt};
 use benzine_tree::TreeError;
 use benzine_tree::global::{FrameOrigin, GlobalTree, TreeOptions};
-use benzine_tree::neighbours::{KnnSelect, NeighbourOptions, knn_on_tree};
+use benzine_tree::pairs::{PairLists, PairOptions, PairStats};
 
 pub use eos::GasModel;
 pub use kernel::Kernel;
@@ -217,6 +217,10 @@ pub struct GasInput<'a> {
     /// Each particle's current time step (code time), for the step
     /// limiter; `None`: no limiter.
     pub dt: Option<&'a [f64]>,
+    /// Each particle's `h` from the last force calculation (0 where none):
+    /// the guess that makes the neighbour search fast, and the `h` of
+    /// particles that are not recomputed. `None`: no guesses.
+    pub h_old: Option<&'a [f64]>,
 }
 
 /// What one force calculation gives, in the caller's order (zero for
@@ -253,6 +257,8 @@ pub struct SphResult {
     pub cache: CacheStats,
     /// Wall-clock seconds of the three passes on this rank.
     pub timings: SphTimings,
+    /// Counts of the neighbour search on this rank.
+    pub neighbour_stats: PairStats,
 }
 
 /// Where a force calculation's time went (wall-clock seconds, this rank).
@@ -352,43 +358,36 @@ fn check_input(gas: &GasInput<'_>, n: usize, active: &[bool]) -> Result<(), SphE
     Ok(())
 }
 
-/// `h` of every gas particle: half the distance to its `n_smooth`-th
-/// nearest gas neighbour (itself included), floored at `h_min_over_soft *
-/// eps`. Collective.
-fn smoothing_lengths<M: Mdl>(
+/// The smoothing lengths and symmetric pair lists of the gas particles
+/// marked `targets` among all gas (`h` floored at `h_min_over_soft *
+/// eps`). Collective.
+fn pair_lists<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,
     mass: &[f64],
     eps: &[f64],
     is_gas: &[bool],
+    targets: &[bool],
+    h_old: Option<&[f64]>,
     opts: &SphOptions,
-) -> Result<(Vec<f64>, CacheStats), SphError> {
-    let nopts = NeighbourOptions {
+) -> Result<PairLists, SphError> {
+    let n = tree.len();
+    let zeros;
+    let h_old = match h_old {
+        Some(h) => h,
+        None => {
+            zeros = vec![0.0; n];
+            &zeros
+        }
+    };
+    let h_min: Vec<f64> = eps.iter().map(|&e| opts.h_min_over_soft * e).collect();
+    let popts = PairOptions {
         n_smooth: opts.n_smooth,
-        periodic: tree.periodic,
-        lists: false,
-        density: false,
-        n_bucket: tree.tree.n_bucket,
-        ..NeighbourOptions::default()
+        ..PairOptions::default()
     };
-    let select = KnnSelect {
-        sources: Some(is_gas),
-        targets: Some(is_gas),
-    };
-    let r = knn_on_tree(mdl, tree, mass, &select, &nopts)?;
-    let h =
-        r.h.iter()
-            .zip(eps)
-            .zip(is_gas)
-            .map(|((&h, &e), &g)| {
-                if g {
-                    h.max(opts.h_min_over_soft * e)
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-    Ok((h, r.cache))
+    Ok(PairLists::build(
+        mdl, tree, mass, is_gas, targets, h_old, &h_min, &popts,
+    )?)
 }
 
 /// Densities, forces, `du/dt` and time steps of one force calculation on
@@ -411,25 +410,28 @@ pub fn sph_forces<M: Mdl>(
         return Err(SphError::OtherRank);
     }
     let t0 = std::time::Instant::now();
-    let (h, mut cache) = smoothing_lengths(mdl, tree, gas.mass, gas.eps, gas.is_gas, opts)?;
+    let pairs = pair_lists(
+        mdl, tree, gas.mass, gas.eps, gas.is_gas, gas.is_gas, gas.h_old, opts,
+    )?;
+    let mut cache = pairs.cache;
     let t1 = std::time::Instant::now();
-    let den = density::density_pass(mdl, tree, gas, &h, opts, expansion)?;
+    let den = density::density_pass(mdl, tree, &pairs, gas, opts, expansion)?;
     cache.merge(&den.cache);
     let t2 = std::time::Instant::now();
     let targets: Vec<bool> = (0..n).map(|i| active[i] && gas.is_gas[i]).collect();
-    let f = forces::force_pass(mdl, tree, gas, &h, &den, &targets, opts, expansion)?;
+    let f = forces::force_pass(mdl, tree, &pairs, gas, &den, &targets, opts, expansion)?;
     cache.merge(&f.cache);
     let timings = SphTimings {
         neighbours: (t1 - t0).as_secs_f64(),
         density: (t2 - t1).as_secs_f64(),
         forces: t2.elapsed().as_secs_f64(),
     };
-    let mut pairs = den.pairs;
-    for (p, q) in pairs.iter_mut().zip(&f.pairs) {
+    let mut work = den.pairs;
+    for (p, q) in work.iter_mut().zip(&f.pairs) {
         *p += q;
     }
     Ok(SphResult {
-        h,
+        h: pairs.h,
         rho: den.rho,
         pressure: den.pressure,
         sound_speed: den.sound_speed,
@@ -439,9 +441,10 @@ pub fn sph_forces<M: Mdl>(
         du_dt: f.du_dt,
         mu_max: f.mu_max,
         dt: f.dt,
-        pairs,
+        pairs: work,
         cache,
         timings,
+        neighbour_stats: pairs.stats,
     })
 }
 
@@ -471,7 +474,7 @@ pub fn sph_density(
     if !mdl.all_ok(check.is_ok()) {
         check?;
     }
-    let (h, _) = smoothing_lengths(&mdl, &tree, mass, &zeros, &is_gas, opts)?;
-    let rho = density::symmetric_density(&mdl, &tree, mass, &is_gas, &h, opts.kernel)?;
-    Ok((rho, h))
+    let pairs = pair_lists(&mdl, &tree, mass, &zeros, &is_gas, &is_gas, None, opts)?;
+    let rho = density::symmetric_density(&mdl, &tree, &pairs, mass, opts.kernel)?;
+    Ok((rho, pairs.h))
 }

@@ -65,7 +65,7 @@ pub struct Hit {
     /// `j`'s global index ([`GlobalTree::rank_offsets`]).
     pub id: u64,
     /// Index of `j`'s data among the bucket's candidates.
-    slot: u32,
+    pub(crate) slot: u32,
 }
 
 /// The neighbours of one target: hits and each one's data.
@@ -75,6 +75,11 @@ pub struct Neighbours<'a, T> {
 }
 
 impl<'a, T> Neighbours<'a, T> {
+    /// Hits whose slots index `data`.
+    pub(crate) fn new(hits: &'a [Hit], data: &'a [T]) -> Self {
+        Neighbours { hits, data }
+    }
+
     /// The number of neighbours (the target itself among them when it is a
     /// source).
     #[must_use]

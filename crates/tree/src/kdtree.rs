@@ -289,17 +289,14 @@ impl Tree {
             }
             let l = self.cells[i + 1];
             let r = self.cells[self.cells[i].right as usize];
-            let (com, shifted, b_max) = combine_children(&[&l, &r], &self.cells[i]);
+            let (com, shifted, b_max) = if moments {
+                combine_children(&[&l, &r], &self.cells[i])
+            } else {
+                combine_geometry(&[&l, &r], &self.cells[i])
+            };
             let c = &mut self.cells[i];
             c.com = com;
-            c.moments = if moments {
-                shifted
-            } else {
-                Moments {
-                    m: shifted.m,
-                    ..Moments::default()
-                }
-            };
+            c.moments = shifted;
             c.b_max = b_max;
             c.eps_max = l.eps_max.max(r.eps_max);
         }
@@ -347,6 +344,34 @@ pub fn combine_children(children: &[&Cell], bounds: &Cell) -> ([f64; 3], Moments
         com,
         moments,
         through_children.min(corner2.sqrt()) * B_MAX_ROUND_UP,
+    )
+}
+
+/// [`combine_children`] without the multipole moments (left zero but for
+/// the mass): a geometry-only build's parents.
+fn combine_geometry(children: &[&Cell], bounds: &Cell) -> ([f64; 3], Moments, f64) {
+    let m: f64 = children.iter().map(|c| c.moments.m).sum();
+    let mut com = [0.0; 3];
+    for c in children {
+        for k in 0..3 {
+            com[k] += c.moments.m * c.com[k];
+        }
+    }
+    for k in 0..3 {
+        com[k] = (com[k] / m).clamp(bounds.lo[k], bounds.hi[k]);
+    }
+    let b_max = children
+        .iter()
+        .map(|c| dist(c.com, com) + c.b_max)
+        .fold(0.0, f64::max)
+        * B_MAX_ROUND_UP;
+    (
+        com,
+        Moments {
+            m,
+            ..Moments::default()
+        },
+        b_max,
     )
 }
 

@@ -34,6 +34,7 @@ pub mod gravity;
 pub mod kdtree;
 pub mod moments;
 pub mod neighbours;
+pub mod pairs;
 pub mod softening;
 pub mod walk;
 

@@ -184,9 +184,7 @@ fn apply_gasoline(
         Kind::Float { .. } | Kind::OptFloat { .. } | Kind::OptVec3 { .. } => {
             Raw::Float(e.value.parse().map_err(|_| wrong("a number"))?)
         }
-        Kind::Path { .. } | Kind::OptPath { .. } | Kind::Choice { .. } => {
-            Raw::Str(e.value.clone())
-        }
+        Kind::Path { .. } | Kind::OptPath { .. } | Kind::Choice { .. } => Raw::Str(e.value.clone()),
     };
     m.apply(p, &raw).map_err(|prob| match prob {
         Problem::WrongType(expected) => wrong(expected),
@@ -492,7 +490,10 @@ pub(super) fn parse_gasoline(
 
     // The gas model: iGasModel, or GASOLINE's older switches.
     let model_meta = meta("gas", "model").unwrap_or(&META[0]);
-    for (key, model) in [("bGasAdiabatic", "adiabatic"), ("bGasIsothermal", "isothermal")] {
+    for (key, model) in [
+        ("bGasAdiabatic", "adiabatic"),
+        ("bGasIsothermal", "isothermal"),
+    ] {
         if let Some(e) = get(key)
             && g_int(e, origin)? != 0
         {

@@ -924,7 +924,10 @@ fn gasoline_evrard_collapse_file() {
     assert_eq!(w.len(), 1, "{w:?}");
     // iViscosityLimiter = 1 (Balsara's, the only type) is harmless;
     // bGasAdiabatic and dhMinOverSoft are read.
-    assert!(w[0].contains("harmless: ") && w[0].contains("iViscosityLimiter"), "{w:?}");
+    assert!(
+        w[0].contains("harmless: ") && w[0].contains("iViscosityLimiter"),
+        "{w:?}"
+    );
     for k in ["bGasAdiabatic", "dhMinOverSoft"] {
         assert!(!w[0].contains(k), "{k} is read, not ignored: {w:?}");
     }
