@@ -8,6 +8,8 @@ parameter, 1 by default):
 - :func:`direct_gravity`: the O(N^2) direct-summation reference;
 - :func:`neighbours`: smoothing lengths and kernel densities from the
   ``n_smooth`` nearest neighbours (GASOLINE's ``smooth``);
+- :func:`sph_density`: GASOLINE's symmetric SPH density and smoothing
+  length, open or in a periodic (cubic or rectangular) box;
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
   :class:`Snapshot` objects of per-particle arrays;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
@@ -48,6 +50,7 @@ from ._errors import (
 )
 from ._gravity import GravityStats, direct_gravity, gravity
 from ._neighbours import neighbours
+from ._sph import sph_density
 from ._snapshot import (
     DARK,
     GAS,
@@ -72,6 +75,7 @@ __all__ = [
     "gravity",
     "direct_gravity",
     "neighbours",
+    "sph_density",
     "Snapshot",
     "read_tipsy",
     "write_tipsy",

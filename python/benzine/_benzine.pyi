@@ -18,6 +18,7 @@ __all__ = [
     "gravity",
     "direct_gravity",
     "neighbours",
+    "sph_density",
     "read_tipsy",
     "write_tipsy",
     "plummer",
@@ -53,6 +54,14 @@ def neighbours(
     mass: NDArray[np.float64],
     n_smooth: int,
     periodic: float | None,
+    threads: int | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def sph_density(
+    pos: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    n_smooth: int,
+    periodic: tuple[float, float, float] | None,
+    kernel: str,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
 def read_tipsy(

@@ -8,8 +8,8 @@
 //!
 //! | Rust error | Python exception |
 //! | --- | --- |
-//! | bad array values, lengths, shapes, dtypes | `InputError` (`ValueError`) |
-//! | an option out of range, a bad run parameter | `ParameterError` (`ValueError`) |
+//! | bad array values, lengths, shapes, dtypes; a bad gas particle | `InputError` (`ValueError`) |
+//! | an option out of range (gravity, SPH), a bad run parameter | `ParameterError` (`ValueError`) |
 //! | the OS refused a read or write | `FileError` (`OSError`, `errno` and `filename` set) |
 //! | a file that is not valid Tipsy, a damaged checkpoint | `FormatError` (a `FileError`) |
 //! | anything else | `BenzineError` |
@@ -17,6 +17,7 @@
 use std::path::Path;
 
 use benzine_io::IoError;
+use benzine_sph::SphError;
 use benzine_tree::TreeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -79,9 +80,9 @@ pub fn parameter_error(py: Python<'_>, msg: impl Into<String>) -> PyErr {
     error(py, Class::Parameter, msg)
 }
 
-/// A gravity error as its exception.
-pub fn tree_error(py: Python<'_>, e: &TreeError) -> PyErr {
-    let class = match e {
+/// The exception class of a tree error.
+fn tree_class(e: &TreeError) -> Class {
+    match e {
         TreeError::NonFinite { .. }
         | TreeError::NonPositiveMass { .. }
         | TreeError::NegativeSoftening { .. }
@@ -93,8 +94,29 @@ pub fn tree_error(py: Python<'_>, e: &TreeError) -> PyErr {
         TreeError::BadOption { .. } => Class::Parameter,
         #[allow(unreachable_patterns)] // variants the tree crate may add
         _ => Class::Benzine,
-    };
-    error(py, class, e.to_string())
+    }
+}
+
+/// A gravity error as its exception.
+pub fn tree_error(py: Python<'_>, e: &TreeError) -> PyErr {
+    error(py, tree_class(e), e.to_string())
+}
+
+/// The exception class of an SPH error: a bad option (`n_smooth`,
+/// `gamma`, ...) is a `ParameterError`, a bad particle an `InputError`,
+/// the neighbour search's refusals as for gravity.
+pub fn sph_class(e: &SphError) -> Class {
+    match e {
+        SphError::BadOption { .. } => Class::Parameter,
+        SphError::BadParticle { .. } | SphError::LengthMismatch { .. } => Class::Input,
+        SphError::Tree(t) => tree_class(t),
+        SphError::OtherRank => Class::Benzine,
+    }
+}
+
+/// An SPH error as its exception, with the whole Rust message.
+pub fn sph_error(py: Python<'_>, e: &SphError) -> PyErr {
+    error(py, sph_class(e), e.to_string())
 }
 
 /// Whether a file error arose reading or writing: a store that fails its

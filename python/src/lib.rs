@@ -25,6 +25,7 @@ mod gravity;
 mod neighbours;
 mod plummer;
 mod simulation;
+mod sph;
 mod threads;
 mod tipsy;
 
@@ -38,6 +39,7 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(gravity::gravity, m)?)?;
     m.add_function(wrap_pyfunction!(gravity::direct_gravity, m)?)?;
     m.add_function(wrap_pyfunction!(neighbours::neighbours, m)?)?;
+    m.add_function(wrap_pyfunction!(sph::sph_density, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
