@@ -189,7 +189,10 @@ def params_toml(params: Params) -> str:
 #: computes itself or does not use (accepted so that ``sim.particles`` or a
 #: Snapshot's fields can be passed back, and ignored).
 _INPUT_KEYS = ("pos", "vel", "mass", "eps", "id", "kind", "u", "rho", "h", "metals", "time")
-_IGNORED_KEYS = ("pot", "acc", "rung", "tform", "endian")
+_IGNORED_KEYS = (
+    "pot", "acc", "rung", "tform", "endian",
+    "pressure", "sound_speed", "du_dt", "temperature", "dt_gas",
+)
 
 
 def _as_ids(x: Any, n: int) -> NDArray[np.uint64]:
@@ -346,8 +349,10 @@ class Simulation:
         or :func:`read_tipsy`) or a dict with ``pos`` (N, 3) and ``mass``
         (N,) and optionally ``vel`` (N, 3; default 0), ``eps`` (a number or
         (N,); default 0), ``id`` (unique integers; default 0..N), ``kind``
-        (default all :data:`DARK`), gas fields ``u``, ``rho``, ``h``,
-        ``metals`` and the start ``time``. Velocities are dx/dt; ``time``
+        (default all :data:`DARK`), gas fields ``u`` (specific internal
+        energy, positive for gas when ``gas.enabled``), ``rho``, ``h``,
+        ``metals`` (read for the particles of kind :data:`GAS`) and the
+        start ``time``. Velocities are dx/dt; ``time``
         (a Snapshot's header time) is the expansion factor in comoving
         runs and code time otherwise (default 0). None reads the Tipsy
         file the parameters name (``run.input``, GASOLINE ``achInFile``).
@@ -666,12 +671,13 @@ class Simulation:
         the state at this step boundary).
 
         Keys: ``pos`` (N, 3; comoving in comoving runs), ``vel`` (N, 3;
-        dx/dt), ``acc`` (N, 3; the last force calculation's gravitational
-        acceleration, comoving in comoving runs), ``mass``, ``eps``
-        (softening), ``pot`` (potential per unit mass), ``id`` (uint64),
-        ``kind`` (uint8 codes :data:`DARK`, :data:`GAS`, :data:`STAR`),
-        ``rung`` (uint8: the particle steps with ``dt / 2^rung``), and when
-        there is gas ``u``, ``rho``, ``h``, ``metals`` (zero for non-gas)."""
+        dx/dt), ``acc`` (N, 3; the last force calculation's acceleration:
+        gravity, plus for gas the SPH pressure and viscous acceleration;
+        comoving in comoving runs), ``mass``, ``eps`` (softening), ``pot``
+        (potential per unit mass), ``id`` (uint64), ``kind`` (uint8 codes
+        :data:`DARK`, :data:`GAS`, :data:`STAR`), ``rung`` (uint8: the
+        particle steps with ``dt / 2^rung``), and when there is gas the
+        fields of :attr:`gas` (zero for non-gas)."""
         return self._core.particles(None)
 
     @property
@@ -681,7 +687,37 @@ class Simulation:
 
     @property
     def gas(self) -> dict[str, NDArray[Any]]:
-        """The gas particles, as :attr:`particles`."""
+        """The gas particles, in id order, as :attr:`particles` (``pos``,
+        ``vel``, ``acc``, ``mass``, ``eps``, ``pot``, ``id``, ``kind``,
+        ``rung``), with the gas's own fields, float64 arrays of shape (N,),
+        code units:
+
+        - ``u``: specific internal energy (physical; velocity^2);
+        - ``rho``: SPH density, GASOLINE's symmetric rule (as
+          :func:`sph_density` computes it; comoving in comoving runs);
+        - ``h``: smoothing length, kernel support ``2 h`` (the frame of
+          ``pos``);
+        - ``pressure``: ``(gamma - 1) rho u`` (isothermal gas too, with
+          its fixed u), in the frame of ``rho``;
+        - ``sound_speed``: ``sqrt(gamma (gamma - 1) u)``, isothermal
+          ``sqrt((gamma - 1) u)`` (physical);
+        - ``du_dt``: the rate of change of ``u`` (physical, per code time)
+          from the particle's last force calculation;
+        - ``metals``: metal mass fraction;
+        - ``temperature``: GASOLINE's ``T = (gamma - 1) mu u / gas_const``
+          with the run's ``gas.gamma``, ``gas.mean_molecular_weight`` and
+          ``gas.gas_const`` (kelvin when ``gas_const`` is k_B / m_H in code
+          units; what Tipsy snapshots store);
+        - ``dt_gas``: the time step the gas asks for (Courant, then the
+          neighbours' limiter) at its last force calculation, code time;
+          infinite before the first.
+
+        ``rho``, ``h``, ``pressure`` and ``sound_speed`` are those of the
+        last force calculation that included the particle (every gas
+        particle is in each, active or not); ``pressure`` and
+        ``sound_speed`` use the internal energy predicted to that time.
+        Without ``gas.enabled`` the gas moves under gravity alone and these
+        stay as given (zero if not given)."""
         return self._core.particles(GAS)
 
     @property

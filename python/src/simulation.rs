@@ -32,6 +32,7 @@ use std::time::Instant;
 use benzine_integrate::logger::{LogRecord, PhaseTimes};
 use benzine_integrate::params::{ParamError, Params};
 use benzine_integrate::{IntegrateError, Simulation, Start};
+use benzine_io::tipsy::TemperatureUnits;
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_particles::{Kind, Particles};
 use numpy::ndarray::Array2;
@@ -41,7 +42,7 @@ use pyo3::types::{PyDict, PyList};
 use rayon::ThreadPool;
 
 use crate::arrays::{rows3, rows3_out, values, values_out};
-use crate::errors::{Class, Direction, error, input_error, io_error, tree_error};
+use crate::errors::{Class, Direction, error, input_error, io_error, sph_class, tree_error};
 use crate::threads::{check_signals, detached, pool};
 
 /// An error of the driver with the direction of the file operation it
@@ -89,6 +90,8 @@ fn integrate_error(py: Python<'_>, (e, dir): &Failure) -> PyErr {
             error(py, Class::Input, e.to_string())
         }
         IntegrateError::Tree(t) => tree_error(py, t),
+        IntegrateError::Gas { .. } => error(py, Class::Input, e.to_string()),
+        IntegrateError::Sph(s) => error(py, sph_class(s), e.to_string()),
         IntegrateError::Io(io) => io_error(py, io, *dir),
         IntegrateError::Checkpoint { path, .. } => {
             os_error(py, Class::Format, e.to_string(), path, None)
@@ -546,10 +549,38 @@ impl PySimulation {
             values_out(py, order.iter().map(|&i| p.rung[i].0).collect::<Vec<u8>>()),
         )?;
         if let Some(g) = &p.gas {
+            let gas = &self.sim.params().gas;
+            let units = TemperatureUnits {
+                gas_const: gas.gas_const,
+                mean_molecular_weight: gas.mean_molecular_weight,
+                gamma: gas.gamma,
+            };
+            let is_gas = |i: usize| p.kind[i] == Kind::Gas;
             d.set_item("u", values_out(py, pick(&g.u)))?;
             d.set_item("rho", values_out(py, pick(&g.rho)))?;
             d.set_item("h", values_out(py, pick(&g.h)))?;
+            d.set_item("pressure", values_out(py, pick(&g.pressure)))?;
+            d.set_item("sound_speed", values_out(py, pick(&g.sound_speed)))?;
+            d.set_item("du_dt", values_out(py, pick(&g.du_dt)))?;
             d.set_item("metals", values_out(py, pick(&g.metals)))?;
+            let temperature = order
+                .iter()
+                .map(|&i| {
+                    if is_gas(i) {
+                        units.temperature_from_u(g.u[i])
+                    } else {
+                        0.0
+                    }
+                })
+                .collect::<Vec<f64>>();
+            d.set_item("temperature", values_out(py, temperature))?;
+            // Infinite before a gas particle's first force calculation;
+            // zero for the other kinds, like every gas field.
+            let dt_gas = order
+                .iter()
+                .map(|&i| if is_gas(i) { g.dt[i] } else { 0.0 })
+                .collect::<Vec<f64>>();
+            d.set_item("dt_gas", values_out(py, dt_gas))?;
         }
         Ok(d)
     }
