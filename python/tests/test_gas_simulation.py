@@ -4,12 +4,15 @@ SPH runs; thread independence; Tipsy files with gas; bad gas input."""
 
 from __future__ import annotations
 
+import shutil
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import benzine
+from conftest import REFERENCE
 
 
 def gas_box(
@@ -251,3 +254,51 @@ def test_gas_arrays_pass_back_as_particles(gas_run):
         assert np.array_equal(h[k], g[k]), k
     # Its starting force calculation: the densities of the same positions.
     np.testing.assert_allclose(h["rho"], g["rho"], rtol=1e-12)
+
+
+SOD = REFERENCE / "flatiron-tests/sod_shocktube"
+
+
+def test_gasoline_sod_tube_from_its_param_file(tmp_path: Path):
+    """GASOLINE's 3-D Sod tube (25,764 gas particles, periodic 30 x 2 x 2,
+    gravity off, gamma 1.4, dGasConst 0.4) from its own .param file: the
+    starting densities are sph_density's in the rectangular box, and the
+    temperatures are the file's."""
+    if not (SOD / "shocktube.param").is_file():
+        pytest.skip(f"GASOLINE's Sod tube not found under {REFERENCE}")
+    for name in ("shocktube.param", "shocktube.std"):
+        shutil.copy(SOD / name, tmp_path / name)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", benzine.ParameterWarning)
+        sim = benzine.Simulation.from_file(tmp_path / "shocktube.param", output=False)
+    g = sim.gas
+    n = len(g["id"])
+    assert n == len(sim) == 25764
+    # nSmooth 64, M4 (benzine's default kernel), dxPeriod 30, dyPeriod 2,
+    # dzPeriod 2: the same density by another tree (round-off).
+    rho, h = benzine.sph_density(g["pos"], g["mass"], n_smooth=64, box=(30.0, 2.0, 2.0))
+    np.testing.assert_allclose(g["h"], h, rtol=1e-13)
+    np.testing.assert_allclose(g["rho"], rho, rtol=1e-12)
+    # Tipsy gas records (big-endian float32 after the 32-byte header):
+    # mass, pos, vel, rho, temp, hsmooth, metals, phi. The file's T comes
+    # back through u = T gas_const / ((gamma - 1) mu) and the inverse: a
+    # few ulps.
+    raw = np.fromfile(tmp_path / "shocktube.std", dtype=">f4", offset=32, count=12 * n)
+    t_file = raw.reshape(n, 12)[:, 8].astype(np.float64)
+    np.testing.assert_allclose(g["temperature"], t_file, rtol=1e-15)
+    np.testing.assert_allclose(g["u"], t_file * 0.4 / (0.4 * 1.0), rtol=1e-15)
+    # Left state rho 1, P 1 and right rho 0.25, P 0.1795 (GASOLINE's set-up)
+    # away from the interfaces at x = 0 and +-15: the glass's density
+    # scatter leaves the medians off by 7.5e-4 and 2.1e-4 relative
+    # (measured); the bounds are 1 percent.
+    x = g["pos"][:, 0]
+    left, right = (x > -12) & (x < -3), (x > 3) & (x < 12)
+    assert abs(np.median(g["pressure"][left]) - 1.0) < 0.01
+    assert abs(np.median(g["pressure"][right]) / 0.1795 - 1.0) < 0.01
+    sim.run(until=2, progress=False)
+    log = sim.log
+    # Two steps of dDelta = 0.01, every particle on rung 0: energy
+    # conserved to 5.0e-9 relative (measured); the bound leaves a factor 20.
+    assert np.all(log["rung_counts"][:, 0] == n)
+    assert np.abs(log["total"] - log["total"][0]).max() / log["total"][0] < 1e-7
+    assert log["thermal"][-1] > 0 and log["potential"][-1] == 0.0
