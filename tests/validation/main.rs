@@ -16,4 +16,5 @@ mod rungs_binary;
 mod sedov;
 mod sod;
 mod sph_density;
+mod sph_runs;
 mod tree_gravity;

@@ -74,9 +74,12 @@
 //! - Snapshots: Tipsy standard binary `output.%06d` (base step number),
 //!   written as GASOLINE writes them: particles gathered to rank 0 and
 //!   sorted by id, header time a (comoving) or t, velocities dx/dt, gas
-//!   temperature from u with `gas_const`, `mean_molecular_weight` and
-//!   `gamma`, softening in `eps` (gas: `hsmooth`), potential in `phi`
-//!   (comoving potential in comoving runs).
+//!   density and temperature from u with `gas_const`,
+//!   `mean_molecular_weight` and `gamma`, softening in `eps` (gas:
+//!   `hsmooth`), potential in `phi` (comoving potential in comoving runs).
+//!   With gas, Tipsy ASCII arrays beside it (one value per particle, the
+//!   file's order, zero for non-gas; pynbody loads them by name):
+//!   `output.%06d.smoothlength` (h), `.pressure` and `.uDot` (du/dt).
 //! - Checkpoints ([`crate::checkpoint`]): `output.chk`, overwritten
 //!   atomically every `run.checkpoint_interval` base steps and when a stop
 //!   is requested ([`crate::stop`]). Restarting from one with the same
@@ -98,6 +101,7 @@ use std::time::Instant;
 use benzine_io::tipsy::{
     TemperatureUnits, TipsyReadOptions, TipsyWriteOptions, read_tipsy, write_tipsy,
 };
+use benzine_io::tipsy_array::write_scalar_array;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, Rank, ReduceOp};
 use benzine_particles::{Kind, ParticleRecord, Particles, Rung};
 use benzine_tree::domain::{Aabb, OrbOptions, decompose};
@@ -766,6 +770,31 @@ impl<H: Hydro> Simulation<H> {
             ..TipsyWriteOptions::default()
         };
         write_tipsy(path, header_time, &p, &opts)?;
+        if let Some(g) = &p.gas
+            && p.kind.contains(&Kind::Gas)
+        {
+            // The SPH fields Tipsy has no place for, as auxiliary arrays
+            // beside the snapshot (pynbody reads `<snapshot>.<name>`), in
+            // the file's order: gas, dark, stars, each by id (`write_tipsy`
+            // groups the id-sorted store stably by kind).
+            let mut order: Vec<usize> = (0..p.len()).collect();
+            order.sort_by_key(|&i| p.kind[i]);
+            let gas_or_zero = |v: &[f64]| -> Vec<f64> {
+                order
+                    .iter()
+                    .map(|&i| if p.kind[i] == Kind::Gas { v[i] } else { 0.0 })
+                    .collect()
+            };
+            for (name, values) in [
+                ("smoothlength", &g.h),
+                ("pressure", &g.pressure),
+                ("uDot", &g.du_dt),
+            ] {
+                let mut aux = path.as_os_str().to_owned();
+                aux.push(format!(".{name}"));
+                write_scalar_array(PathBuf::from(aux), &gas_or_zero(values))?;
+            }
+        }
         Ok(())
     }
 

@@ -46,6 +46,7 @@ pub fn sph_options(params: &Params) -> SphOptions {
         eta_courant: g.eta_courant,
         h_min_over_soft: g.h_min_over_soft,
         step_limiter: (g.step_limiter > 0.0).then_some(g.step_limiter),
+        fast_gas: g.fast_gas,
     }
 }
 
@@ -132,10 +133,12 @@ impl Hydro for SphHydro {
         let n = p.len();
         let g = p.gas.as_mut().expect("gas fields exist");
         for i in (0..n).filter(|&i| is_gas[i]) {
-            g.h[i] = r.h[i];
-            g.rho[i] = r.rho[i];
-            g.pressure[i] = r.pressure[i];
-            g.sound_speed[i] = r.sound_speed[i];
+            if r.updated[i] {
+                g.h[i] = r.h[i];
+                g.rho[i] = r.rho[i];
+                g.pressure[i] = r.pressure[i];
+                g.sound_speed[i] = r.sound_speed[i];
+            }
             if active[i] {
                 for k in 0..3 {
                     p.acc[i][k] += r.acc[i][k];
@@ -224,5 +227,119 @@ impl Hydro for SphHydro {
     fn courant_dt(&self, particles: &Particles, i: usize, _ctx: &HydroContext<'_>) -> Option<f64> {
         let g = particles.gas.as_ref()?;
         (particles.kind[i] == Kind::Gas && g.dt[i].is_finite()).then_some(g.dt[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Simulation;
+    use benzine_mdl::threads::ThreadsMdl;
+
+    /// A lattice of `n^3` gas particles of unit spacing in a periodic box
+    /// (gravity off), u = 1.
+    fn lattice(n: usize) -> (Params, Particles) {
+        let mut p = Particles::new();
+        let l = n as f64;
+        for i in 0..n * n * n {
+            let x = [
+                (i % n) as f64 + 0.5 - 0.5 * l,
+                ((i / n) % n) as f64 + 0.5 - 0.5 * l,
+                (i / (n * n)) as f64 + 0.5 - 0.5 * l,
+            ];
+            p.push(Kind::Gas, i as u64, x, [0.0; 3], 1.0, 0.0);
+        }
+        for u in &mut p.gas.as_mut().unwrap().u {
+            *u = 1.0;
+        }
+        let mut params = Params::default();
+        params.gas.enabled = true;
+        params.gas.n_smooth = 32;
+        params.gravity.enabled = false;
+        params.gas.periodic_box = Some([l; 3]);
+        params.run.n_steps = 1;
+        params.run.dt = 0.01;
+        params.run.output =
+            std::env::temp_dir().join(format!("benzine-sph-bad-{}", std::process::id()));
+        (params, p)
+    }
+
+    fn first_error(params: Params, particles: Particles) -> String {
+        let mdl = ThreadsMdl::single();
+        match Simulation::new(params, particles) {
+            Err(e) => e.to_string(),
+            Ok(mut sim) => sim
+                .start(&mdl)
+                .map(|_| String::new())
+                .unwrap_or_else(|e| e.to_string()),
+        }
+    }
+
+    #[test]
+    fn zero_internal_energy_is_an_error_naming_the_particle() {
+        let (params, mut p) = lattice(6);
+        p.gas.as_mut().unwrap().u[17] = 0.0;
+        let e = first_error(params, p);
+        assert!(
+            e.contains("gas particle id 17") && e.contains("internal energy"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn negative_internal_energy_is_refused_on_input() {
+        let (params, mut p) = lattice(6);
+        p.gas.as_mut().unwrap().u[5] = -1.0;
+        let e = first_error(params, p);
+        assert!(e.contains("id 5") && e.contains("internal energy"), "{e}");
+    }
+
+    #[test]
+    fn more_neighbours_than_gas_is_an_error_naming_n_smooth() {
+        let (mut params, p) = lattice(3);
+        params.gas.n_smooth = 64;
+        let e = first_error(params, p);
+        assert!(e.contains("n_smooth") && e.contains("27"), "{e}");
+    }
+
+    /// In a periodic box no smoothing sphere may reach half the box: in a
+    /// 4^3 lattice only 27 points lie within 2 of each, so 40 neighbours
+    /// would reach beyond.
+    #[test]
+    fn a_smoothing_sphere_beyond_half_the_box_is_an_error() {
+        let (mut params, p) = lattice(4);
+        params.gas.n_smooth = 40;
+        let e = first_error(params, p);
+        assert!(e.contains("n_smooth") && e.contains("half"), "{e}");
+    }
+
+    #[test]
+    fn a_non_cubic_box_with_periodic_gravity_is_a_parameter_error() {
+        let (mut params, p) = lattice(4);
+        params.gravity.enabled = true;
+        let e = first_error(params.clone(), p.clone());
+        assert!(e.contains("gas.periodic_box") && e.contains("cubic"), "{e}");
+        params.gas.periodic_box = Some([4.0, 4.0, 8.0]);
+        let e = first_error(params, p);
+        assert!(e.contains("4 x 4 x 8"), "{e}");
+    }
+
+    #[test]
+    fn a_lattice_at_rest_stays_at_rest() {
+        let (params, p) = lattice(6);
+        let mdl = ThreadsMdl::single();
+        let mut sim = Simulation::new(params, p).unwrap();
+        sim.start(&mdl).unwrap();
+        let q = sim.particles();
+        let g = q.gas.as_ref().unwrap();
+        // Every particle sees the same neighbourhood: one density, no
+        // force, no heating (to round-off of the symmetric sums).
+        for i in 0..q.len() {
+            assert!((g.rho[i] - g.rho[0]).abs() < 1e-12 * g.rho[0]);
+            for k in 0..3 {
+                assert!(q.acc[i][k].abs() < 1e-12, "{:?}", q.acc[i]);
+            }
+            assert!(g.du_dt[i].abs() < 1e-12);
+        }
     }
 }

@@ -76,12 +76,13 @@ fn rho_sum<T>(kernel: Kernel, h_i: f64, nb: impl Iterator<Item = (f64, f64, f64,
 }
 
 /// Densities, pressures, sound speeds, velocity divergences and Balsara
-/// factors of every gas particle. Collective.
+/// factors of the targets of `pairs` (marked `dense`). Collective.
 pub(crate) fn density_pass<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,
     pairs: &PairLists,
     gas: &GasInput<'_>,
+    dense: &[bool],
     opts: &SphOptions,
     exp: &Expansion,
 ) -> Result<DensityPass, SphError> {
@@ -141,7 +142,7 @@ pub(crate) fn density_pass<M: Mdl>(
         pairs: vec![0; n],
         cache,
     };
-    for i in (0..n).filter(|&i| gas.is_gas[i]) {
+    for i in (0..n).filter(|&i| dense[i]) {
         let s = sums[i];
         let u = gas.u[i];
         let c = opts.gas_model.sound_speed(opts.gamma, u);

@@ -104,6 +104,12 @@ pub struct SphOptions {
     /// shortest current step (Saitoh & Makino 2009); `None`: no limiter.
     /// Default 4.
     pub step_limiter: Option<f64>,
+    /// GASOLINE's fast gas (`bFastGas`, `dFracFastGas`): when fewer than
+    /// this fraction of the gas particles are active, `h` and the density
+    /// are recomputed only for the active ones and their neighbours (the
+    /// others keep theirs from their last force calculation); otherwise,
+    /// and with 0, for every gas particle. Default 0.1.
+    pub fast_gas: f64,
 }
 
 impl Default for SphOptions {
@@ -119,6 +125,7 @@ impl Default for SphOptions {
             eta_courant: 0.4,
             h_min_over_soft: 0.0,
             step_limiter: Some(4.0),
+            fast_gas: 0.1,
         }
     }
 }
@@ -228,6 +235,11 @@ pub struct GasInput<'a> {
 /// inactive gas).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct SphResult {
+    /// The gas particles whose `h`, density, pressure, sound speed,
+    /// divergence and Balsara factor were computed (every gas particle,
+    /// or with fast gas the active ones and their neighbours); the
+    /// others' entries are zero and their old values stand.
+    pub updated: Vec<bool>,
     /// Smoothing length `h` (kernel support `2h`; the tree's frame).
     pub h: Vec<f64>,
     /// Symmetric SPH density (the tree's frame).
@@ -410,15 +422,33 @@ pub fn sph_forces<M: Mdl>(
         return Err(SphError::OtherRank);
     }
     let t0 = std::time::Instant::now();
+    let targets: Vec<bool> = (0..n).map(|i| active[i] && gas.is_gas[i]).collect();
+    let n_gas = mdl.sum_u64(gas.is_gas.iter().filter(|&&g| g).count() as u64);
+    let n_active = mdl.sum_u64(targets.iter().filter(|&&a| a).count() as u64);
+    let fast = gas.h_old.is_some() && (n_active as f64) < opts.fast_gas * n_gas as f64;
+    let mut cache = CacheStats::default();
+    // Fast gas: the active particles' neighbours, then h and the density
+    // of both; otherwise of every gas particle.
+    let dense: Vec<bool> = if fast {
+        let first = pair_lists(
+            mdl, tree, gas.mass, gas.eps, gas.is_gas, &targets, gas.h_old, opts,
+        )?;
+        cache.merge(&first.cache);
+        let marks = first.neighbour_marks(mdl, tree);
+        (0..n)
+            .map(|i| targets[i] || (marks[i] && gas.is_gas[i]))
+            .collect()
+    } else {
+        gas.is_gas.to_vec()
+    };
     let pairs = pair_lists(
-        mdl, tree, gas.mass, gas.eps, gas.is_gas, gas.is_gas, gas.h_old, opts,
+        mdl, tree, gas.mass, gas.eps, gas.is_gas, &dense, gas.h_old, opts,
     )?;
-    let mut cache = pairs.cache;
+    cache.merge(&pairs.cache);
     let t1 = std::time::Instant::now();
-    let den = density::density_pass(mdl, tree, &pairs, gas, opts, expansion)?;
+    let den = density::density_pass(mdl, tree, &pairs, gas, &dense, opts, expansion)?;
     cache.merge(&den.cache);
     let t2 = std::time::Instant::now();
-    let targets: Vec<bool> = (0..n).map(|i| active[i] && gas.is_gas[i]).collect();
     let f = forces::force_pass(mdl, tree, &pairs, gas, &den, &targets, opts, expansion)?;
     cache.merge(&f.cache);
     let timings = SphTimings {
@@ -431,6 +461,7 @@ pub fn sph_forces<M: Mdl>(
         *p += q;
     }
     Ok(SphResult {
+        updated: dense,
         h: pairs.h,
         rho: den.rho,
         pressure: den.pressure,

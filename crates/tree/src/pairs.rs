@@ -795,6 +795,40 @@ impl PairLists {
         })
     }
 
+    /// Every particle of this rank (the caller's order) that is a
+    /// neighbour of some target of the build, on any rank: GASOLINE's
+    /// "neighbours of active" of its fast gas mode. Collective.
+    pub fn neighbour_marks<M: Mdl>(&self, mdl: &M, tree: &GlobalTree) -> Vec<bool> {
+        let t = &tree.tree;
+        let me = tree.rank.0;
+        let mut marked_t = vec![false; t.order.len()];
+        let mut send: Vec<Vec<u32>> = vec![Vec::new(); mdl.size()];
+        for g in &self.groups {
+            for &slot in &g.slots {
+                let c = &g.cands[slot as usize];
+                if c.rank as usize == me {
+                    marked_t[c.index as usize] = true;
+                } else {
+                    send[c.rank as usize].push(c.index);
+                }
+            }
+        }
+        for v in &mut send {
+            v.sort_unstable();
+            v.dedup();
+        }
+        for v in mdl.all_to_all_v(&send) {
+            for p in v {
+                marked_t[p as usize] = true;
+            }
+        }
+        let mut out = vec![false; t.order.len()];
+        for (p, &i) in t.order.iter().enumerate() {
+            out[i as usize] = marked_t[p];
+        }
+        out
+    }
+
     /// For every target in `mask` (the caller's order; `None`: every
     /// target of the build), `f(i, &data[i], neighbours)` with each
     /// neighbour's `data` (every rank's, the caller's order on each);

@@ -39,6 +39,7 @@ const GASOLINE_SPECIAL: &[&str] = &[
     "iGasModel",
     "bGasAdiabatic",
     "bGasIsothermal",
+    "bFastGas",
 ];
 
 /// GASOLINE keys that change nothing benzine computes (verbosity, parallel
@@ -64,8 +65,6 @@ const GASOLINE_HARMLESS: &[(&str, Option<&str>)] = &[
     ("iCacheSize", None),
     ("nThreads", None),
     ("bDiag", None),
-    ("bFastGas", None),
-    ("dFracFastGas", None),
     ("dFracNoDomainDecomp", None),
     ("dFracNoDomainDimChoice", None),
     ("bDoDensity", Some("0")),
@@ -529,6 +528,12 @@ pub(super) fn parse_gasoline(
             }
         };
         let _ = model_meta.apply(&mut p, &Raw::Str(model.to_string()));
+    }
+
+    if let Some(e) = get("bFastGas")
+        && g_int(e, origin)? == 0
+    {
+        p.gas.fast_gas = 0.0;
     }
 
     // GASOLINE's bDoGas defaults to on: its problems run unchanged, and a

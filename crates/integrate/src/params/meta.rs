@@ -1043,6 +1043,21 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gas",
+        name: "fast_gas",
+        unit: "fraction of the gas",
+        gasoline: Some("dFracFastGas"),
+        gasoline_note: Some("bFastGas = 0 sets 0"),
+        gasoline_default: None,
+        description: "below this active fraction, h and densities only for the active gas \
+                      and its neighbours (0: always for all)",
+        kind: Kind::Float {
+            get: |p| p.gas.fast_gas,
+            set: |p, v| p.gas.fast_gas = v,
+            range: Range::at_least(0.0),
+        },
+    },
+    ParamMeta {
+        table: "gas",
         name: "periodic_box",
         unit: "code length (comoving), x y z",
         gasoline: Some("dxPeriod"),

@@ -231,6 +231,11 @@ pub struct GasParams {
     /// No gas step longer than this factor (at least 1) times its
     /// neighbours' shortest (Saitoh & Makino 2009); 0: no limiter.
     pub step_limiter: f64,
+    /// GASOLINE's fast gas: below this fraction of active gas particles,
+    /// only the active ones and their neighbours get new `h` and
+    /// densities; 0: every gas particle always. GASOLINE `dFracFastGas`
+    /// (with `bFastGas`).
+    pub fast_gas: f64,
 }
 
 impl Default for Params {
@@ -288,6 +293,7 @@ impl Default for Params {
                 viscosity_limiter: true,
                 h_min_over_soft: 0.0,
                 step_limiter: 4.0,
+                fast_gas: 0.1,
             },
         }
     }

@@ -90,6 +90,13 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             ),
         ));
     }
+    if p.gas.fast_gas > 1.0 {
+        return Some(rule(
+            "gas",
+            "fast_gas",
+            format!("{} is not a fraction of the gas (0 to 1)", p.gas.fast_gas),
+        ));
+    }
     if p.run.grav_step && !p.gravity.enabled {
         return Some(rule(
             "run",

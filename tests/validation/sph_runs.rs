@@ -1,0 +1,213 @@
+//! GASOLINE's own SPH problems run by benzine from their `.param` files,
+//! judged against independent answers: the Sod shock tube against the
+//! exact Riemann solution (and against GASOLINE's errors on it), the
+//! Evrard collapse against energy conservation and GASOLINE's density
+//! profile at the same step.
+
+use std::path::{Path, PathBuf};
+
+use benzine_integrate::Simulation;
+use benzine_integrate::logger::{LogRecord, NullLogger};
+use benzine_integrate::params::Params;
+use benzine_mdl::threads::ThreadsMdl;
+
+use crate::common::reference;
+use crate::evrard::{
+    EVRARD_BINS, EVRARD_MIN_COUNT, Softening, energies, median_density_profile,
+    profile_max_difference, read_evrard,
+};
+use crate::sod::{read_sod, sod_errors_detailed};
+
+/// A fresh scratch folder.
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("benzine-sph-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Copy a reference problem's files into `dir` (shared/ is read-only and
+/// GASOLINE's `.param` names its input relative to its folder).
+fn copy_problem(src: &Path, files: &[&str], dir: &Path) {
+    for f in files {
+        std::fs::copy(src.join(f), dir.join(f)).unwrap();
+    }
+}
+
+/// Run the `.param` file at `param` on one rank; returns the log records.
+fn run_param(param: &Path, edit: impl FnOnce(&mut Params)) -> Vec<LogRecord> {
+    let (mut params, _) = Params::from_file(param).unwrap();
+    edit(&mut params);
+    let mdl = ThreadsMdl::single();
+    let mut sim = Simulation::from_input(&mdl, params).unwrap();
+    sim.run(&mdl, &mut NullLogger, None).unwrap().records
+}
+
+/// GASOLINE's Sod tube, `shocktube.param` as it is: 400 steps of 0.01 on
+/// one rung (iMaxRung 1), no gravity, periodic 30 x 2 x 2, alpha 2 with
+/// the Balsara switch, nSmooth 64. At step 400 (t = 4) the mean absolute
+/// errors of density, velocity and pressure for -8 < x < 8 against the
+/// exact solution must be no larger than GASOLINE's own.
+#[test]
+fn sod_shock_tube_beats_gasoline() {
+    let Some(src) = reference("flatiron-tests/sod_shocktube") else {
+        return;
+    };
+    let dir = scratch("sod");
+    copy_problem(&src, &["shocktube.param", "shocktube.std"], &dir);
+    let records = run_param(&dir.join("shocktube.param"), |_| {});
+    let (_, p) = read_sod(&dir.join("shocktube.000400"));
+    let e = sod_errors_detailed(&p, 4.0);
+    let (_, g) = read_sod(&src.join("shocktube.000400"));
+    let eg = sod_errors_detailed(&g, 4.0);
+    let de = (records.last().unwrap().total - records[0].total) / records[0].total;
+    eprintln!(
+        "sod t = 4: benzine rho {:.4} v {:.4} p {:.4} (n {}); GASOLINE's stored file {:.4} {:.4} \
+         {:.4}; energy drift {de:.2e}",
+        e.rho, e.v, e.p, e.n, eg.rho, eg.v, eg.p
+    );
+    // The bounds: GASOLINE rebuilt and rerun on this kind of machine
+    // (issue 17): 0.0150, 0.0259, 0.0189; its stored shocktube.000400
+    // gives 0.0150, 0.0289, 0.0192 (tests/validation/sod.rs). Measured
+    // here: 0.0131, 0.0240, 0.0155.
+    assert!(e.rho <= 0.0150, "density error {}", e.rho);
+    assert!(e.v <= 0.0259, "velocity error {}", e.v);
+    assert!(e.p <= 0.0189, "pressure error {}", e.p);
+    // Without gravity every pair force is equal and opposite and du/dt
+    // conserves the pair's energy: the total is kept to the leapfrog's
+    // error. Measured 1.8e-6 over the 400 steps; bound 10x.
+    assert!(de.abs() < 2e-5, "energy drift {de}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// GASOLINE's Evrard collapse, `evrardcollapse.param` as it is: 30 steps
+/// of 0.0258 on up to 10 rungs, gravity and SPH (alpha 1, beta 2, the
+/// Balsara switch, nSmooth 32, dhMinOverSoft 0.25, fast gas below 30
+/// percent active). At step 30 (t = 0.774): total energy conserved to
+/// 1e-3, and the median radial density profile within 0.05 dex of
+/// GASOLINE's `evrardcollapse_cheat.000030`.
+#[test]
+fn evrard_collapse_conserves_energy_and_matches_gasoline() {
+    let Some(src) = reference("flatiron-tests/evrardcollapse") else {
+        return;
+    };
+    let dir = scratch("evrard");
+    copy_problem(
+        &src,
+        &["evrardcollapse.param", "evrardcollapse_28721.std"],
+        &dir,
+    );
+    let records = run_param(&dir.join("evrardcollapse.param"), |_| {});
+    let (t, p) = read_evrard(&dir.join("evrardcollapse.000030"));
+    let (t_g, g) = read_evrard(&src.join("evrardcollapse_cheat.000030"));
+    assert!((t - t_g).abs() < 1e-9, "t {t} against GASOLINE's {t_g}");
+    // The energy by an independent direct sum (spline softening, as
+    // GASOLINE's; tests/validation/evrard.rs) on the snapshots, and as the
+    // run logs it (its tree potential).
+    let (_, ic) = read_evrard(&dir.join("evrardcollapse_28721.std"));
+    let e0 = energies(&ic, Softening::Spline).total();
+    let e30 = energies(&p, Softening::Spline).total();
+    let de_direct = (e30 - e0) / e0.abs();
+    let de_log = (records.last().unwrap().total - records[0].total) / records[0].total.abs();
+    let (worst, bins) = profile_max_difference(
+        &median_density_profile(&p, EVRARD_BINS),
+        &median_density_profile(&g, EVRARD_BINS),
+        EVRARD_MIN_COUNT,
+    );
+    eprintln!(
+        "evrard t = {t:.3}: energy drift {de_direct:.2e} (direct sum), {de_log:.2e} (log); \
+         profile within {worst:.4} dex of GASOLINE's over {bins} bins"
+    );
+    // The issue's bounds: 1e-3 (GASOLINE's own files: 3.7e-4) and 0.05
+    // dex. Measured: 1.5e-4 from the log.
+    assert!(de_direct.abs() < 1e-3, "energy drift {de_direct}");
+    assert!(de_log.abs() < 1e-3, "energy drift {de_log}");
+    assert!(worst < 0.05, "profile {worst} dex from GASOLINE's");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Scratch: print two Evrard profiles side by side.
+#[test]
+#[ignore]
+fn scratch_evrard_profiles() {
+    let a = std::env::var("EVR_A").unwrap();
+    let src = reference("flatiron-tests/evrardcollapse").unwrap();
+    let (_, p) = read_evrard(Path::new(&a));
+    let (_, g) = read_evrard(&src.join("evrardcollapse_cheat.000030"));
+    let pa = median_density_profile(&p, EVRARD_BINS);
+    let pg = median_density_profile(&g, EVRARD_BINS);
+    for (x, y) in pa.iter().zip(&pg) {
+        println!(
+            "r {:.4}-{:.4}: benzine {:.4} ({}) gasoline {:.4} ({}) diff {:+.4}",
+            x.r_lo,
+            x.r_hi,
+            x.median_log_rho,
+            x.count,
+            y.median_log_rho,
+            y.count,
+            x.median_log_rho - y.median_log_rho
+        );
+    }
+}
+
+/// Scratch: energies of two Evrard snapshots.
+#[test]
+#[ignore]
+fn scratch_evrard_energies() {
+    let a = std::env::var("EVR_A").unwrap();
+    let src = reference("flatiron-tests/evrardcollapse").unwrap();
+    let (_, p) = read_evrard(Path::new(&a));
+    let (_, g) = read_evrard(&src.join("evrardcollapse_cheat.000030"));
+    for (name, q) in [("benzine", &p), ("gasoline", &g)] {
+        let e = energies(q, Softening::Spline);
+        let gf = q.gas.as_ref().unwrap();
+        let rmax = gf.rho.iter().cloned().fold(0.0, f64::max);
+        let hmin = gf.h.iter().cloned().fold(f64::INFINITY, f64::min);
+        println!(
+            "{name}: K {:.5} W {:.5} U {:.5} E {:.6} rho_max {rmax:.1} eps[0] {} hsmooth min {hmin}",
+            e.kinetic,
+            e.potential,
+            e.thermal,
+            e.total(),
+            q.eps[0]
+        );
+    }
+}
+
+/// Scratch: Evrard with the kernel named by `EVR_KERNEL`.
+#[test]
+#[ignore]
+fn scratch_evrard_kernel() {
+    let k = std::env::var("EVR_KERNEL").unwrap();
+    let src = reference("flatiron-tests/evrardcollapse").unwrap();
+    let dir = scratch(&format!("evrard-{k}"));
+    copy_problem(
+        &src,
+        &["evrardcollapse.param", "evrardcollapse_28721.std"],
+        &dir,
+    );
+    let records = run_param(&dir.join("evrardcollapse.param"), |p| {
+        p.gas.kernel = benzine_sph::Kernel::from_name(&k).unwrap();
+    });
+    let (_, p) = read_evrard(&dir.join("evrardcollapse.000030"));
+    let (_, g) = read_evrard(&src.join("evrardcollapse_cheat.000030"));
+    let pa = median_density_profile(&p, EVRARD_BINS);
+    let pg = median_density_profile(&g, EVRARD_BINS);
+    for (x, y) in pa.iter().zip(&pg) {
+        println!(
+            "r {:.4}: diff {:+.4} ({} {})",
+            x.r_lo,
+            x.median_log_rho - y.median_log_rho,
+            x.count,
+            y.count
+        );
+    }
+    let e = energies(&p, Softening::Spline);
+    println!(
+        "{k}: K {:.5} W {:.5} U {:.5}; dE log {:.2e}",
+        e.kinetic,
+        e.potential,
+        e.thermal,
+        (records.last().unwrap().total - records[0].total) / records[0].total.abs()
+    );
+}
