@@ -434,17 +434,3 @@ mod tests {
         );
     }
 }
-
-/// Scratch: the errors of the snapshot named by `SOD_FILE` at `SOD_T`.
-#[test]
-#[ignore]
-fn scratch_errors_of_a_file() {
-    let path = std::env::var("SOD_FILE").unwrap();
-    let t: f64 = std::env::var("SOD_T").unwrap().parse().unwrap();
-    let (_, p) = read_sod(std::path::Path::new(&path));
-    let e = sod_errors_detailed(&p, t);
-    println!(
-        "errors rho {:.4} v {:.4} p {:.4} (n {})",
-        e.rho, e.v, e.p, e.n
-    );
-}

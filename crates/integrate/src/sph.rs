@@ -40,6 +40,8 @@ pub fn sph_options(params: &Params) -> SphOptions {
         n_smooth: g.n_smooth,
         gamma: g.gamma,
         gas_model: g.model,
+        force_form: g.force_form,
+        viscosity: g.viscosity,
         alpha: g.alpha,
         beta: g.beta,
         balsara: g.viscosity_limiter,

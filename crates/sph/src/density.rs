@@ -32,6 +32,8 @@ struct DenData {
     vel: [f64; 3],
     mass: f64,
     h: f64,
+    /// `1 / h`.
+    ih: f64,
 }
 
 /// A neighbour's data when only the density is wanted.
@@ -40,6 +42,8 @@ struct DenData {
 struct MassH {
     mass: f64,
     h: f64,
+    /// `1 / h`.
+    ih: f64,
 }
 
 /// One particle's sums.
@@ -64,13 +68,14 @@ pub(crate) struct DensityPass {
     pub cache: CacheStats,
 }
 
-/// The symmetric density of one particle from its neighbours.
+/// The symmetric density of one particle (inverse smoothing length
+/// `ih_i`) from its neighbours' `(r2, m_j, ih_j)`.
 #[inline]
-fn rho_sum<T>(kernel: Kernel, h_i: f64, nb: impl Iterator<Item = (f64, f64, f64, T)>) -> f64 {
+fn rho_sum(kernel: Kernel, ih_i: f64, nb: impl Iterator<Item = (f64, f64, f64)>) -> f64 {
     let mut rho = 0.0;
-    for (r2, m_j, h_j, _) in nb {
+    for (r2, m_j, ih_j) in nb {
         let r = r2.sqrt();
-        rho += m_j * (kernel.w(r, h_i) + kernel.w(r, h_j));
+        rho += m_j * (kernel.w_ih(r, ih_i) + kernel.w_ih(r, ih_j));
     }
     0.5 * rho
 }
@@ -93,14 +98,15 @@ pub(crate) fn density_pass<M: Mdl>(
             vel: gas.vel[i],
             mass: gas.mass[i],
             h: h[i],
+            ih: 1.0 / h[i],
         })
         .collect();
     let kernel = opts.kernel;
     let (sums, cache) = pairs.for_each(mdl, tree, &data, None, |_, me, nb| {
         let rho = rho_sum(
             kernel,
-            me.h,
-            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
+            me.ih,
+            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.ih)),
         );
         // T_ab = sum m_j w_a dx_b (1/r) dW/dr(h_i), negated and over rho.
         let mut t = [[0.0; 3]; 3];
@@ -108,7 +114,7 @@ pub(crate) fn density_pass<M: Mdl>(
             if hit.r2 == 0.0 {
                 continue;
             }
-            let g = d.mass * kernel.grad_r(hit.r2.sqrt(), me.h);
+            let g = d.mass * kernel.grad_r_ih(hit.r2.sqrt(), me.ih);
             let dx = hit.dx;
             let w = [0, 1, 2].map(|k| exp.v_fac * (me.vel[k] - d.vel[k]) + exp.hubble * dx[k]);
             for a in 0..3 {
@@ -173,13 +179,17 @@ pub(crate) fn symmetric_density<M: Mdl>(
     let data: Vec<MassH> = mass
         .iter()
         .zip(&pairs.h)
-        .map(|(&mass, &h)| MassH { mass, h })
+        .map(|(&mass, &h)| MassH {
+            mass,
+            h,
+            ih: 1.0 / h,
+        })
         .collect();
     let (rho, _) = pairs.for_each(mdl, tree, &data, None, |_, me, nb| {
         rho_sum(
             kernel,
-            me.h,
-            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.h, ())),
+            me.ih,
+            nb.iter().map(|(hit, d)| (hit.r2, d.mass, d.ih)),
         )
     })?;
     Ok(rho)

@@ -21,10 +21,20 @@
 //! ```
 //!
 //! `f_ij` the mean of the pair's Balsara factors (1 without the switch).
+//!
+//! With [`Viscosity::SignalVelocity`] (GASOLINE's `VSIGVISC` build, after
+//! Monaghan 1997) `|mu_ij| = a |w . dx| / r` and `Pi_ij = f_ij (alpha (c_i +
+//! c_j) + 1.5 beta |mu_ij|) |mu_ij| / (rho_i + rho_j)`.
+//!
+//! With [`ForceForm::Geometric`] (Gasoline2's, Wadsley, Keller & Quinn
+//! 2017, after Ritchie & Thomas 2001) the pressure terms are `(P_i + P_j)
+//! / (rho_i rho_j)` and `P_i / (rho_i rho_j)` instead: the same continuum
+//! equations, with no spurious force where the density jumps (a free
+//! surface, a contact discontinuity).
 
 use crate::courant::courant_dt;
 use crate::density::DensityPass;
-use crate::{Expansion, GasInput, SphError, SphOptions};
+use crate::{Expansion, ForceForm, GasInput, SphError, SphOptions, Viscosity};
 use benzine_mdl::{CacheStats, Mdl, Pod, Zeroable};
 use benzine_tree::global::GlobalTree;
 use benzine_tree::pairs::PairLists;
@@ -36,6 +46,8 @@ struct ForceData {
     vel: [f64; 3],
     mass: f64,
     h: f64,
+    /// `1 / h`.
+    ih: f64,
     rho: f64,
     p_over_rho2: f64,
     c: f64,
@@ -84,6 +96,7 @@ pub(crate) fn force_pass<M: Mdl>(
             vel: gas.vel[i],
             mass: gas.mass[i],
             h: h[i],
+            ih: 1.0 / h[i],
             rho: den.rho[i],
             p_over_rho2: den.p_over_rho2[i],
             c: den.sound_speed[i],
@@ -91,7 +104,8 @@ pub(crate) fn force_pass<M: Mdl>(
             dt: gas.dt.map_or(f64::INFINITY, |d| d[i]),
         })
         .collect();
-    let (kernel, alpha, beta) = (opts.kernel, opts.alpha, opts.beta);
+    let (kernel, alpha, beta, form) = (opts.kernel, opts.alpha, opts.beta, opts.force_form);
+    let viscosity = opts.viscosity;
     let evolves_u = opts.gas_model.evolves_u();
     let (sums, cache) = pairs.for_each(mdl, tree, &data, Some(targets), |_, me, nb| {
         let mut s = ForceSums {
@@ -105,7 +119,7 @@ pub(crate) fn force_pass<M: Mdl>(
                 continue;
             }
             let r = hit.r2.sqrt();
-            let gbar = 0.5 * (kernel.grad_r(r, me.h) + kernel.grad_r(r, d.h));
+            let gbar = 0.5 * (kernel.grad_r_ih(r, me.ih) + kernel.grad_r_ih(r, d.ih));
             let dx = hit.dx;
             let dv = [
                 me.vel[0] - d.vel[0],
@@ -114,15 +128,31 @@ pub(crate) fn force_pass<M: Mdl>(
             ];
             let dvdotdr =
                 exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2]) + exp.hubble * hit.r2;
-            let mut pa = me.p_over_rho2 + d.p_over_rho2;
-            let mut pdv = me.p_over_rho2;
+            let (mut pa, mut pdv) = match form {
+                ForceForm::Classic => (me.p_over_rho2 + d.p_over_rho2, me.p_over_rho2),
+                ForceForm::Geometric => {
+                    // (P_i + P_j) / (rho_i rho_j) and P_i / (rho_i rho_j).
+                    let (a, b) = (me.rho / d.rho, d.rho / me.rho);
+                    (me.p_over_rho2 * a + d.p_over_rho2 * b, me.p_over_rho2 * a)
+                }
+            };
             if dvdotdr < 0.0 {
-                let hav = 0.5 * (me.h + d.h);
-                let abs_mu = -hav * dvdotdr * exp.a / (hit.r2 + 0.01 * hav * hav);
-                s.mu_max = s.mu_max.max(abs_mu);
                 let switch = 0.5 * (me.balsara + d.balsara);
-                let visc = switch * (alpha * (me.c + d.c) + 2.0 * beta * abs_mu) * abs_mu
-                    / (me.rho + d.rho);
+                let visc = match viscosity {
+                    Viscosity::Monaghan => {
+                        let hav = 0.5 * (me.h + d.h);
+                        let abs_mu = -hav * dvdotdr * exp.a / (hit.r2 + 0.01 * hav * hav);
+                        s.mu_max = s.mu_max.max(abs_mu);
+                        switch * (alpha * (me.c + d.c) + 2.0 * beta * abs_mu) * abs_mu
+                            / (me.rho + d.rho)
+                    }
+                    Viscosity::SignalVelocity => {
+                        let abs_mu = -dvdotdr * exp.a / r;
+                        s.mu_max = s.mu_max.max(abs_mu);
+                        switch * (alpha * (me.c + d.c) + 1.5 * beta * abs_mu) * abs_mu
+                            / (me.rho + d.rho)
+                    }
+                };
                 pa += visc;
                 pdv += 0.5 * visc;
             }

@@ -57,7 +57,14 @@ impl Kernel {
     #[inline]
     #[must_use]
     pub fn w(self, r: f64, h: f64) -> f64 {
-        let ih = 1.0 / h;
+        self.w_ih(r, 1.0 / h)
+    }
+
+    /// [`Kernel::w`] from the inverse smoothing length `ih = 1 / h` (the
+    /// same bits: pair loops compute `1 / h` once per particle).
+    #[inline]
+    #[must_use]
+    pub fn w_ih(self, r: f64, ih: f64) -> f64 {
         let ih3 = ih * ih * ih;
         match self {
             Kernel::CubicSpline => {
@@ -101,7 +108,13 @@ impl Kernel {
     #[inline]
     #[must_use]
     pub fn grad_r(self, r: f64, h: f64) -> f64 {
-        let ih = 1.0 / h;
+        self.grad_r_ih(r, 1.0 / h)
+    }
+
+    /// [`Kernel::grad_r`] from `ih = 1 / h` (the same bits).
+    #[inline]
+    #[must_use]
+    pub fn grad_r_ih(self, r: f64, ih: f64) -> f64 {
         let ih2 = ih * ih;
         let ih5 = ih2 * ih2 * ih;
         match self {

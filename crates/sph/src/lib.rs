@@ -76,6 +76,74 @@ pub use kernel::Kernel;
 /// GASOLINE's default `nSmooth`.
 pub const DEFAULT_N_SMOOTH: usize = 64;
 
+/// The pressure terms of the momentum and energy equations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ForceForm {
+    /// GASOLINE's (Wadsley, Stadel & Quinn 2004): `P_i / rho_i^2 + P_j /
+    /// rho_j^2` and `P_i / rho_i^2`.
+    #[default]
+    Classic,
+    /// Gasoline2's geometric-density form (Wadsley, Keller & Quinn 2017):
+    /// `(P_i + P_j) / (rho_i rho_j)` and `P_i / (rho_i rho_j)`.
+    Geometric,
+}
+
+impl ForceForm {
+    /// The form named `name` (`classic`, `geometric`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<ForceForm> {
+        match name {
+            "classic" => Some(ForceForm::Classic),
+            "geometric" => Some(ForceForm::Geometric),
+            _ => None,
+        }
+    }
+
+    /// The form's name as the parameter file writes it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            ForceForm::Classic => "classic",
+            ForceForm::Geometric => "geometric",
+        }
+    }
+}
+
+/// The artificial viscosity of approaching pairs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Viscosity {
+    /// Monaghan's (Monaghan & Gingold 1983; GASOLINE 2004): `mu = a h_ij (w
+    /// . dx) / (r^2 + 0.01 h_ij^2)`, `Pi = (alpha c_ij mu + beta mu^2) /
+    /// rho_ij` with means over the pair.
+    #[default]
+    Monaghan,
+    /// The signal-velocity form (Monaghan 1997; GASOLINE's `VSIGVISC`
+    /// build): `mu = a (w . dx) / r`, `Pi = (alpha (c_i + c_j) + 1.5 beta
+    /// |mu|) |mu| / (rho_i + rho_j)`.
+    SignalVelocity,
+}
+
+impl Viscosity {
+    /// The form named `name` (`monaghan`, `signal_velocity`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Viscosity> {
+        match name {
+            "monaghan" => Some(Viscosity::Monaghan),
+            "signal_velocity" => Some(Viscosity::SignalVelocity),
+            _ => None,
+        }
+    }
+
+    /// The form's name as the parameter file writes it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Viscosity::Monaghan => "monaghan",
+            Viscosity::SignalVelocity => "signal_velocity",
+        }
+    }
+}
+
 /// Options of the SPH calculation (GASOLINE's names in brackets).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SphOptions {
@@ -88,6 +156,10 @@ pub struct SphOptions {
     pub gamma: f64,
     /// Adiabatic or isothermal (`iGasModel`).
     pub gas_model: GasModel,
+    /// The pressure terms (classic GASOLINE, or Gasoline2's geometric).
+    pub force_form: ForceForm,
+    /// The artificial viscosity's form.
+    pub viscosity: Viscosity,
     /// Viscosity alpha (`dConstAlpha`, default 1).
     pub alpha: f64,
     /// Viscosity beta (`dConstBeta`, default 2).
@@ -119,6 +191,8 @@ impl Default for SphOptions {
             n_smooth: DEFAULT_N_SMOOTH,
             gamma: 5.0 / 3.0,
             gas_model: GasModel::Adiabatic,
+            force_form: ForceForm::Classic,
+            viscosity: Viscosity::Monaghan,
             alpha: 1.0,
             beta: 2.0,
             balsara: true,
@@ -373,6 +447,7 @@ fn check_input(gas: &GasInput<'_>, n: usize, active: &[bool]) -> Result<(), SphE
 /// The smoothing lengths and symmetric pair lists of the gas particles
 /// marked `targets` among all gas (`h` floored at `h_min_over_soft *
 /// eps`). Collective.
+#[allow(clippy::too_many_arguments)]
 fn pair_lists<M: Mdl>(
     mdl: &M,
     tree: &GlobalTree,

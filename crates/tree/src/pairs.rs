@@ -657,7 +657,8 @@ impl PairLists {
         let limit = tree
             .periodic
             .map_or(f64::INFINITY, |l| 0.5 * l[0].min(l[1]).min(l[2]));
-        let bad = (0..n).find(|&i| (sources[i] || targets[i]) && !(2.0 * h[i] < limit));
+        let bad =
+            (0..n).find(|&i| (sources[i] || targets[i]) && (2.0 * h[i] >= limit || h[i].is_nan()));
         let check = match bad {
             Some(i) => Err(TreeError::BadOption {
                 name: "n_smooth",

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use super::Params;
-use benzine_sph::{GasModel, Kernel};
+use benzine_sph::{ForceForm, GasModel, Kernel, Viscosity};
 
 /// The TOML tables, in the order they are printed.
 pub const TABLES: [&str; 4] = ["run", "gravity", "cosmology", "gas"];
@@ -997,6 +997,36 @@ pub(super) static META: &[ParamMeta] = &[
                 }
             },
             choices: &["adiabatic", "isothermal"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "force_form",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "pressure terms: classic (P_i/rho_i^2 + P_j/rho_j^2) or geometric \
+                      ((P_i + P_j)/(rho_i rho_j), Gasoline2's)",
+        kind: Kind::Choice {
+            get: |p| p.gas.force_form.name(),
+            set: |p, v| p.gas.force_form = ForceForm::from_name(v).unwrap_or_default(),
+            choices: &["classic", "geometric"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "viscosity",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "artificial viscosity: monaghan (GASOLINE 2004) or signal_velocity \
+                      (GASOLINE's VSIGVISC build)",
+        kind: Kind::Choice {
+            get: |p| p.gas.viscosity.name(),
+            set: |p, v| p.gas.viscosity = Viscosity::from_name(v).unwrap_or_default(),
+            choices: &["monaghan", "signal_velocity"],
         },
     },
     ParamMeta {

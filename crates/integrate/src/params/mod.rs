@@ -88,7 +88,7 @@ mod validate;
 #[cfg(test)]
 mod tests;
 
-use benzine_sph::{GasModel, Kernel};
+use benzine_sph::{ForceForm, GasModel, Kernel, Viscosity};
 use std::path::{Path, PathBuf};
 
 pub use error::{Location, ParamError};
@@ -223,6 +223,10 @@ pub struct GasParams {
     pub kernel: Kernel,
     /// Adiabatic or isothermal; GASOLINE `iGasModel` 0 or 1.
     pub model: GasModel,
+    /// The pressure terms: GASOLINE's classic or Gasoline2's geometric.
+    pub force_form: ForceForm,
+    /// The artificial viscosity: Monaghan's or the signal-velocity form.
+    pub viscosity: Viscosity,
     /// Scale the viscosity by the Balsara switch; GASOLINE
     /// `bViscosityLimiter`.
     pub viscosity_limiter: bool,
@@ -290,6 +294,8 @@ impl Default for Params {
                 periodic_box: None,
                 kernel: Kernel::CubicSpline,
                 model: GasModel::Adiabatic,
+                force_form: ForceForm::Classic,
+                viscosity: Viscosity::Monaghan,
                 viscosity_limiter: true,
                 h_min_over_soft: 0.0,
                 step_limiter: 4.0,

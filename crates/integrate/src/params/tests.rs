@@ -389,6 +389,8 @@ fn everything_changed() -> [Params; 2] {
     a.gas.eta_courant = 0.2;
     a.gas.kernel = benzine_sph::Kernel::WendlandC4;
     a.gas.model = benzine_sph::GasModel::Isothermal;
+    a.gas.force_form = benzine_sph::ForceForm::Geometric;
+    a.gas.viscosity = benzine_sph::Viscosity::SignalVelocity;
     a.gas.viscosity_limiter = false;
     a.gas.h_min_over_soft = 0.25;
     a.gas.step_limiter = 0.0;
