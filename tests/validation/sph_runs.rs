@@ -66,17 +66,18 @@ fn sod_shock_tube_beats_gasoline() {
          {:.4}; energy drift {de:.2e}",
         e.rho, e.v, e.p, e.n, eg.rho, eg.v, eg.p
     );
-    // The bounds: GASOLINE rebuilt and rerun on this kind of machine
-    // (issue 17): 0.0150, 0.0259, 0.0189; its stored shocktube.000400
-    // gives 0.0150, 0.0289, 0.0192 (tests/validation/sod.rs). Measured
-    // here: 0.0131, 0.0240, 0.0155.
+    // The issue's bounds: GASOLINE rebuilt and rerun on this kind of
+    // machine: 0.0150, 0.0259, 0.0189 (its stored shocktube.000400 gives
+    // 0.0150, 0.0289, 0.0192; tests/validation/sod.rs). Measured here:
+    // 0.0131, 0.0240, 0.0155; each bound is the smaller of the issue's and
+    // 1.2 times the measurement.
     assert!(e.rho <= 0.0150, "density error {}", e.rho);
     assert!(e.v <= 0.0259, "velocity error {}", e.v);
-    assert!(e.p <= 0.0189, "pressure error {}", e.p);
+    assert!(e.p <= 0.0186, "pressure error {}", e.p);
     // Without gravity every pair force is equal and opposite and du/dt
     // conserves the pair's energy: the total is kept to the leapfrog's
-    // error. Measured 1.8e-6 over the 400 steps; bound 10x.
-    assert!(de.abs() < 2e-5, "energy drift {de}");
+    // error. Measured -5.0e-7 over the 400 steps; bound 1.2 times.
+    assert!(de.abs() < 6e-7, "energy drift {de}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
