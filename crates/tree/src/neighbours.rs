@@ -22,7 +22,7 @@
 //! The classic k-d tree k-nearest-neighbour search (Friedman, Bentley &
 //! Finkel 1977) on the global tree of the gravity walk ([`crate::walk`]):
 //! the top tree over ranks ([`TopTree`]), then every rank's local
-//! [`Tree`], other ranks' cells and particles read through the MDL
+//! [`Tree`](crate::kdtree::Tree), other ranks' cells and particles read through the MDL
 //! read-only cache behind a per-worker memo. For each particle the descent
 //! visits the nearer child first and skips every cell whose bounding box
 //! lies beyond the current bound; the particles met within the bound are
