@@ -229,7 +229,7 @@ def test_bad_gas_parameters_and_particles():
         ({"model": "cooling"}, r"gas\.model"),
         ({"periodic_box": [1.0, 1.0]}, r"gas\.periodic_box"),
         ({"gamma": 1.0}, r"gas\.gamma"),
-        ({"n_smooth": 200}, r"n_smooth = 200 \(with 64 particles"),
+        ({"n_smooth": 200}, r"n_smooth = 200 \(with 64 sources in all\)"),
     ]:
         with pytest.raises(benzine.ParameterError, match=msg):
             benzine.Simulation(particles, {**params, "gas": {**params["gas"], **gas}})
