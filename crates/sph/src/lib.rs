@@ -524,8 +524,12 @@ pub fn sph_forces<M: Mdl>(
     let den = density::density_pass(mdl, tree, &pairs, gas, &dense, opts, expansion)?;
     cache.merge(&den.cache);
     let t2 = std::time::Instant::now();
-    let f = forces::force_pass(mdl, tree, &pairs, gas, &den, &targets, opts, expansion)?;
+    let mut f = forces::force_pass(mdl, tree, &pairs, gas, &den, &targets, opts, expansion)?;
     cache.merge(&f.cache);
+    if let (Some(factor), Some(dt_now)) = (opts.step_limiter, gas.dt) {
+        let c = limit_steps(mdl, tree, &pairs, &targets, dt_now, factor, &mut f.dt)?;
+        cache.merge(&c);
+    }
     let timings = SphTimings {
         neighbours: (t1 - t0).as_secs_f64(),
         density: (t2 - t1).as_secs_f64(),
@@ -552,6 +556,56 @@ pub fn sph_forces<M: Mdl>(
         timings,
         neighbour_stats: pairs.stats,
     })
+}
+
+/// The most sweeps of [`limit_steps`]: enough for a factor 4 per shell
+/// of neighbours to span 2^32 in step (a hot blast in cold gas).
+const MAX_LIMITER_SWEEPS: usize = 16;
+
+/// Saitoh & Makino's (2009) limiter carried through the active set: the
+/// force pass bounds each active particle's new step `dt` by `factor`
+/// times its neighbours' *current* steps `dt_now`, which for an active
+/// neighbour is the step it is leaving, not the one it gets now. So at the
+/// start of a run (every step the base step) or wherever the Courant
+/// step of a particle drops, its neighbours would keep long steps beside
+/// it for a whole step of theirs (a Sedov blast: 30 percent of the energy
+/// made in the first base step). Here each active particle's step is
+/// bounded by `factor` times its active neighbours' new steps and its
+/// inactive neighbours' current ones, repeated until nothing changes
+/// (each sweep carries the bound one shell of neighbours further out;
+/// at most [`MAX_LIMITER_SWEEPS`]). Collective.
+fn limit_steps<M: Mdl>(
+    mdl: &M,
+    tree: &GlobalTree,
+    pairs: &PairLists,
+    targets: &[bool],
+    dt_now: &[f64],
+    factor: f64,
+    dt: &mut [f64],
+) -> Result<CacheStats, SphError> {
+    let n = tree.len();
+    let mut cache = CacheStats::default();
+    for _ in 0..MAX_LIMITER_SWEEPS {
+        let current: Vec<f64> = (0..n)
+            .map(|i| if targets[i] { dt[i] } else { dt_now[i] })
+            .collect();
+        let (shortest, c) = pairs.for_each(mdl, tree, &current, Some(targets), |_, _, nb| {
+            nb.iter().fold(f64::INFINITY, |m, (_, &d)| m.min(d))
+        })?;
+        cache.merge(&c);
+        let mut changed = 0u64;
+        for i in (0..n).filter(|&i| targets[i]) {
+            let bound = factor * shortest[i];
+            if bound < dt[i] {
+                dt[i] = bound;
+                changed += 1;
+            }
+        }
+        if mdl.sum_u64(changed) == 0 {
+            break;
+        }
+    }
+    Ok(cache)
 }
 
 /// GASOLINE's symmetric SPH density and smoothing length of particles
@@ -583,4 +637,87 @@ pub fn sph_density(
     let pairs = pair_lists(&mdl, &tree, mass, &zeros, &is_gas, &is_gas, None, opts)?;
     let rho = density::symmetric_density(&mdl, &tree, &pairs, mass, opts.kernel)?;
     Ok((rho, pairs.h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A hot particle in a cold 8^3 lattice (unit spacing, periodic, all
+    /// active): with the limiter every particle's step is within the
+    /// factor of its neighbours', so the cold ones' steps grow by at most
+    /// 4 per shell out from the hot one.
+    #[test]
+    fn the_limiter_spreads_through_the_active_set() {
+        let n = 8usize;
+        let pos: Vec<[f64; 3]> = (0..n * n * n)
+            .map(|i| [(i % n) as f64, ((i / n) % n) as f64, (i / (n * n)) as f64])
+            .collect();
+        let len = pos.len();
+        let mass = vec![1.0; len];
+        let zeros = vec![0.0; len];
+        let is_gas = vec![true; len];
+        let mut u = vec![1e-6; len];
+        u[0] = 1e4;
+        let vel = vec![[0.0; 3]; len];
+        let dt_now = vec![1.0; len];
+        let mdl = ThreadsMdl::single();
+        let tree_opts = TreeOptions {
+            n_bucket: 8,
+            periodic: Some([n as f64; 3]),
+            origin: FrameOrigin::At([-0.5; 3]),
+            moments: false,
+        };
+        let tree = GlobalTree::build(&mdl, &pos, &mass, &zeros, &tree_opts).unwrap();
+        let gas = GasInput {
+            pos: &pos,
+            mass: &mass,
+            eps: &zeros,
+            is_gas: &is_gas,
+            vel: &vel,
+            u: &u,
+            dt: Some(&dt_now),
+            h_old: None,
+        };
+        let opts = SphOptions {
+            n_smooth: 32,
+            ..SphOptions::default()
+        };
+        let r = sph_forces(&mdl, &tree, &gas, &is_gas, &opts, &Expansion::PHYSICAL).unwrap();
+        let no_limit = SphOptions {
+            step_limiter: None,
+            ..opts
+        };
+        let free = sph_forces(&mdl, &tree, &gas, &is_gas, &no_limit, &Expansion::PHYSICAL).unwrap();
+        // The hot particle's own (Courant) step is the shortest, limited or
+        // not, and far below the cold gas's.
+        let hot = r.dt[0];
+        assert_eq!(hot, free.dt[0]);
+        let cold_free = free
+            .dt
+            .iter()
+            .skip(1)
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
+        assert!(cold_free > 1e3 * hot, "{cold_free} {hot}");
+        // Every pair within its smoothing spheres: steps within a factor 4.
+        let pairs = pair_lists(&mdl, &tree, &mass, &zeros, &is_gas, &is_gas, None, &opts).unwrap();
+        let (shortest, _) = pairs
+            .for_each(&mdl, &tree, &r.dt, None, |_, _, nb| {
+                nb.iter().fold(f64::INFINITY, |m, (_, &d)| m.min(d))
+            })
+            .unwrap();
+        for i in 0..len {
+            assert!(
+                r.dt[i] <= 4.0 * shortest[i],
+                "{i}: {} {}",
+                r.dt[i],
+                shortest[i]
+            );
+        }
+        // And the bound reaches the far side of the box: a cold particle
+        // that was free (step > 1e3 hot) is now within 4^4 of the hot one.
+        let far = (n / 2) * (1 + n + n * n);
+        assert!(r.dt[far] <= 256.0 * hot, "{} {hot}", r.dt[far]);
+    }
 }
