@@ -49,6 +49,7 @@ pub fn sph_options(params: &Params) -> SphOptions {
         h_min_over_soft: g.h_min_over_soft,
         step_limiter: (g.step_limiter > 0.0).then_some(g.step_limiter),
         fast_gas: g.fast_gas,
+        analytic_hubble_cooling: g.analytic_hubble_cooling,
     }
 }
 

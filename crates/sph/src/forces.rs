@@ -22,6 +22,12 @@
 //!
 //! `f_ij` the mean of the pair's Balsara factors (1 without the switch).
 //!
+//! With [`SphOptions::analytic_hubble_cooling`] the Hubble flow's part of
+//! the pressure term of `du_i/dt`, `P_i/rho_i^2 sum_j m_j H r^2 gbar_ij`
+//! (the kernel estimate of `-P_i/rho_i div(H x)`), is replaced by its
+//! exact value `-3 H P_i / rho_i`; the viscous term keeps the full
+//! `w . dx`.
+//!
 //! With [`Viscosity::SignalVelocity`] (GASOLINE's `VSIGVISC` build, after
 //! Monaghan 1997) `|mu_ij| = a |w . dx| / r` and `Pi_ij = f_ij (alpha (c_i +
 //! c_j) + 1.5 beta |mu_ij|) |mu_ij| / (rho_i + rho_j)`.
@@ -107,6 +113,7 @@ pub(crate) fn force_pass<M: Mdl>(
     let (kernel, alpha, beta, form) = (opts.kernel, opts.alpha, opts.beta, opts.force_form);
     let viscosity = opts.viscosity;
     let evolves_u = opts.gas_model.evolves_u();
+    let analytic_hubble = opts.analytic_hubble_cooling && exp.hubble != 0.0;
     let (sums, cache) = pairs.for_each(mdl, tree, &data, Some(targets), |_, me, nb| {
         let mut s = ForceSums {
             dt_nb: f64::INFINITY,
@@ -126,9 +133,10 @@ pub(crate) fn force_pass<M: Mdl>(
                 me.vel[1] - d.vel[1],
                 me.vel[2] - d.vel[2],
             ];
-            let dvdotdr =
-                exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2]) + exp.hubble * hit.r2;
-            let (mut pa, mut pdv) = match form {
+            let peculiar = exp.v_fac * (dv[0] * dx[0] + dv[1] * dx[1] + dv[2] * dx[2]);
+            let dvdotdr = peculiar + exp.hubble * hit.r2;
+            let mut visc_dv = 0.0;
+            let (mut pa, pdv) = match form {
                 ForceForm::Classic => (me.p_over_rho2 + d.p_over_rho2, me.p_over_rho2),
                 ForceForm::Geometric => {
                     // (P_i + P_j) / (rho_i rho_j) and P_i / (rho_i rho_j).
@@ -154,15 +162,22 @@ pub(crate) fn force_pass<M: Mdl>(
                     }
                 };
                 pa += visc;
-                pdv += 0.5 * visc;
+                visc_dv = 0.5 * visc;
             }
             let f = exp.a * d.mass * pa * gbar;
             for k in 0..3 {
                 s.acc[k] -= f * dx[k];
             }
             if evolves_u {
-                s.du_dt += d.mass * pdv * dvdotdr * gbar;
+                // The pressure term sees the Hubble flow here unless its
+                // exact divergence is added below.
+                let w_dx = if analytic_hubble { peculiar } else { dvdotdr };
+                s.du_dt += d.mass * (pdv * w_dx + visc_dv * dvdotdr) * gbar;
             }
+        }
+        if evolves_u && analytic_hubble {
+            // -3 H P_i / rho_i: P/rho^2 times rho is P/rho in any frame.
+            s.du_dt -= 3.0 * exp.hubble * me.p_over_rho2 * me.rho;
         }
         s
     })?;

@@ -182,6 +182,15 @@ pub struct SphOptions {
     /// others keep theirs from their last force calculation); otherwise,
     /// and with 0, for every gas particle. Default 0.1.
     pub fast_gas: f64,
+    /// Comoving runs: the Hubble flow's share of `du/dt` from its exact
+    /// divergence, `-3 H P_i / rho_i`, in place of GASOLINE's kernel sum
+    /// `P_i / rho_i^2 sum_j m_j H r_ij^2 gbar_ij` ([`forces`]). The sum is
+    /// the SPH estimate of `div (H x) = 3 H`, off by its discretisation
+    /// error on a glass (1.6 percent with 32 neighbours), which the
+    /// adiabatic cooling of uniform gas then makes 20 percent in `u` from
+    /// a = 0.01 to 1. Default off (GASOLINE's form); no effect in physical
+    /// runs.
+    pub analytic_hubble_cooling: bool,
 }
 
 impl Default for SphOptions {
@@ -200,6 +209,7 @@ impl Default for SphOptions {
             h_min_over_soft: 0.0,
             step_limiter: Some(4.0),
             fast_gas: 0.1,
+            analytic_hubble_cooling: false,
         }
     }
 }

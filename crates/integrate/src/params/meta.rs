@@ -1088,6 +1088,20 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gas",
+        name: "analytic_hubble_cooling",
+        unit: "on/off",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "comoving runs: adiabatic cooling by the Hubble flow from its exact \
+                      divergence, -3 H P / rho, not GASOLINE's kernel sum",
+        kind: Kind::Bool {
+            get: |p| p.gas.analytic_hubble_cooling,
+            set: |p, v| p.gas.analytic_hubble_cooling = v,
+        },
+    },
+    ParamMeta {
+        table: "gas",
         name: "periodic_box",
         unit: "code length (comoving), x y z",
         gasoline: Some("dxPeriod"),

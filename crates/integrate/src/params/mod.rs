@@ -240,6 +240,11 @@ pub struct GasParams {
     /// densities; 0: every gas particle always. GASOLINE `dFracFastGas`
     /// (with `bFastGas`).
     pub fast_gas: f64,
+    /// Comoving runs: the adiabatic cooling by the Hubble flow from its
+    /// exact divergence, `du/dt = -3 H P / rho`, instead of GASOLINE's
+    /// kernel sum (off: GASOLINE's form). See
+    /// [`benzine_sph::SphOptions::analytic_hubble_cooling`].
+    pub analytic_hubble_cooling: bool,
 }
 
 impl Default for Params {
@@ -300,6 +305,7 @@ impl Default for Params {
                 h_min_over_soft: 0.0,
                 step_limiter: 4.0,
                 fast_gas: 0.1,
+                analytic_hubble_cooling: false,
             },
         }
     }

@@ -395,6 +395,7 @@ fn everything_changed() -> [Params; 2] {
     a.gas.h_min_over_soft = 0.25;
     a.gas.step_limiter = 0.0;
     a.gas.fast_gas = 0.3;
+    a.gas.analytic_hubble_cooling = true;
     a.gas.alpha = 0.0;
     a.gas.beta = 0.0;
     a.gas.gamma = 1.4;
