@@ -15,6 +15,8 @@ mod riemann;
 mod rungs_binary;
 mod sedov;
 mod sod;
+mod sph_comoving;
 mod sph_density;
 mod sph_runs;
+mod sph_sedov;
 mod tree_gravity;
