@@ -1,15 +1,18 @@
-//! Checkpoint and restart: a run restarted from a checkpoint writes the
-//! same snapshot, byte for byte, as the run that never stopped (P = 1 and
-//! P = 2 ranks); SIGTERM makes a run checkpoint and stop cleanly; a
+//! Checkpoint and restart: a run restarted from a checkpoint has the same
+//! float64 state, bit for bit, at every step as the run that never stopped,
+//! and writes the same snapshot byte for byte (P = 1 and P = 2 ranks; one
+//! ulp of one velocity changed in the checkpoint is caught); SIGTERM makes a run checkpoint and stop cleanly; a
 //! damaged checkpoint is an error naming the file and byte offset; and P =
 //! 1 and P = 2 give the same physics.
 
 use std::path::{Path, PathBuf};
 
+use benzine_integrate::checkpoint::{Checkpoint, read_checkpoint, state_difference};
+use benzine_integrate::hydro::Hydro;
 use benzine_integrate::logger::{LogRecord, Logger, NullLogger};
 use benzine_integrate::params::Params;
 use benzine_integrate::stop::StopFlag;
-use benzine_integrate::{IntegrateError, Simulation};
+use benzine_integrate::{IntegrateError, RunOutcome, Simulation};
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_mdl::Mdl;
 use benzine_mdl::threads::ThreadsMdl;
@@ -43,19 +46,94 @@ fn share<M: Mdl>(mdl: &M) -> Particles {
     Particles::from_records(&all[n * r / p..n * (r + 1) / p])
 }
 
+/// Reads the checkpoint the run has just written after every logged step
+/// (`run.checkpoint_interval` 1, `run.log_interval` 1): the float64 state
+/// of every particle at every step. Rank 0 logs, after its own write.
+struct StateRecorder {
+    checkpoint: PathBuf,
+    states: Vec<Checkpoint>,
+}
+
+impl Logger for StateRecorder {
+    fn log(&mut self, r: &LogRecord) {
+        if let Ok(c) = read_checkpoint(&self.checkpoint)
+            && c.step == r.step
+        {
+            self.states.push(c);
+        }
+    }
+    fn message(&mut self, _: &str) {}
+}
+
+/// Run `sim` to its end, returning its outcome and the state before the
+/// first step and at the end of every step (rank 0; empty on the others).
+fn run_recording<M: Mdl, H: Hydro>(
+    mdl: &M,
+    sim: &mut Simulation<H>,
+) -> (RunOutcome, Vec<Checkpoint>) {
+    let start = sim.checkpoint(mdl).unwrap();
+    let mut rec = StateRecorder {
+        checkpoint: sim.checkpoint_path(),
+        states: Vec::new(),
+    };
+    let out = sim.run(mdl, &mut rec, None).unwrap();
+    let mut states = rec.states;
+    if mdl.rank().0 == 0 {
+        // The restart's own first record reads the file it started from.
+        states.retain(|c| c.step != start.step);
+        states.insert(0, start);
+    }
+    (out, states)
+}
+
+/// The first step, particle and field whose bits differ between the
+/// restarted run's states and the uninterrupted run's at the same steps.
+fn first_difference(whole: &[Checkpoint], restarted: &[Checkpoint]) -> Option<String> {
+    assert!(!restarted.is_empty());
+    restarted.iter().find_map(|r| {
+        let w = whole
+            .iter()
+            .find(|w| w.step == r.step)
+            .unwrap_or_else(|| panic!("no uninterrupted state at step {}", r.step));
+        state_difference(w, r)
+    })
+}
+
+/// How a restart test tampers with the checkpoint before continuing it.
+#[derive(Clone, Copy, PartialEq)]
+enum Tamper {
+    None,
+    /// One ulp more in one particle's x velocity (the fastest particle's,
+    /// whose step-k velocity is read back as it was written).
+    OneUlp,
+}
+
 /// `criteria`: also GravStep and DensityStep, whose per-particle inputs
 /// (the walk's closest pair, the neighbour density) are not in the
 /// checkpoint and are recomputed from its positions on restart.
 fn restart_is_bit_identical(ranks: usize, criteria: bool) {
-    restart_is_bit_identical_with(ranks, criteria, None);
+    restart_is_bit_identical_with(ranks, criteria, None, Tamper::None);
 }
 
 /// [`restart_is_bit_identical`] with the relative opening criterion at
 /// `rel_tol` when given (its previous accelerations are the checkpoint's).
-fn restart_is_bit_identical_with(ranks: usize, criteria: bool, rel_tol: Option<f64>) {
-    let dir = scratch(&format!("p{ranks}-{criteria}-{}", rel_tol.is_some()));
-    let params = |out: &Path, n, k| {
-        let mut p = params(out, n, k);
+/// The float64 state of every particle (the checkpoint's records:
+/// positions, velocities, accelerations, potentials, rungs, gas fields) is
+/// compared bit for bit at the restart and after every step to the end,
+/// then the final snapshot byte for byte and the logs.
+fn restart_is_bit_identical_with(
+    ranks: usize,
+    criteria: bool,
+    rel_tol: Option<f64>,
+    tamper: Tamper,
+) {
+    let dir = scratch(&format!(
+        "p{ranks}-{criteria}-{}-{}",
+        rel_tol.is_some(),
+        tamper == Tamper::OneUlp
+    ));
+    let params = |out: &Path, n| {
+        let mut p = params(out, n, 1);
         if criteria {
             p.run.grav_step = true;
             p.run.density_step = true;
@@ -65,35 +143,68 @@ fn restart_is_bit_identical_with(ranks: usize, criteria: bool, rel_tol: Option<f
         p
     };
     let (n, k) = (6, 3);
-    // The run that never stops (it writes a checkpoint at step 3 and goes on).
+    // The run that never stops (it checkpoints every step and goes on).
     let whole = dir.join("whole");
     let out = ThreadsMdl::run(ranks, |mdl| {
-        let mut sim = Simulation::new(params(&whole, n, k), share(mdl)).unwrap();
-        sim.run(mdl, &mut NullLogger, None).unwrap()
+        let mut sim = Simulation::new(params(&whole, n), share(mdl)).unwrap();
+        run_recording(mdl, &mut sim)
     });
-    let o = &out[0];
-    assert_eq!(o.checkpoints.len(), 2, "checkpoints at steps 3 and 6");
-    // Keep the step-3 checkpoint: run a second time to step 3 only.
+    let (o, whole_states) = &out[0];
+    assert_eq!(o.checkpoints.len(), n as usize, "a checkpoint every step");
+    assert_eq!(whole_states.len(), n as usize + 1, "steps 0 to {n}");
+    // Keep the step-k checkpoint: run a second time to step k only.
     let first = dir.join("first");
     ThreadsMdl::run(ranks, |mdl| {
-        let mut sim = Simulation::new(params(&first, k, k), share(mdl)).unwrap();
+        let mut sim = Simulation::new(params(&first, k), share(mdl)).unwrap();
         sim.run(mdl, &mut NullLogger, None).unwrap()
     });
     // Restart from it with the full step count.
     let ck = PathBuf::from(format!("{}.chk", first.display()));
     let out2 = ThreadsMdl::run(ranks, |mdl| {
-        let mut c = benzine_integrate::checkpoint::read_checkpoint(&ck).unwrap();
+        let mut c = read_checkpoint(&ck).unwrap();
         assert_eq!(c.step, k);
         c.params.run.n_steps = n;
+        if tamper == Tamper::OneUlp {
+            let fastest = (0..c.records.len())
+                .max_by(|&i, &j| {
+                    c.records[i].vel[0]
+                        .abs()
+                        .total_cmp(&c.records[j].vel[0].abs())
+                })
+                .unwrap();
+            let v = &mut c.records[fastest].vel[0];
+            *v = f64::from_bits(v.to_bits() + 1);
+        }
         let mut sim =
             Simulation::from_checkpoint(mdl, c, benzine_integrate::hydro::NoHydro).unwrap();
-        sim.run(mdl, &mut NullLogger, None).unwrap()
+        run_recording(mdl, &mut sim)
     });
+    let (o2, restarted_states) = &out2[0];
+    assert_eq!(
+        restarted_states.len(),
+        (n - k) as usize + 1,
+        "steps {k} to {n}"
+    );
+    if tamper == Tamper::OneUlp {
+        // Caught at the restart, and still there at the end (measured: the
+        // ulp has spread to other particles' accelerations by step 6).
+        for r in [&restarted_states[0], restarted_states.last().unwrap()] {
+            let w = whole_states.iter().find(|w| w.step == r.step).unwrap();
+            let d = state_difference(w, r);
+            eprintln!("one ulp at step {k}, compared at step {}: {d:?}", r.step);
+            assert!(d.is_some(), "step {}: one ulp went unseen", r.step);
+        }
+        assert!(first_difference(whole_states, restarted_states).is_some());
+        std::fs::remove_dir_all(&dir).unwrap();
+        return;
+    }
+    if let Some(d) = first_difference(whole_states, restarted_states) {
+        panic!("P = {ranks}: the restarted run's float64 state differs: {d}");
+    }
     let a = std::fs::read(o.snapshots.last().unwrap()).unwrap();
-    let b = std::fs::read(out2[0].snapshots.last().unwrap()).unwrap();
+    let b = std::fs::read(o2.snapshots.last().unwrap()).unwrap();
     assert!(
-        out2[0]
-            .snapshots
+        o2.snapshots
             .last()
             .unwrap()
             .ends_with(format!("first.{n:06}"))
@@ -111,13 +222,18 @@ fn restart_is_bit_identical_with(ranks: usize, criteria: bool, rel_tol: Option<f
         cache: Default::default(),
         ..r.clone()
     };
-    for (x, y) in o.records[k as usize + 1..]
-        .iter()
-        .zip(&out2[0].records[1..])
-    {
+    for (x, y) in o.records[k as usize + 1..].iter().zip(&o2.records[1..]) {
         assert_eq!(strip(x), strip(y));
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The comparison itself: one ulp more in one float64 velocity of the
+/// checkpoint a run restarts from makes the restart test fail.
+#[test]
+fn restart_comparison_catches_one_ulp_in_one_velocity() {
+    restart_is_bit_identical_with(1, false, None, Tamper::OneUlp);
+    restart_is_bit_identical_with(2, false, None, Tamper::OneUlp);
 }
 
 #[test]
@@ -135,8 +251,8 @@ fn restart_is_bit_identical_with_grav_and_density_steps() {
 /// checkpoint, and GravStep's pairs are theta's: still bit for bit.
 #[test]
 fn restart_is_bit_identical_with_the_relative_criterion() {
-    restart_is_bit_identical_with(1, true, Some(0.005));
-    restart_is_bit_identical_with(2, true, Some(0.005));
+    restart_is_bit_identical_with(1, true, Some(0.005), Tamper::None);
+    restart_is_bit_identical_with(2, true, Some(0.005), Tamper::None);
 }
 
 #[test]
@@ -182,11 +298,14 @@ fn one_and_two_ranks_agree() {
         "P = 1 vs 2: position difference rms {rms:.3e}, max {worst:.3e}; energy {de0:.2e} \
          at start, {de1:.2e} at end"
     );
+    // Measured: rms 1.190e-5, max 2.509e-4; energies 3.47e-6 and
+    // -3.88e-6. Bounds 1.2 times (the estimates above, 2e-4, 2e-3 and
+    // 1e-3, were the bounds before).
     assert!(
-        rms < 2e-4 && worst < 2e-3,
+        rms < 1.43e-5 && worst < 3.0e-4,
         "positions differ by rms {rms:e}, max {worst:e}"
     );
-    assert!(de0.abs() < 1e-3 && de1.abs() < 1e-3);
+    assert!(de0.abs() < 4.2e-6 && de1.abs() < 4.7e-6, "{de0} {de1}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -2,6 +2,7 @@
 
 mod common;
 
+use benzine_integrate::checkpoint::{read_checkpoint, state_difference};
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_io::tipsy_array::{read_scalar_array, read_vector_array};
 use benzine_tree::gravity::{GravityOptions, gravity};
@@ -179,6 +180,9 @@ fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
         .filter(|e| e.file_name().to_string_lossy().contains("tmp"))
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    let first = read_checkpoint(&ck).unwrap();
+    // The restart continues, and stops at the next signal (SIGINT this
+    // time) with a checkpoint of its own.
     let child = Command::new(env!("CARGO_BIN_EXE_benzine"))
         .current_dir(&dir)
         .args(["run", "--restart", "pl.chk"])
@@ -197,6 +201,35 @@ fn sigterm_writes_a_checkpoint_and_the_run_restarts_from_it() {
         "restart: {}",
         String::from_utf8_lossy(&out.stderr)
     );
+    let restarted = read_checkpoint(&ck).unwrap();
+    assert!(
+        restarted.step > first.step,
+        "the restart took no step after step {}",
+        first.step
+    );
+    // The state it stopped with is the uninterrupted run's at the same
+    // step, bit for bit (every float64 of every particle).
+    let again = dir.join("uninterrupted");
+    std::fs::create_dir_all(&again).unwrap();
+    std::fs::copy(dir.join("pl.std"), again.join("pl.std")).unwrap();
+    std::fs::write(
+        again.join("pl.toml"),
+        format!(
+            "[run]\ninput = \"pl.std\"\noutput = \"pl\"\nn_steps = {n}\ncheckpoint_interval = {n}\n\
+             dt = 0.01\nmax_rung = 2\n[gravity]\nsoftening = 0.02\n",
+            n = restarted.step
+        ),
+    )
+    .unwrap();
+    let o = benzine(&again, &["run", "pl.toml"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let whole = read_checkpoint(&again.join("pl.chk")).unwrap();
+    if let Some(d) = state_difference(&whole, &restarted) {
+        panic!(
+            "restarted at step {} and stopped at step {}: {d}",
+            first.step, restarted.step
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -245,6 +278,7 @@ fn a_checkpoint_restarts_on_another_rank_count() {
          output_interval = 5\n[gravity]\nsoftening = 0.02\n",
     )
     .unwrap();
+    let ics = read_tipsy(dir.join("pl.std"), &TipsyReadOptions::default()).unwrap();
     // Two ranks write the checkpoint; one and then three ranks continue it.
     let o = run_and_stop(&dir, &["run", "pl.toml", "--ranks", "2"], 3);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
@@ -268,6 +302,21 @@ fn a_checkpoint_restarts_on_another_rank_count() {
         assert!(
             snap.particles.id.windows(2).all(|w| w[0] < w[1]),
             "ids lost or repeated"
+        );
+        // Another rank count builds other trees, so the bits differ from a
+        // two-rank continuation; the state must still be the same
+        // particles, with the initial conditions' masses to the bit.
+        let c = read_checkpoint(&dir.join("pl.chk")).unwrap();
+        assert_eq!(c.rank_counts.len(), ranks.parse::<usize>().unwrap());
+        let mut by_id: Vec<_> = c.records.iter().map(|r| (r.id, r.mass)).collect();
+        by_id.sort_by_key(|x| x.0);
+        assert!(
+            by_id
+                .iter()
+                .zip(&ics.particles.mass)
+                .all(|((_, a), b)| a.to_bits() == b.to_bits())
+                && by_id.len() == 3000,
+            "{ranks} ranks: masses changed"
         );
     }
     std::fs::remove_dir_all(&dir).ok();

@@ -471,6 +471,123 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<Checkpoint, IntegrateError> {
     })
 }
 
+/// The first difference, bit for bit, between the states of two
+/// checkpoints, or `None` when they are identical: the step, the times,
+/// the Layzer–Irvine state, the per-rank counts and every field of every
+/// particle record (compared as bits, so `-0.0` differs from `0.0` and a
+/// NaN equals only the same NaN). The parameters are not compared: a
+/// restart edits them (more steps, another output name) without changing
+/// the physics.
+///
+/// This is what "a restart continues bit for bit" and "MPI ranks give the
+/// threads backend's bits" mean; the message names the particle (record
+/// index and id), the field and both values.
+pub fn state_difference(a: &Checkpoint, b: &Checkpoint) -> Option<String> {
+    if a.step != b.step {
+        return Some(format!("step {} against {}", a.step, b.step));
+    }
+    let header = [
+        ("time", a.time, b.time),
+        ("start time", a.t_start, b.t_start),
+        ("base step", a.dt, b.dt),
+        (
+            "Layzer-Irvine integral",
+            a.cosmic.integral,
+            b.cosmic.integral,
+        ),
+        (
+            "previous expansion factor",
+            a.cosmic.a_prev,
+            b.cosmic.a_prev,
+        ),
+        (
+            "previous potential energy",
+            a.cosmic.u_prev,
+            b.cosmic.u_prev,
+        ),
+    ];
+    for (what, x, y) in header {
+        if x.to_bits() != y.to_bits() {
+            return Some(format!("step {}: {what} {x:e} against {y:e}", a.step));
+        }
+    }
+    if a.rank_counts != b.rank_counts {
+        return Some(format!(
+            "step {}: particles per rank {:?} against {:?}",
+            a.step, a.rank_counts, b.rank_counts
+        ));
+    }
+    if a.records.len() != b.records.len() {
+        return Some(format!(
+            "step {}: {} particles against {}",
+            a.step,
+            a.records.len(),
+            b.records.len()
+        ));
+    }
+    for (i, (x, y)) in a.records.iter().zip(&b.records).enumerate() {
+        if bytemuck::bytes_of(x) == bytemuck::bytes_of(y) {
+            continue;
+        }
+        let fields = |r: &ParticleRecord| -> Vec<(&'static str, u64)> {
+            let mut f = Vec::with_capacity(32);
+            for (name, v) in [
+                ("pos", r.pos),
+                ("vel", r.vel),
+                ("acc", r.acc),
+                ("vel_pred", r.vel_pred),
+            ] {
+                f.extend(v.iter().map(|c| (name, c.to_bits())));
+            }
+            f.extend([
+                ("pot", r.pot.to_bits()),
+                ("mass", r.mass.to_bits()),
+                ("eps", r.eps.to_bits()),
+                ("work", r.work.to_bits()),
+                ("u", r.u.to_bits()),
+                ("rho", r.rho.to_bits()),
+                ("h", r.h.to_bits()),
+                ("pressure", r.pressure.to_bits()),
+                ("sound_speed", r.sound_speed.to_bits()),
+                ("du_dt", r.du_dt.to_bits()),
+                ("metals", r.metals.to_bits()),
+                ("u_pred", r.u_pred.to_bits()),
+                ("dt_gas", r.dt_gas.to_bits()),
+            ]);
+            f
+        };
+        let (fx, fy) = (fields(x), fields(y));
+        let what = match fx.iter().zip(&fy).position(|(p, q)| p.1 != q.1) {
+            Some(k) => {
+                let (name, bx) = fx[k];
+                let by = fy[k].1;
+                // Vector fields are three in a row: name the component.
+                let comp = fx[..k].iter().filter(|f| f.0 == name).count();
+                let field = if fx.iter().filter(|f| f.0 == name).count() == 3 {
+                    format!("{name}[{comp}]")
+                } else {
+                    name.to_string()
+                };
+                format!(
+                    "{field} {:e} against {:e} ({} ulp apart)",
+                    f64::from_bits(bx),
+                    f64::from_bits(by),
+                    (bx as i64).wrapping_sub(by as i64).unsigned_abs()
+                )
+            }
+            None => format!(
+                "id {} / kind {} / rung {} against {} / {} / {}",
+                x.id, x.kind, x.rung, y.id, y.kind, y.rung
+            ),
+        };
+        return Some(format!(
+            "step {}: particle record {i} (id {}): {what}",
+            a.step, x.id
+        ));
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -550,5 +667,33 @@ mod tests {
         );
         let e = decode(Path::new("c.chk"), b"GARBAGE!and more bytes here").unwrap_err();
         assert!(e.to_string().contains("not a benzine checkpoint"));
+    }
+
+    #[test]
+    fn state_difference_sees_one_ulp_of_one_velocity() {
+        let a = sample();
+        assert_eq!(state_difference(&a, &a.clone()), None);
+        // Parameters are not the state.
+        let mut b = a.clone();
+        b.params.run.n_steps += 10;
+        assert_eq!(state_difference(&a, &b), None);
+        let mut b = a.clone();
+        let v = &mut b.records[17].vel[1];
+        *v = f64::from_bits(v.to_bits() + 1);
+        let msg = state_difference(&a, &b).expect("one ulp of one velocity missed");
+        assert!(
+            msg.contains("record 17") && msg.contains("vel[1]") && msg.contains("1 ulp"),
+            "{msg}"
+        );
+        // Through the file: encoded, decoded, compared.
+        let back = decode(Path::new("b.chk"), &encode(&b)).unwrap();
+        assert!(state_difference(&a, &back).is_some());
+        // Bits, not values: -0.0 is not 0.0.
+        let mut c = a.clone();
+        c.records[3].du_dt = -0.0;
+        assert!(state_difference(&a, &c).unwrap().contains("du_dt"));
+        let mut c = a.clone();
+        c.time = f64::from_bits(c.time.to_bits() - 1);
+        assert!(state_difference(&a, &c).unwrap().contains("time"));
     }
 }
