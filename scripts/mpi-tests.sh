@@ -100,7 +100,10 @@ done
 # --- Physics under MPI: the same answers as the threads backend --------
 # Particles start on rank 0 in both backends and ORB runs the same
 # deterministic root finds over the same collectives, so the domains, the
-# trees and hence the outputs are identical: compared byte for byte.
+# trees and hence the outputs are identical: compared byte for byte, the
+# runs by their float64 state (the checkpoint at the last step: every
+# particle's position, velocity, acceleration, potential, rung and gas
+# fields), not only the float32 snapshot.
 step "build benzine with --features mpi"
 cargo build --release -p benzine-cli --features mpi
 bin=${CARGO_TARGET_DIR:-target}/release/benzine
@@ -114,6 +117,44 @@ failed=0
 check() { # name, then the two files that must be identical
   if cmp -s "$2" "$3"; then passed=$((passed + 1)); echo "ok: $1";
   else failed=$((failed + 1)); echo "FAILED: $1 ($2 and $3 differ)"; fi
+}
+u64_at() { od -An -t u8 -j "$2" -N 8 "$1" | tr -d ' '; } # file, offset
+records_at() { # checkpoint: the offset of its particle records (crates/integrate/src/checkpoint.rs)
+  local r l
+  r=$(u64_at "$1" 80)
+  l=$(u64_at "$1" 96)
+  echo $(((104 + 8 * r + l + 7) / 8 * 8))
+}
+state() { # checkpoint, output: its state alone, without the parameter text
+  # (which names the threads backend's --ranks) or the checksum: step,
+  # times, Layzer-Irvine state, particle counts, and every particle record.
+  local r at size
+  r=$(u64_at "$1" 80)
+  at=$(records_at "$1")
+  size=$(stat -c %s "$1")
+  {
+    head -c 96 "$1" | tail -c +25
+    head -c $((104 + 8 * r)) "$1" | tail -c +105
+    tail -c +$((at + 1)) "$1" | head -c $((size - at - 8))
+  } >"$2"
+}
+check_state() { # name, then the two checkpoints whose states must be identical
+  if [ ! -s "$2" ] || [ ! -s "$3" ]; then
+    failed=$((failed + 1)); echo "FAILED: $1 (no checkpoint $2 or $3)"; return
+  fi
+  state "$2" "$2.state"
+  state "$3" "$3.state"
+  check "$1 (float64 state)" "$2.state" "$3.state"
+}
+one_ulp() { # checkpoint, output: the same with one ulp more or less in the
+  # x velocity of its first particle (the lowest bit of that f64 flipped;
+  # a record starts with 3 f64 of position)
+  local at b
+  at=$(($(records_at "$1") + 24))
+  b=$(od -An -t u1 -j "$at" -N 1 "$1" | tr -d ' ')
+  cp "$1" "$2"
+  # shellcheck disable=SC2059
+  printf "$(printf '\\%03o' $((b ^ 1)))" | dd of="$2" bs=1 seek="$at" conv=notrunc status=none
 }
 cases_forces=()
 if [ -f "$ref/lambs.00200_subsamp_30K" ]; then
@@ -135,9 +176,31 @@ n_steps = 4
 dt = 0.0625
 max_rung = 4
 eta = 0.1
+checkpoint_interval = 4
 [gravity]
 softening = 0.01
 TOML
+# GASOLINE's SPH problems, shortened (issue 17): the Sod tube (periodic
+# 30 x 2 x 2, no gravity, one rung) for 3 steps, the Evrard collapse
+# (gravity and gas, fast gas, up to 10 rungs) for 2, each checkpointed
+# at its last step.
+sph=$(realpath -m ../shared/reference/flatiron-tests)
+cases_sph=()
+if [ -f "$sph/sod_shocktube/shocktube.param" ]; then
+  cases_sph+=("sod|sod_shocktube|shocktube|shocktube.std|3")
+  cases_sph+=("evrard|evrardcollapse|evrardcollapse|evrardcollapse_28721.std|2")
+else
+  echo "mpi-tests: reference data $sph not found: SPH parity skipped"
+fi
+for entry in "${cases_sph[@]}"; do
+  IFS='|' read -r name folder base input steps <<<"$entry"
+  mkdir -p "$work/$name"
+  cp "$sph/$folder/$input" "$work/$name/"
+  sed -E -e "s/^nSteps([[:space:]]*)=.*/nSteps = $steps/" \
+    -e "s/^iCheckInterval([[:space:]]*)=.*/iCheckInterval = $steps/" \
+    "$sph/$folder/$base.param" >"$work/$name/$base.param"
+  grep -q "^nSteps = $steps\$" "$work/$name/$base.param" || fail "$name: nSteps not overridden"
+done
 for np in $(seq 1 "$max_np"); do
   for entry in "${cases_forces[@]}"; do
     IFS='|' read -r name extra <<<"$entry"
@@ -154,7 +217,29 @@ for np in $(seq 1 "$max_np"); do
   (cd "$work/t$np" && "$bin" run plummer.toml --ranks "$np" >/dev/null)
   (cd "$work/m$np" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run plummer.toml >/dev/null)
   check "Plummer run with rungs, np $np = threads $np" "$work/t$np/out.000004" "$work/m$np/out.000004"
+  check_state "Plummer run with rungs, np $np = threads $np" "$work/t$np/out.chk" "$work/m$np/out.chk"
+  for entry in "${cases_sph[@]}"; do
+    IFS='|' read -r name folder base input steps <<<"$entry"
+    for b in t m; do
+      rm -rf "$work/$b$np$name"
+      cp -r "$work/$name" "$work/$b$np$name"
+    done
+    (cd "$work/t$np$name" && "$bin" run "$base.param" --ranks "$np" >/dev/null)
+    (cd "$work/m$np$name" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run "$base.param" >/dev/null)
+    snap=$(printf '%s.%06d' "$base" "$steps")
+    check "$name, $steps steps, np $np = threads $np (snapshot)" "$work/t$np$name/$snap" "$work/m$np$name/$snap"
+    check_state "$name, $steps steps, np $np = threads $np" "$work/t$np$name/$base.chk" "$work/m$np$name/$base.chk"
+  done
 done
+# The state comparison sees one ulp of one velocity.
+one_ulp "$work/t1/out.chk" "$work/t1/out-ulp.chk"
+state "$work/t1/out.chk" "$work/t1/out.chk.state"
+state "$work/t1/out-ulp.chk" "$work/t1/out-ulp.chk.state"
+if cmp -s "$work/t1/out.chk.state" "$work/t1/out-ulp.chk.state"; then
+  failed=$((failed + 1)); echo "FAILED: one ulp of one velocity went unseen by the state comparison"
+else
+  passed=$((passed + 1)); echo "ok: one ulp of one velocity makes the state comparison fail"
+fi
 echo "mpi physics parity: $passed passed, $failed failed"
 [ "$failed" = 0 ] || fail "physics under MPI differs from the threads backend"
 
