@@ -45,13 +45,15 @@ fn lambs_hexadecapole_theta_07_meets_gasoline() {
     assert!(rms <= 2e-3, "rms {rms}");
     assert!(max <= 0.2, "max {max}");
     assert!(p99 <= 1e-2, "p99 {p99}");
-    // Ours measured: RMS 9.04e-4, p99 2.70e-3, max 7.4e-2 (1.46e-3 /
+    // Ours measured: RMS 9.04e-4, p99 2.70e-3, max 7.37e-2 (1.46e-3 /
     // 5.4e-3 / 9.5e-2 before accepted buckets became pairs); the measured
-    // values plus ~10 percent, against regressions of the walk.
+    // values plus 10-20 percent, against regressions of the walk.
     assert!(rms <= 1e-3 && p99 <= 3e-3, "rms {rms} p99 {p99}");
-    // direct.pot is written with 7-8 significant digits; the tree potential
-    // at theta 0.7 is good to ~1e-4.
-    assert!(pot < 1e-3, "potential rms {pot}");
+    assert!(max <= 8.8e-2, "max {max}");
+    // direct.pot is written with 7-8 significant digits, far below the tree
+    // potential's error: measured rms 4.26e-5 (bound 1.2 times; 1e-3
+    // before).
+    assert!(pot < 5.1e-5, "potential rms {pot}");
 }
 
 #[test]
@@ -80,6 +82,22 @@ fn lambs_errors_fall_with_order_and_theta() {
         t10 > o4 && o4 > t05,
         "theta 1.0, 0.7, 0.5: {t10} {o4} {t05}"
     );
+    // Each figure of docs/gravity.md's table, bounded at 1.2 times its
+    // measurement (RMS, theta 0.7): order 1 1.788e-2, order 2 6.364e-3,
+    // order 4 9.042e-4 (the bound 2e-3), order 6 1.125e-4 (so a
+    // regression of order 6 to order 5's or 4's accuracy fails here; with
+    // the walk loosened to theta 0.75 at order 6 it measured 2.127e-4).
+    for (what, rms, bound) in [
+        ("order 1", o1, 2.15e-2),
+        ("order 2", o2, 7.6e-3),
+        ("order 4", o4, 1.08e-3),
+        ("order 6", o6, 1.35e-4),
+        // Order 4 at theta 1.0: 7.580e-3; at theta 0.5: 9.909e-5.
+        ("theta 1.0", t10, 9.1e-3),
+        ("theta 0.5", t05, 1.19e-4),
+    ] {
+        assert!(rms <= bound, "{what}: rms {rms} above {bound}");
+    }
 }
 
 /// GADGET's relative opening criterion on GASOLINE's lambs particles, its
@@ -127,6 +145,11 @@ fn lambs_relative_criterion_beats_theta_at_equal_cost() {
         e1.0 < e07.0 / 3.0 && n1 < 1.1 * n07,
         "{e1:?} {n1} vs {e07:?} {n07}"
     );
+    // Measured here: alpha 0.001 rms 1.792e-4 for 357 interactions, alpha
+    // 0.0005 9.950e-5 for 423 (docs/gravity.md); bounds 1.2 times, the
+    // counts 5 percent above.
+    assert!(e1.0 <= 2.15e-4 && n1 <= 375.0, "alpha 0.001: {e1:?} {n1}");
+    assert!(e2.0 <= 1.2e-4 && n2 <= 445.0, "alpha 0.0005: {e2:?} {n2}");
     assert!(
         e2.0 <= 1.05 * e05.0 && e2.2 < e05.2 && n2 < 0.75 * n05,
         "{e2:?} {n2} vs {e05:?} {n05}"

@@ -52,9 +52,15 @@ fn ewald_reference_matches_gasoline_direct() {
     // k-space terms are exp(-pi^2 9 / 4) = 2e-10 each); measured: acc rms
     // 5e-11, max 4e-10; potential rms 2.4e-10, max 4.7e-9 (relative, the
     // largest where the potential crosses zero) with the same convention.
-    assert!(e.0 < 1e-9 && e.2 < 1e-8, "acc {e:?}");
-    assert!(ep.2 < 1e-7, "pot {ep:?}");
-    assert!(mean_shift.abs() < 1e-9, "mean potential shift {mean_shift}");
+    // Bounds 1.2 times the measurements (1e-9, 1e-8, 1e-7 and 1e-9
+    // before): acc rms 5.44e-11, max 3.91e-10; potential max 4.69e-9;
+    // mean shift 8.9e-13.
+    assert!(e.0 < 6.5e-11 && e.2 < 4.7e-10, "acc {e:?}");
+    assert!(ep.2 < 5.6e-9, "pot {ep:?}");
+    assert!(
+        mean_shift.abs() < 1.1e-12,
+        "mean potential shift {mean_shift}"
+    );
 }
 
 /// GASOLINE's correction: the root's raw moments about its centre of mass
@@ -220,9 +226,10 @@ fn lambs_periodic_theta_07_hexadecapole() {
         // replica cells were opened further (see the walk's docs): 2.31e-3
         // / 0.088, 2.24e-3 / 0.045, 2.27e-3 / 0.055. The correction is good
         // to 1e-8 here; the rest is the walk's error.
-        assert!(rms_a <= 2e-3, "{name}: rms {rms_a}");
-        assert!(max <= 0.11, "{name}: max {max}");
-        // The measured p99 plus ~10 percent, against regressions.
+        // Bounds 1.2 times the largest of the three (the issue's 2e-3 and
+        // 0.11 beside them); p99 is the largest plus 7 percent.
+        assert!(rms_a <= 1.49e-3, "{name}: rms {rms_a} (issue's bound 2e-3)");
+        assert!(max <= 5.1e-2, "{name}: max {max} (issue's bound 0.11)");
         assert!(p99 < 5e-3, "{name}: p99 {p99}");
         // Potentials: measured rms 1.8-1.9e-4, max 6.7-8.9e-4 of the rms
         // potential, mean 5-6e-5 (the zero point and the own-image
@@ -234,18 +241,19 @@ fn lambs_periodic_theta_07_hexadecapole() {
         } else {
             // The same physics whatever the origin: the two calculations
             // differ by about as much as each differs from the truth
-            // (measured rms 8.0e-4 and 1.27e-3, max 0.023 and 0.040),
-            // within the issue's bound of 2e-3.
+            // (measured rms 8.04e-4 and 1.267e-3, max 0.0232 and 0.0402),
+            // within the issue's bound of 2e-3 and 0.11; bounds 1.2 times
+            // the larger.
             let d = summary(&relative_errors(&r.acc, &unshifted_acc));
             eprintln!("  vs unshifted: rms {:.3e} max {:.3e}", d.0, d.2);
-            assert!(d.0 <= 2e-3 && d.2 <= 0.11, "{name}: {d:?}");
+            assert!(d.0 <= 1.52e-3 && d.2 <= 4.8e-2, "{name}: {d:?}");
         }
     }
     // Tighter theta converges.
     let r = periodic_gravity(&l.pos, &l.mass, 1.0, 0.5);
     let (rms_a, _, max) = summary(&relative_errors(&r.acc, &l.acc));
     eprintln!("lambs periodic theta 0.5: acc rms {rms_a:.3e} max {max:.3e}");
-    // Measured 2.6e-4 / 8.3e-3.
+    // Measured 2.632e-4 / 8.33e-3; bounds 1.14 and 1.2 times.
     assert!(rms_a < 3e-4 && max < 1e-2, "theta 0.5: {rms_a} {max}");
 }
 
@@ -325,10 +333,13 @@ fn uniform_lattice_feels_no_force() {
     // (offset, theta, order, relative criterion, bound on |a| / (G m /
     // d^2), on |phi - phi_0| / phi_0)
     for (offset, theta, order, rel_tol, bound, pot_bound) in [
-        (0.5, 0.3, 4, None, 1e-3, 1e-3),
-        (0.13, 0.3, 4, None, 1e-3, 1e-3),
-        (0.5, 0.4, 6, None, 1e-3, 1e-3),
-        (0.5, 0.7, 4, Some(0.01), 1e-3, 1e-3),
+        // (The issue's bound is 1e-3 for both; each bound here is 1.2
+        // times the measurement below, the theta 0.7 guards 1.14-1.2
+        // times.)
+        (0.5, 0.3, 4, None, 4.3e-4, 2.1e-4),
+        (0.13, 0.3, 4, None, 4.3e-4, 2.1e-4),
+        (0.5, 0.4, 6, None, 6.3e-4, 4.4e-4),
+        (0.5, 0.7, 4, Some(0.01), 2.8e-4, 1.9e-4),
         (0.5, 0.7, 4, None, 0.14, 0.065),
         (0.5, 0.7, 6, None, 0.032, 0.016),
     ] {
@@ -347,18 +358,18 @@ fn uniform_lattice_feels_no_force() {
             r.stats.pp as f64 / r.stats.targets as f64,
             r.stats.pc as f64 / r.stats.targets as f64
         );
-        // Measured 3.5e-4 at theta 0.3 (both offsets), 5.2e-4 at theta 0.4
-        // order 6, 2.3e-4 at theta 0.7 with the relative criterion at 0.01
-        // (1.3e-3 at 0.05); 0.123 and 0.027 at theta 0.7, orders 4 and 6
-        // (guards).
+        // Measured 3.531e-4 at theta 0.3 (both offsets), 5.195e-4 at theta
+        // 0.4 order 6, 2.332e-4 at theta 0.7 with the relative criterion at
+        // 0.01 (1.3e-3 at 0.05); 0.1227 and 0.02746 at theta 0.7, orders 4
+        // and 6 (guards).
         assert!(worst < bound, "offset {offset} theta {theta}: {worst}");
         // Every particle has the lattice's Madelung potential,
         // -zeta m (1/d - 1/L), to the tree's accuracy: a small residual of
         // the replica block's gross potential (~2000 times larger), so the
         // relative error is that of the gross potential times 2000:
-        // measured 1.7e-4 at theta 0.3, 3.6e-4 at theta 0.4 order 6, 1.6e-4
-        // at theta 0.7 with the relative criterion, 0.054 and 0.013 at
-        // theta 0.7 orders 4 and 6.
+        // measured 1.74e-4 at theta 0.3, 3.64e-4 at theta 0.4 order 6,
+        // 1.60e-4 at theta 0.7 with the relative criterion, 0.054 and 0.0132
+        // at theta 0.7 orders 4 and 6.
         let want = 2.837_297_479 * m * (1.0 / d - 1.0 / l);
         let dp = r.pot.iter().map(|p| (p - want).abs()).fold(0.0, f64::max) / want;
         eprintln!("  potential: max relative error {dp:.2e}");
@@ -446,11 +457,48 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         // - Theta 0.5 at order 4 meets it too: 1.43-1.51e-3 uniform,
         //   2.0-2.7e-4 clustered, at 1.4-1.7 times the time (the example
         //   order_cost runs the three in alternation).
-        for (theta, order, rel_tol, bound) in [
-            (0.7, 4, None, if clustered { 3e-3 } else { 1e-2 }),
-            (0.7, 6, None, 3e-3),
-            (0.5, 4, None, 3e-3),
-            (0.7, 4, Some(0.01), 3e-3),
+        //
+        // Each bound below is 1.2 times the largest of the three origins'
+        // measurements (rms against ewald_direct; rms of shifted against
+        // unshifted), beside the issue's bound `issue`:
+        // | theta, order, rel_tol | uniform rms, shift | clustered rms, shift |
+        // | 0.7, 4 | 7.303e-3, 8.861e-3 | 1.135e-3, 1.460e-3 |
+        // | 0.7, 6 | 1.509e-3, 1.811e-3 | 1.648e-4, 2.153e-4 |
+        // | 0.5, 4 | 1.511e-3, 1.595e-3 | 2.707e-4, 3.588e-4 |
+        // | 0.7, 4, 0.01 | 1.733e-3, 2.087e-3 | 6.445e-4, 8.692e-4 |
+        // (Uniform at theta 0.7, order 4: the shift bound is 1e-2, 1.13
+        // times, the earlier guard.) With the walk loosened to theta 0.75
+        // at order 6 the uniform box measured 2.341e-3: it fails here.
+        let pick = |u: (f64, f64), c: (f64, f64)| if clustered { c } else { u };
+        for (theta, order, rel_tol, issue, (bound, shift_bound)) in [
+            (
+                0.7,
+                4,
+                None,
+                if clustered { 3e-3 } else { 1e-2 },
+                pick((8.8e-3, 1e-2), (1.37e-3, 1.76e-3)),
+            ),
+            (
+                0.7,
+                6,
+                None,
+                3e-3,
+                pick((1.82e-3, 2.18e-3), (1.98e-4, 2.59e-4)),
+            ),
+            (
+                0.5,
+                4,
+                None,
+                3e-3,
+                pick((1.82e-3, 1.92e-3), (3.25e-4, 4.31e-4)),
+            ),
+            (
+                0.7,
+                4,
+                Some(0.01),
+                3e-3,
+                pick((2.08e-3, 2.51e-3), (7.74e-4, 1.05e-3)),
+            ),
         ] {
             let mut first: Option<Vec<[f64; 3]>> = None;
             // (A shift by whole bins of the frame histogram reproduces the
@@ -470,17 +518,21 @@ fn random_and_clustered_boxes_against_ewald_direct() {
                         let d = summary(&relative_errors(&r.acc, a0));
                         line += &format!("; vs unshifted rms {:.3e} max {:.3e}", d.0, d.2);
                         // The issue: shifted and unshifted forces differ
-                        // by no more than the bound (measured 1.45e-3
-                        // clustered, 8.6-8.9e-3 uniform at theta 0.7).
-                        assert!(d.0 < bound, "shifted vs unshifted: {line}");
+                        // by no more than its bound; here by no more than
+                        // 1.2 times the measurement.
+                        assert!(
+                            d.0 < issue && d.0 < shift_bound,
+                            "shifted vs unshifted: {line}"
+                        );
                     }
                 }
                 eprintln!("{line}");
-                assert!(ra < bound, "{line}");
-                // Potentials: rms within twice the force bound of the rms
-                // potential (measured 2.1e-3 uniform, 1.1e-5 clustered at
-                // theta 0.5), mean offset within half the bound (8.4e-4).
-                assert!(prms < 2.0 * bound && pmean.abs() < 0.5 * bound, "{line}");
+                assert!(ra < issue && ra < bound, "{line}");
+                // Potentials: rms within twice the issue's force bound of
+                // the rms potential (measured 2.3e-3 uniform, 1.0e-5
+                // clustered at theta 0.5), mean offset within half of it
+                // (8.4e-4).
+                assert!(prms < 2.0 * issue && pmean.abs() < 0.5 * issue, "{line}");
             }
         }
     }
@@ -562,8 +614,9 @@ fn correction_accuracy_does_not_depend_on_the_origin() {
         // expansion grid is its worst case. Measured (order 10): rms
         // 4.9e-7, max 1.2e-6 of the correction, 8.8e-7 of |a|; the root
         // expansion 5.6e-4, 1.5e-3, 1.4e-2.
-        assert!(rms(&ours) < 2e-6 && max(&ours) < 5e-6, "ours");
-        assert!(max(&ours_rel) < 3e-6, "ours, relative to |a|");
+        // Bounds 1.2 times the worst origin's (2e-6, 5e-6, 3e-6 before).
+        assert!(rms(&ours) < 5.9e-7 && max(&ours) < 1.4e-6, "ours");
+        assert!(max(&ours_rel) < 1.06e-6, "ours, relative to |a|");
         assert!(rms(&root) > 100.0 * rms(&ours), "the comparison must show");
     }
 }
@@ -614,6 +667,10 @@ fn ranks_agree_on_periodic_forces() {
     // or a missed replica of another rank's cells would be O(1).
     assert!(e3.0 < 1.2 * e1.0, "3 ranks {e3:?} vs 1 rank {e1:?}");
     assert!(d.0 < 1.5 * e1.0, "3 ranks vs 1 rank {d:?}");
+    // And at the measurements (1.057e-3, 9.884e-4; 1.016e-3, max 1.756e-2
+    // between them), 1.2 times; the issue's bound is the tree error, 2e-3.
+    assert!(e1.0 < 1.27e-3 && e3.0 < 1.19e-3, "{e1:?} {e3:?}");
+    assert!(d.0 < 1.22e-3 && d.2 < 2.1e-2, "3 ranks vs 1 rank {d:?}");
 }
 
 /// Bad periodic options and softenings that reach a particle's images are
@@ -726,4 +783,155 @@ fn periodic_forces_do_not_depend_on_the_thread_count() {
     let (a, b) = (run(1), run(2));
     assert_eq!(a.acc, b.acc);
     assert_eq!(a.pot, b.pot);
+}
+
+/// erfc to an absolute error of about 1e-16 (what an Ewald sum needs: its
+/// terms are `erfc(alpha r) / r^2` beside the Newtonian `1 / r^2`): the
+/// series `erf x = 2/sqrt(pi) e^(-x^2) sum 2^n x^(2n+1) / (2n+1)!!` (all
+/// terms positive) below 4, the continued fraction `erfc x = e^(-x^2) /
+/// sqrt(pi) / (x + (1/2) / (x + 1 / (x + (3/2) / ...)))` above.
+fn erfc(x: f64) -> f64 {
+    let two_over_sqrt_pi = 2.0 / std::f64::consts::PI.sqrt();
+    if x < 4.0 {
+        let (mut t, mut s, mut n) = (x, x, 0.0);
+        while t > 1e-17 * s {
+            n += 1.0;
+            t *= 2.0 * x * x / (2.0 * n + 1.0);
+            s += t;
+        }
+        1.0 - two_over_sqrt_pi * (-x * x).exp() * s
+    } else {
+        let mut f = x;
+        for k in (1..=60).rev() {
+            f = x + 0.5 * k as f64 / f;
+        }
+        0.5 * two_over_sqrt_pi * (-x * x).exp() / f
+    }
+}
+
+/// A textbook Ewald sum (as in Hernquist, Bouchet & Suto 1991),
+/// written here apart from `benzine_tree::ewald` with another split:
+/// `alpha = 4 / L`, real space over the 27 nearest images of the minimum
+/// image (the first image left out is 1.5 L away: `erfc(6)` = 2e-17), k
+/// space over `|h| <= 10` (`exp(-pi^2 |h|^2 / 16)` = 2e-27 beyond), the
+/// k = 0 term dropped (the uniform background). Accelerations at `rows`
+/// (G = 1), without a particle's own images (they cancel).
+fn textbook_ewald(rows: &[usize], pos: &[[f64; 3]], mass: &[f64], l: f64) -> Vec<[f64; 3]> {
+    use std::f64::consts::PI;
+    let alpha = 4.0 / l;
+    let volume = l * l * l;
+    let two_alpha_over_sqrt_pi = 2.0 * alpha / PI.sqrt();
+    // Half of the k vectors (+k and -k give the same term) and their
+    // structure factors sum_j m_j (cos k.x_j, sin k.x_j).
+    let mut ks = Vec::new();
+    for hx in -10i32..=10 {
+        for hy in -10i32..=10 {
+            for hz in 0i32..=10 {
+                let h2 = hx * hx + hy * hy + hz * hz;
+                let upper = hz > 0 || (hz == 0 && (hy > 0 || (hy == 0 && hx > 0)));
+                if upper && h2 <= 100 {
+                    ks.push([hx, hy, hz].map(|h| 2.0 * PI * h as f64 / l));
+                }
+            }
+        }
+    }
+    let factors: Vec<([f64; 3], f64, f64, f64)> = ks
+        .par_iter()
+        .map(|k| {
+            let k2 = k[0] * k[0] + k[1] * k[1] + k[2] * k[2];
+            let (mut c, mut s) = (0.0, 0.0);
+            for (x, m) in pos.iter().zip(mass) {
+                let (sin, cos) = (k[0] * x[0] + k[1] * x[1] + k[2] * x[2]).sin_cos();
+                c += m * cos;
+                s += m * sin;
+            }
+            // Twice (for -k), 4 pi / V exp(-k^2 / 4 alpha^2) / k^2.
+            (
+                *k,
+                8.0 * PI / volume * (-k2 / (4.0 * alpha * alpha)).exp() / k2,
+                c,
+                s,
+            )
+        })
+        .collect();
+    rows.par_iter()
+        .map(|&i| {
+            let xi = pos[i];
+            let mut a = [0.0; 3];
+            for (j, (xj, &m)) in pos.iter().zip(mass).enumerate() {
+                // Minimum image, then its 27 neighbours.
+                let d0 = [0, 1, 2].map(|k| {
+                    let d = xi[k] - xj[k];
+                    d - l * (d / l).round()
+                });
+                for nx in -1..=1 {
+                    for ny in -1..=1 {
+                        for nz in -1..=1 {
+                            if j == i && (nx, ny, nz) == (0, 0, 0) {
+                                continue;
+                            }
+                            let d = [
+                                d0[0] + nx as f64 * l,
+                                d0[1] + ny as f64 * l,
+                                d0[2] + nz as f64 * l,
+                            ];
+                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                            let r = r2.sqrt();
+                            let f = m
+                                * (erfc(alpha * r)
+                                    + two_alpha_over_sqrt_pi * r * (-alpha * alpha * r2).exp())
+                                / (r2 * r);
+                            for k in 0..3 {
+                                a[k] -= f * d[k];
+                            }
+                        }
+                    }
+                }
+            }
+            for (k, w, c, s) in &factors {
+                // sum_j m_j sin(k.(x_i - x_j)) = sin(k.x_i) C - cos(k.x_i) S
+                let (sin, cos) = (k[0] * xi[0] + k[1] * xi[1] + k[2] * xi[2]).sin_cos();
+                let t = w * (sin * c - cos * s);
+                for q in 0..3 {
+                    a[q] -= t * k[q];
+                }
+            }
+            a
+        })
+        .collect()
+}
+
+/// The periodic references checked apart from benzine's Ewald code: the
+/// clustered test box (a heavy clump straddling the corner) against a
+/// textbook Ewald sum with another split, on 200 rows; then
+/// `ewald_direct` and the tree at theta 0.7 and order 6 against it.
+#[test]
+fn clustered_box_against_a_textbook_ewald_sum() {
+    let l = 3.0;
+    let (pos, mass) = test_box(10_000, l, true);
+    let rows: Vec<usize> = (0..pos.len()).step_by(50).collect();
+    let want = textbook_ewald(&rows, &pos, &mass, l);
+    let (ours, _) = ewald_direct_rows(&rows, &pos, &mass, l);
+    let e_ref = summary(&relative_errors(&ours, &want));
+    let tree = periodic_gravity_order(&pos, &mass, l, 0.7, 6, None);
+    let at: Vec<[f64; 3]> = rows.iter().map(|&i| tree.acc[i]).collect();
+    let e_tree = summary(&relative_errors(&at, &want));
+    eprintln!(
+        "textbook Ewald, clustered box, {} rows: ewald_direct rms {:.2e} max {:.2e}; tree \
+         theta 0.7 order 6 rms {:.3e} max {:.3e}",
+        rows.len(),
+        e_ref.0,
+        e_ref.2,
+        e_tree.0,
+        e_tree.2
+    );
+    // The two sums differ by round-off (each is converged far beyond):
+    // measured rms 7.85e-14, max 7.09e-13; bounds at 1e-12 and 1e-11,
+    // round-off on any machine, far below any physics.
+    assert!(e_ref.0 < 1e-12 && e_ref.2 < 1e-11, "ewald_direct {e_ref:?}");
+    // The tree on these rows (on all of them against ewald_direct:
+    // 1.566e-4, random_and_clustered_boxes_against_ewald_direct): measured
+    // rms 1.783e-4, max 1.530e-3; bounds 1.2 times (the issue's: 3e-3).
+    // With the walk loosened to theta 0.75 at order 6: 2.590e-4, failing.
+    assert!(e_tree.0 < 2.14e-4 && e_tree.2 < 1.84e-3, "tree {e_tree:?}");
 }

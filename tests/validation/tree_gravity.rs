@@ -34,10 +34,13 @@ fn softened_plummer_halo_against_direct_summation() {
         (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64,
         r.tree_bytes_per_particle
     );
-    // The issue's bounds.
-    assert!(rms <= 2e-3, "rms {rms}");
-    assert!(p99 <= 1e-2, "p99 {p99}");
-    assert!(pot_err <= 1e-3, "potential {pot_err}");
+    // The issue's bounds are rms 2e-3, p99 1e-2, potential 1e-3. Measured
+    // (docs/gravity.md): rms 2.636e-4, p99 9.631e-4, max 2.93e-3,
+    // potential 4.072e-5; the bounds sit 1.2 times above, so a regression
+    // of the walk fails long before the issue's bounds would.
+    assert!(rms <= 3.2e-4, "rms {rms}");
+    assert!(p99 <= 1.16e-3, "p99 {p99}");
+    assert!(pot_err <= 4.9e-5, "potential {pot_err}");
 
     // Momentum: sum m a over all particles against the typical m |a| scale.
     let mut f = [0.0f64; 3];
@@ -53,8 +56,9 @@ fn softened_plummer_halo_against_direct_summation() {
     eprintln!("net force / sum m|a| = {net:.3e}");
     // Multipole forces are not pairwise antisymmetric, so the net force is
     // the size of the force error averaged over the system, well below the
-    // RMS error: measured 3.9e-6 (theta 0.7, order 4).
-    assert!(net < 1e-4, "net force {net}");
+    // RMS error: measured 3.931e-6 (theta 0.7, order 4); 1.2 times (1e-4
+    // before).
+    assert!(net < 4.7e-6, "net force {net}");
 }
 
 #[test]
@@ -124,11 +128,12 @@ fn ranks_agree_at_order_6() {
             let at: Vec<[f64; 3]> = rows.iter().map(|&i| f[i].1).collect();
             let (rms, p99, _) = summary(&relative_errors(&at, &acc_d));
             eprintln!("order {order}, {ranks} ranks: rms vs direct {rms:.3e}, p99 {p99:.3e}");
-            // Measured: order 4 3.1e-4 on 1 and 3 ranks, order 6 5.5e-5 and
-            // 4.8e-5. The bound, twice order 6's, is well below order 4's.
-            if order == 6 {
-                assert!(rms < 1.1e-4, "order 6 on {ranks} ranks: rms {rms}");
-            }
+            // Measured: order 4 3.073e-4 / 3.077e-4 on 1 / 3 ranks, order 6
+            // 5.499e-5 / 4.832e-5; bounds 1.2 times the larger (2e-4 was
+            // twice order 6's, still well below order 4's). With the walk
+            // loosened to theta 0.75 at order 6: 8.955e-5 on one rank.
+            let bound = if order == 6 { 6.6e-5 } else { 3.7e-4 };
+            assert!(rms < bound, "order {order} on {ranks} ranks: rms {rms}");
         }
     }
 }
@@ -159,12 +164,17 @@ fn ranks_agree_within_the_tree_error() {
         eprintln!(
             "{ranks} ranks: rms vs direct {rms:.3e}, p99 {p99:.3e}; rms vs 1 rank {rms_diff:.3e}"
         );
+        // The issue's bounds: rms 2e-3, p99 1e-2, and the difference
+        // within the tree error (2e-3). Measured on 2 / 3 / 4 ranks: rms
+        // 2.772e-4 / 2.846e-4 / 2.729e-4, p99 9.521e-4 / 1.028e-3 /
+        // 9.137e-4, against one rank 2.089e-4 / 4.055e-4 / 3.705e-4;
+        // bounds 1.2 times the largest.
         assert!(
-            rms <= 2e-3 && p99 <= 1e-2,
+            rms <= 3.4e-4 && p99 <= 1.24e-3,
             "{ranks} ranks: rms {rms}, p99 {p99}"
         );
         assert!(
-            rms_diff <= 2e-3,
+            rms_diff <= 4.9e-4,
             "{ranks} ranks differ from one by {rms_diff}"
         );
     }
@@ -178,4 +188,93 @@ fn same_domains_give_the_same_forces_bitwise_on_any_rank_count_repeat() {
     let a = forces_on_ranks(&all, 3);
     let b = forces_on_ranks(&all, 3);
     assert_eq!(a, b);
+}
+
+/// GASOLINE's cubic-spline softened force factor, written here from the
+/// M4 density and not from `benzine_tree::softening`: with `u = r / h`
+/// and `h` half the kernel's support, the enclosed mass of a unit point
+/// mass is `4 int_0^u w(s) s^2 ds` with `w = 1 - 3/2 s^2 + 3/4 s^3` below
+/// 1 and `(2 - s)^3 / 4` to 2 (Hernquist & Katz 1989, eq. 2.19-2.22), and
+/// the force is `M(<r) / r^2`. Returns `M(<r) / r^3`.
+fn spline_force_over_r(r: f64, h: f64) -> f64 {
+    if r >= 2.0 * h {
+        return 1.0 / (r * r * r);
+    }
+    let u = r / h;
+    // Antiderivatives of 4 w(s) s^2 on the two pieces.
+    let inner = |s: f64| 4.0 * (s.powi(3) / 3.0 - 0.3 * s.powi(5) + 0.125 * s.powi(6));
+    let outer = |s: f64| {
+        let (s3, s4, s5, s6) = (s.powi(3), s.powi(4), s.powi(5), s.powi(6));
+        // of 4 (2 - s)^3 s^2 / 4 = 8 s^2 - 12 s^3 + 6 s^4 - s^5
+        8.0 * s3 / 3.0 - 3.0 * s4 + 1.2 * s5 - s6 / 6.0
+    };
+    let enclosed = if u < 1.0 {
+        inner(u)
+    } else {
+        inner(1.0) + outer(u) - outer(1.0)
+    };
+    if r == 0.0 {
+        // The centre, without 0 / 0: M(<r) -> 4 u^3 / 3.
+        return 4.0 / 3.0 / (h * h * h);
+    }
+    enclosed / (r * r * r)
+}
+
+/// The tree and `direct_gravity` (which shares the tree's pair kernel)
+/// against a softened direct sum written apart in plain loops, on 400
+/// particles with softenings from 0.05 to 0.25 (pairs use the mean
+/// softening, GASOLINE's rule, the kernel's support being their sum): a
+/// shared kernel bug would pass the tree-against-direct tests and fail
+/// here.
+#[test]
+fn tree_against_an_independent_softened_direct_sum() {
+    let mut p = plummer(400, 1.0, 1.0, 0.03, 23);
+    for (i, e) in p.eps.iter_mut().enumerate() {
+        *e = 0.05 + 0.2 * ((i * 37) % 101) as f64 / 100.0;
+    }
+    let n = p.len();
+    let mut want = vec![[0.0f64; 3]; n];
+    let mut softened_pairs = 0usize;
+    for i in 0..n {
+        for j in 0..n {
+            if i == j {
+                continue;
+            }
+            let d = [0, 1, 2].map(|k| p.pos[i][k] - p.pos[j][k]);
+            let r = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let h = 0.5 * (p.eps[i] + p.eps[j]);
+            if r < 2.0 * h {
+                softened_pairs += 1;
+            }
+            let f = p.mass[j] * spline_force_over_r(r, h);
+            for k in 0..3 {
+                want[i][k] -= f * d[k];
+            }
+        }
+    }
+    let (direct, _) = benzine_tree::direct::direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
+    let (d_rms, _, d_max) = summary(&relative_errors(&direct, &want));
+    let tree = gravity(&p.pos, &p.mass, &p.eps, &GravityOptions::default()).unwrap();
+    let (t_rms, t_p99, t_max) = summary(&relative_errors(&tree.acc, &want));
+    eprintln!(
+        "independent softened sum, {softened_pairs} of {} pairs softened: direct_gravity rms \
+         {d_rms:.2e} max {d_max:.2e}; tree (theta 0.7, order 4) rms {t_rms:.3e} p99 {t_p99:.3e} \
+         max {t_max:.3e}",
+        n * (n - 1)
+    );
+    // Measured: 988 ordered pairs inside the kernel.
+    assert!(softened_pairs > 800, "too few softened pairs");
+    // Round-off only (the polynomials are evaluated differently): measured
+    // rms 3.8e-16, max 2.1e-15; bounds at round-off on any machine.
+    assert!(
+        d_rms < 1e-14 && d_max < 1e-13,
+        "direct_gravity {d_rms} {d_max}"
+    );
+    // The tree's own error on this small, softened halo: measured rms
+    // 3.357e-4, p99 1.467e-3, max 1.886e-3; bounds 1.2 times (the issue's
+    // bound for Plummer halos is rms 2e-3, p99 1e-2).
+    assert!(
+        t_rms < 4.0e-4 && t_p99 < 1.76e-3 && t_max < 2.26e-3,
+        "tree {t_rms} {t_p99} {t_max}"
+    );
 }
