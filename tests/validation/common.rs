@@ -2,19 +2,12 @@
 
 use std::path::PathBuf;
 
-/// The reference data folder `../shared/reference` beside the repo root.
+/// The reference file `rel` of `../shared/reference` beside the repo
+/// root, or `None` when the data is absent outside CI (the skip is
+/// recorded; under CI a missing file fails the test): see
+/// [`benzine_testdata`].
 pub fn reference(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/reference")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        // CI and every developer machine have ../shared; a checkout without
-        // it cannot run GASOLINE's tests, and says so loudly.
-        eprintln!("SKIPPED: reference data {} not found", p.display());
-        None
-    }
+    benzine_testdata::reference(rel)
 }
 
 /// Relative acceleration errors |a - b| / |b| per particle.

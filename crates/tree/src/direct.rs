@@ -283,19 +283,17 @@ mod tests {
     /// subsample, eps = 0, G = 1, on every 100th particle.
     #[test]
     fn matches_gasoline_reference_direct_forces() {
-        let base = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/reference/gasoline-tests/forces"
-        );
-        let read = |p: &str| std::fs::read(format!("{base}/{p}"));
-        let (Ok(snap), Ok(acc_txt), Ok(pot_txt)) = (
-            read("lambs.00200_subsamp_30K"),
-            read("np/direct.acc"),
-            read("np/direct.pot"),
+        // The skip (outside CI, without the data) is recorded; see
+        // benzine_testdata.
+        let (Some(snap), Some(acc_txt), Some(pot_txt)) = (
+            benzine_testdata::reference("gasoline-tests/forces/lambs.00200_subsamp_30K"),
+            benzine_testdata::reference("gasoline-tests/forces/np/direct.acc"),
+            benzine_testdata::reference("gasoline-tests/forces/np/direct.pot"),
         ) else {
-            eprintln!("GASOLINE reference files not found under {base}: skipped");
             return;
         };
+        let read = |p| std::fs::read(p).unwrap();
+        let (snap, acc_txt, pot_txt) = (read(snap), read(acc_txt), read(pot_txt));
         let (pos, mass) = read_tipsy_dark(&snap);
         let n = pos.len();
         let (na, acc_ref) = read_ascii_array(std::str::from_utf8(&acc_txt).unwrap());

@@ -3,17 +3,11 @@
 use std::path::PathBuf;
 
 /// A file of the reference data in `../shared/reference` beside the repo
-/// root, or `None` (with a loud message) when the data is absent.
+/// root, or `None` when the data is absent outside CI (the skip is
+/// recorded; under CI a missing file fails the test): see
+/// [`benzine_testdata`].
 pub fn reference(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/reference")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("SKIPPED: reference data {} not found", p.display());
-        None
-    }
+    benzine_testdata::reference(rel)
 }
 
 /// A fresh, empty scratch folder for test `name` of binary `binary`.

@@ -769,14 +769,10 @@ fn duplicate_gasoline_key_warns_and_the_last_wins() {
     );
 }
 
+/// The reference folder, or `None` (the skip recorded) when it is absent
+/// outside CI; see [`benzine_testdata`].
 fn reference_dir() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        eprintln!("skipped: {} is absent", d.display());
-        None
-    }
+    benzine_testdata::reference("")
 }
 
 fn read_reference(dir: &Path, rel: &str) -> (Params, Vec<String>) {
