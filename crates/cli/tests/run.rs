@@ -117,22 +117,23 @@ fn bad_parameters_and_inputs_are_errors_naming_the_key_or_offset() {
         "{err}"
     );
 
-    if let Some(tipsy) = reference("gasoline-tests/forces/lambs.00200_subsamp_30K") {
-        let bytes = std::fs::read(tipsy).unwrap();
-        std::fs::write(dir.join("cut.std"), &bytes[..1000]).unwrap();
-        std::fs::write(
-            dir.join("cut.toml"),
-            "[run]\ninput = \"cut.std\"\nn_steps = 1\ndt = 0.01\n",
-        )
-        .unwrap();
-        let o = benzine(&dir, &["run", "cut.toml"]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert!(
-            !o.status.success() && err.contains("cut.std") && err.contains("byte"),
-            "{err}"
-        );
-        assert!(!err.contains("panicked"), "{err}");
-    }
+    // A cut file of the binary's own making (no reference data needed).
+    let o = benzine(&dir, &["ic", "plummer", "--n", "1000", "-o", "whole.std"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let bytes = std::fs::read(dir.join("whole.std")).unwrap();
+    std::fs::write(dir.join("cut.std"), &bytes[..1000]).unwrap();
+    std::fs::write(
+        dir.join("cut.toml"),
+        "[run]\ninput = \"cut.std\"\nn_steps = 1\ndt = 0.01\n",
+    )
+    .unwrap();
+    let o = benzine(&dir, &["run", "cut.toml"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("cut.std") && err.contains("byte"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 

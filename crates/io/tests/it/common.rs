@@ -1,28 +1,44 @@
 //! Helpers shared by the integration tests.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// The reference data directory, relative to this crate.
-pub fn reference_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference")
+/// The reference file `rel`, or `None` when the reference data is absent
+/// outside CI (the skip is recorded; under CI, or with the folder present
+/// but the file not, the test fails): see [`benzine_testdata`].
+pub fn reference(rel: &str) -> Option<PathBuf> {
+    benzine_testdata::reference(rel)
 }
 
-/// The reference file `rel`, or `None` (with a note on stderr) when the
-/// reference directory is absent. A missing file inside a present
-/// directory is a failure, not a skip.
-pub fn reference(rel: &str) -> Option<PathBuf> {
-    let dir = reference_dir();
-    if !dir.is_dir() {
-        eprintln!(
-            "SKIPPED: reference data directory {} is absent; cannot test {rel}",
-            dir.display()
-        );
-        return None;
+/// The bytes of a valid standard (big-endian) Tipsy file of `n_gas` gas
+/// particles then `n_dark` dark ones, seeded: the base that the tests of
+/// bad input break, made here so that they need no reference data.
+pub fn synthetic_tipsy(n_gas: usize, n_dark: usize) -> Vec<u8> {
+    use benzine_io::tipsy::{TipsyWriteOptions, write_tipsy};
+    use benzine_particles::{Kind, Particles};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(20260716);
+    let mut p = Particles::new();
+    for i in 0..n_gas + n_dark {
+        let kind = if i < n_gas { Kind::Gas } else { Kind::Dark };
+        let x = [0; 3].map(|_| rng.random::<f64>() - 0.5);
+        let v = [0; 3].map(|_| 0.1 * (rng.random::<f64>() - 0.5));
+        p.push(kind, i as u64, x, v, 1.0 / (n_gas + n_dark) as f64, 0.01);
     }
-    let f = dir.join(rel);
-    assert!(f.is_file(), "reference file {} is missing", f.display());
-    Some(f)
+    if let Some(g) = p.gas.as_mut() {
+        for i in 0..n_gas {
+            g.u[i] = 1.0 + rng.random::<f64>();
+            g.rho[i] = 1.0 + rng.random::<f64>();
+            g.h[i] = 0.05;
+            g.metals[i] = 0.02;
+        }
+    }
+    let dir = Scratch::new("synthetic");
+    let f = dir.path("synthetic.std");
+    write_tipsy(&f, 0.5, &p, &TipsyWriteOptions::default()).unwrap();
+    let b = std::fs::read(&f).unwrap();
+    assert_eq!(b.len(), 32 + 48 * n_gas + 36 * n_dark);
+    b
 }
 
 static SCRATCH: AtomicU64 = AtomicU64::new(0);

@@ -1,4 +1,5 @@
-//! Tipsy binary: the reference snapshots, round trips, malformed files.
+//! Tipsy binary: the reference snapshots, round trips, malformed files
+//! (made here from a synthetic file, so they need no reference data).
 
 use benzine_io::IoError;
 use benzine_io::tipsy::{
@@ -9,7 +10,7 @@ use benzine_particles::{Kind, Particles};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64;
 
-use crate::common::{Scratch, be_f32, be_i32, reference};
+use crate::common::{Scratch, be_f32, be_i32, reference, synthetic_tipsy};
 
 const LAMBS: &str = "gasoline-tests/forces/lambs.00200_subsamp_30K";
 const SOD: &str = "flatiron-tests/sod_shocktube/shocktube.std";
@@ -411,8 +412,8 @@ fn copy_with(dir: &Scratch, name: &str, bytes: &[u8]) -> std::path::PathBuf {
 
 #[test]
 fn truncated_files_name_the_file_and_offset() {
-    let Some(f) = reference(GLASS) else { return };
-    let orig = std::fs::read(&f).unwrap();
+    // 4096 gas particles (as glass16 holds).
+    let orig = synthetic_tipsy(4096, 0);
     let dir = Scratch::new("truncated");
     let len = orig.len();
     let cuts = [
@@ -431,11 +432,11 @@ fn truncated_files_name_the_file_and_offset() {
         len - 1,
     ];
     for cut in cuts {
-        let g = copy_with(&dir, "glass-cut.std", &orig[..cut]);
+        let g = copy_with(&dir, "gas-cut.std", &orig[..cut]);
         let err = read_tipsy(&g, &TipsyReadOptions::default()).unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, IoError::Truncated { .. }), "cut {cut}: {msg}");
-        assert!(msg.contains("glass-cut.std"), "{msg}");
+        assert!(msg.contains("gas-cut.std"), "{msg}");
         assert!(msg.contains(&format!("byte offset {cut}")), "{msg}");
         assert!(read_tipsy_header(&g).is_err());
         if cut == 32 + 48 * 100 + 17 {
@@ -456,8 +457,8 @@ fn truncated_files_name_the_file_and_offset() {
 
 #[test]
 fn headers_that_lie_are_refused() {
-    let Some(f) = reference(LAMBS) else { return };
-    let orig = std::fs::read(&f).unwrap();
+    // 30,000 dark matter particles (as the lambs file holds).
+    let orig = synthetic_tipsy(0, 30_000);
     let dir = Scratch::new("headers");
     let set = |b: &mut Vec<u8>, offset: usize, x: i32| {
         b[offset..offset + 4].copy_from_slice(&x.to_be_bytes());
@@ -534,12 +535,9 @@ fn headers_that_lie_are_refused() {
 
 #[test]
 fn bad_values_name_particle_field_and_offset() {
-    let (Some(glass), Some(lambs)) = (reference(GLASS), reference(LAMBS)) else {
-        return;
-    };
     let dir = Scratch::new("values");
-    let gas = std::fs::read(&glass).unwrap();
-    let dark = std::fs::read(&lambs).unwrap();
+    let gas = synthetic_tipsy(4096, 0);
+    let dark = synthetic_tipsy(0, 30_000);
     // (kind, particle, byte in record, value, field, problem)
     let cases = [
         (Kind::Gas, 1234, 8, f32::NAN, "position y", "not finite"),
