@@ -123,8 +123,13 @@ if [ -f "$ref/lambs.00200_subsamp_30K" ]; then
   cases_forces+=("periodic6|--periodic 1 --order 6")
   # The relative criterion: a first pass at theta, then the criterion.
   cases_forces+=("relative|--theta 1.0 --rel-tol 0.001")
+elif [ -n "${CI:-}" ] || [ "${BENZINE_REQUIRE_REFERENCE:-}" = 1 ]; then
+  fail "reference data $ref/lambs.00200_subsamp_30K not found (required under \$CI)"
 else
-  echo "mpi-tests: reference data $ref not found: GASOLINE force parity skipped"
+  # Counted as skipped, in scripts/test.sh's summary too.
+  echo "mpi-tests: SKIPPED: reference data $ref not found: the 4 lambs force-parity cases"
+  [ -z "${BENZINE_SKIP_LOG:-}" ] \
+    || echo "mpi-tests lambs-force-parity (4 cases x np 1..$max_np): reference data $ref/lambs.00200_subsamp_30K not found" >>"$BENZINE_SKIP_LOG"
 fi
 "$bin" ic plummer --n 20000 --eps 0.01 --seed 3 -o "$work/plummer.std"
 cat >"$work/plummer.toml" <<TOML

@@ -4,8 +4,11 @@
 # missing: Python packages into a venv it makes (.venv), and — when run as
 # root — Debian packages.
 #
-#   scripts/test.sh            fmt, clippy, Rust tests, docs, Python tests
+#   scripts/test.sh            fmt, clippy, Rust tests, docs, MPI, Python tests
 #   SKIP_PYTHON=1 scripts/test.sh   the Rust part only
+#
+# With $CI set, tests whose reference data (../shared/reference) is
+# missing fail; without it they are skipped and listed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -29,6 +32,17 @@ if ((${#need_apt[@]})); then
     echo "missing system packages: run  sudo apt-get install ${need_apt[*]}" >&2
     exit 1
   fi
+fi
+
+# Tests that need the peer reference data (../shared/reference beside the
+# repo) skip without it and record each skip in $BENZINE_SKIP_LOG, listed in
+# the summary at the end; under CI a missing file fails them instead
+# (crates/testdata; scripts/mpi-tests.sh reads the same variables).
+skip_log=$(mktemp)
+trap 'rm -f "$skip_log"' EXIT
+export BENZINE_SKIP_LOG="$skip_log"
+if [ -n "${CI:-}" ]; then
+  export BENZINE_REQUIRE_REFERENCE=1
 fi
 
 step "cargo fmt --check"
@@ -65,4 +79,12 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   (cd python && "$root/.venv/bin/python" -m pytest -q tests)
 fi
 
-step "all checks passed"
+if [ -s "$skip_log" ]; then
+  # One line per missing file; a test may miss several.
+  n=$(sed 's/: .*//' "$skip_log" | sort -u | wc -l)
+  step "$n tests skipped for missing reference data (under CI they fail):"
+  awk -F': ' '!seen[$1]++ { print "  " $0 }' "$skip_log"
+  step "all checks passed ($n tests skipped for missing reference data)"
+else
+  step "all checks passed"
+fi

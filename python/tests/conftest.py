@@ -26,6 +26,39 @@ REFERENCE = Path(
     os.environ.get("BENZINE_REFERENCE_DIR") or REPO.parent / "shared/reference"
 )
 
+
+def _reference_required() -> bool:
+    """Whether missing reference data fails a test, as for the Rust tests
+    (crates/testdata): ``$CI`` set, or ``BENZINE_REQUIRE_REFERENCE=1``."""
+    required = os.environ.get("BENZINE_REQUIRE_REFERENCE", "").strip() == "1"
+    return bool(os.environ.get("CI")) or required
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A skip for missing reference data (its reason names the reference
+    folder) fails under CI, and is otherwise appended to
+    ``$BENZINE_SKIP_LOG`` for scripts/test.sh's summary."""
+    outcome = yield
+    rep = outcome.get_result()
+    if not rep.skipped or not isinstance(rep.longrepr, tuple):
+        return
+    reason = str(rep.longrepr[2]).removeprefix("Skipped: ")
+    if str(REFERENCE) not in reason:
+        return
+    if _reference_required():
+        rep.outcome = "failed"
+        rep.longrepr = (
+            f"{reason}: reference data is required "
+            "($CI or BENZINE_REQUIRE_REFERENCE=1)"
+        )
+        return
+    log = os.environ.get("BENZINE_SKIP_LOG")
+    if log:
+        with open(log, "a", encoding="utf-8") as f:
+            f.write(f"pytest {item.nodeid}: {reason}\n")
+
+
 #: GASOLINE's reference force-test snapshot (30,000 dark-matter particles,
 #: standard big-endian Tipsy).
 LAMBS = REFERENCE / "gasoline-tests/forces/lambs.00200_subsamp_30K"
