@@ -59,7 +59,7 @@ for np in $(seq 1 "$max_np"); do
     rm -f "$log"
     fail "np $np: the suite did not finish within ${limit} s (a hang?)"
   fi
-  if [ "$rc" != 0 ] || ! grep -Eq '^mdl suite \(MPI\): [0-9]+ passed, 0 failed$' "$log"; then
+  if [ "$rc" != 0 ] || ! grep -Eq '^mdl suite \(MPI\): [1-9][0-9]* passed, 0 failed$' "$log"; then
     rm -f "$log"
     fail "np $np: the suite failed (exit code $rc)"
   fi
