@@ -4,7 +4,8 @@
 # missing: Python packages into a venv it makes (.venv), and — when run as
 # root — Debian packages.
 #
-#   scripts/test.sh            fmt, clippy, Rust tests, docs, MPI, Python tests
+#   scripts/test.sh            fmt, clippy, Rust tests, docs, MPI, the
+#                              portable build's bits, Python tests
 #   SKIP_PYTHON=1 scripts/test.sh   the Rust part only
 #
 # With $CI set, tests whose reference data (../shared/reference) is
@@ -59,6 +60,9 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 
 step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
 bash scripts/mpi-tests.sh
+
+step "the same bits for any vector width: native and portable builds"
+bash scripts/vector-width.sh
 
 if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   step "Python package: build into .venv and run pytest"
