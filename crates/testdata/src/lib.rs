@@ -2,13 +2,13 @@
 //! Flatiron tests' files, `../shared/reference` beside the repository
 //! root), and what a test does when a file is absent.
 //!
-//! A test asks for a file with [`reference`]. When it is there, the test
+//! A test asks for a file with [`reference()`]. When it is there, the test
 //! gets its path. When the reference folder is there but the file is not,
 //! the test fails: the data set is incomplete or the test names a wrong
 //! path, and either would otherwise skip for ever. When the whole folder
 //! is absent:
 //!
-//! - if the reference data is required ([`required`]: `$CI` is set, or
+//! - if the reference data is required ([`required()`]: `$CI` is set, or
 //!   `BENZINE_REQUIRE_REFERENCE=1`), the test fails, naming the missing
 //!   path: CI always has the data, so a missing file there is a broken
 //!   checkout, not a reason to pass;
@@ -58,13 +58,13 @@ pub fn required() -> bool {
     ci || std::env::var(REQUIRE_VAR).is_ok_and(|s| s.trim() == "1")
 }
 
-/// The reference file or folder `rel` (relative to [`reference_dir`];
+/// The reference file or folder `rel` (relative to [`reference_dir()`];
 /// `""` for the folder itself), or `None` after recording the skip when
-/// the reference folder is absent and not [`required`].
+/// the reference folder is absent and not [`required()`].
 ///
 /// # Panics
 ///
-/// When the path is absent and either the reference data is [`required`]
+/// When the path is absent and either the reference data is [`required()`]
 /// or the reference folder itself is there: the message names the path.
 #[track_caller]
 pub fn reference(rel: &str) -> Option<PathBuf> {
