@@ -4,8 +4,12 @@
 # missing: Python packages into a venv it makes (.venv), and — when run as
 # root — Debian packages.
 #
-#   scripts/test.sh            fmt, clippy, Rust tests, docs, Python tests
+#   scripts/test.sh            fmt, clippy, Rust tests, docs, MPI, the
+#                              portable build's bits, Python tests
 #   SKIP_PYTHON=1 scripts/test.sh   the Rust part only
+#
+# With $CI set, tests whose reference data (../shared/reference) is
+# missing fail; without it they are skipped and listed at the end.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
@@ -31,6 +35,17 @@ if ((${#need_apt[@]})); then
   fi
 fi
 
+# Tests that need the peer reference data (../shared/reference beside the
+# repo) skip without it and record each skip in $BENZINE_SKIP_LOG, listed in
+# the summary at the end; under CI a missing file fails them instead
+# (crates/testdata; scripts/mpi-tests.sh reads the same variables).
+skip_log=$(mktemp)
+trap 'rm -f "$skip_log"' EXIT
+export BENZINE_SKIP_LOG="$skip_log"
+if [ -n "${CI:-}" ]; then
+  export BENZINE_REQUIRE_REFERENCE=1
+fi
+
 step "cargo fmt --check"
 cargo fmt --all -- --check
 
@@ -45,6 +60,9 @@ RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
 
 step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
 bash scripts/mpi-tests.sh
+
+step "the same bits for any vector width: native and portable builds"
+bash scripts/vector-width.sh
 
 if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   step "Python package: build into .venv and run pytest"
@@ -65,4 +83,12 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   (cd python && "$root/.venv/bin/python" -m pytest -q tests)
 fi
 
-step "all checks passed"
+if [ -s "$skip_log" ]; then
+  # One line per missing file; a test may miss several.
+  n=$(sed 's/: .*//' "$skip_log" | sort -u | wc -l)
+  step "$n tests skipped for missing reference data (under CI they fail):"
+  awk -F': ' '!seen[$1]++ { print "  " $0 }' "$skip_log"
+  step "all checks passed ($n tests skipped for missing reference data)"
+else
+  step "all checks passed"
+fi
