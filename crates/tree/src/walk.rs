@@ -380,12 +380,6 @@ pub(crate) struct Memo<T: Copy> {
 /// log2 of the entries of a [`Memo`].
 const MEMO_BITS: u32 = 12;
 
-impl<T: bytemuck::Pod> Default for Memo<T> {
-    fn default() -> Self {
-        Memo::new(true)
-    }
-}
-
 impl<T: bytemuck::Pod> Memo<T> {
     /// A memo, empty (no storage) when there is nothing remote to read.
     pub(crate) fn new(enabled: bool) -> Self {
@@ -412,7 +406,6 @@ impl<T: bytemuck::Pod> Memo<T> {
 }
 
 /// Scratch space of one worker, reused from bucket to bucket.
-#[derive(Default)]
 struct Workspace {
     /// Nodes to visit, each with the index of its replica offset, its bit
     /// [`NO_GRAV`] set when the pairs found below it do not count for
@@ -440,6 +433,27 @@ struct Workspace {
     pc_high: Vec<HighMoments>,
 }
 
+impl Workspace {
+    /// Empty scratch; the memos get storage only when there is something
+    /// remote to read (`remote`): rayon makes a workspace per split of the
+    /// bucket list, and two zeroed 4096-entry memos each time were 87
+    /// percent of a two-body step (docs/gravity.md, "Per-step overhead").
+    fn new(remote: bool) -> Self {
+        Workspace {
+            stack: Vec::new(),
+            memo_cells: Memo::new(remote),
+            memo_sources: Memo::new(remote),
+            pp: Vec::new(),
+            pp_far: Vec::new(),
+            pp_grav: Vec::new(),
+            pp_far_grav: Vec::new(),
+            pc_com: Vec::new(),
+            pc_mom: Vec::new(),
+            pc_high: Vec::new(),
+        }
+    }
+}
+
 /// Walk every bucket of `src.local` that holds a target (`active[k]` for
 /// tree position k, or all when `None`) and return the interactions of
 /// every tree particle (zero for non-targets), in tree order.
@@ -463,17 +477,20 @@ pub fn walk(
         .collect();
     let per_bucket: Vec<(u32, Vec<Interaction>, WalkStats)> = buckets
         .par_iter()
-        .map_init(Workspace::default, |ws, &b| {
-            // Monomorphised on the relative criterion, so that a walk
-            // without it pays nothing for it (measured: 10 percent of the
-            // 65,536-particle step when it was a run-time test).
-            let (out, st) = if params.rel_tol.is_some() {
-                walk_bucket::<true>(src, params, active, b, ws)
-            } else {
-                walk_bucket::<false>(src, params, active, b, ws)
-            };
-            (b, out, st)
-        })
+        .map_init(
+            || Workspace::new(src.remote_cells.is_some() || src.remote_sources.is_some()),
+            |ws, &b| {
+                // Monomorphised on the relative criterion, so that a walk
+                // without it pays nothing for it (measured: 10 percent of the
+                // 65,536-particle step when it was a run-time test).
+                let (out, st) = if params.rel_tol.is_some() {
+                    walk_bucket::<true>(src, params, active, b, ws)
+                } else {
+                    walk_bucket::<false>(src, params, active, b, ws)
+                };
+                (b, out, st)
+            },
+        )
         .collect();
     let mut result = vec![Interaction::default(); tree.sources.len()];
     let mut stats = WalkStats::default();
