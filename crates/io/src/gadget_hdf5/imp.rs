@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use super::{GadgetIc, GadgetIcOptions, Hdf5Input, Hdf5Snapshot, Hdf5WriteOptions, SnapshotHeader};
 
-use ::hdf5::types::VarLenUnicode;
+use ::hdf5::types::{FixedAscii, VarLenUnicode};
 use ::hdf5::{Dataset, File, Group, H5Type};
 use benzine_particles::{Kind, Particles};
 
@@ -208,7 +208,10 @@ fn write_body(
     ] {
         put_scalar(path, &hdr, "/Header", name, x)?;
     }
-    put_str(path, &hdr, "/Header", "Code", "benzine")?;
+    // A fixed-length ASCII string, as GADGET-4 and SWIFT write `Code`:
+    // h5py reads it as bytes, which yt's GADGET-HDF5 frontend decodes (it
+    // fails on a variable-length string, which h5py returns as str).
+    put_fixed_ascii(path, &hdr, "/Header", "Code", CODE)?;
 
     if let Some(u) = &opts.units {
         let g = file
@@ -220,6 +223,12 @@ fn write_body(
             ("Unit time in cgs (U_t)", u.time_s),
             ("Unit current in cgs (U_I)", 1.0),
             ("Unit temperature in cgs (U_T)", 1.0),
+            // The same system under GADGET's names (AREPO, EAGLE and
+            // pynbody's GADGET-HDF5 reader take them from /Units).
+            ("UnitMass_in_g", u.mass_g),
+            ("UnitLength_in_cm", u.length_cm),
+            ("UnitTime_in_s", u.time_s),
+            ("UnitVelocity_in_cm_per_s", u.velocity_cm_s()),
         ] {
             put_scalar(path, &g, "/Units", name, x)?;
         }
@@ -449,6 +458,13 @@ fn write_dataset<T: H5Type>(
             "Conversion factor to physical CGS (including cosmological corrections)",
             factor * a.powi(d.a),
         )?;
+        // EAGLE's names for the same description (pynbody's GADGET-HDF5
+        // reader takes each array's units from them): the factor without
+        // a, the exponents of a and h, and the units in EAGLE's symbols.
+        put("CGSConversionFactor", factor)?;
+        put("aexp-scale-exponent", f64::from(d.a))?;
+        put("h-scale-exponent", 0.0)?;
+        put_str(path, &ds, &object, "VarDescription", &eagle_description(d))?;
     }
     put_str(
         path,
@@ -483,6 +499,45 @@ fn cgs_expression(d: Dims) -> String {
     } else {
         format!("{} [ {} ] ", sym.join(" "), cgs.join(" "))
     }
+}
+
+/// EAGLE's text form of a unit, as pynbody parses it: `U_M`, `U_L`,
+/// `U_T` (time, in EAGLE's symbols) with exponents, then the cgs units in
+/// brackets, e.g. `U_M^1 U_L^-3 [g cm^-3]`; `[K]` for temperature;
+/// dimensionless: `[ - ]`. (pynbody reads an exponent up to the last
+/// character but one, so the bracket must follow it.)
+fn eagle_description(d: Dims) -> String {
+    let mut sym = Vec::new();
+    let mut cgs = Vec::new();
+    for (e, u, c) in [(d.m, "U_M", "g"), (d.l, "U_L", "cm"), (d.t, "U_T", "s")] {
+        if e != 0 {
+            sym.push(format!("{u}^{e}"));
+            cgs.push(format!("{c}^{e}"));
+        }
+    }
+    if d.temp != 0 {
+        return "[K]".to_string();
+    }
+    if sym.is_empty() {
+        "[ - ]".to_string()
+    } else {
+        format!("{} [{}]", sym.join(" "), cgs.join(" "))
+    }
+}
+
+/// The `/Header` attribute `Code` of benzine's snapshots.
+const CODE: &str = "benzine";
+
+fn put_fixed_ascii(
+    path: &Path,
+    loc: &::hdf5::Location,
+    object: &str,
+    name: &str,
+    s: &str,
+) -> Result<(), IoError> {
+    let v = FixedAscii::<16>::from_ascii(s.as_bytes())
+        .map_err(|e| IoError::cannot_write(path, format!("{object} attribute {name}: {e}")))?;
+    put_scalar(path, loc, object, name, v)
 }
 
 fn put_scalar<T: H5Type>(
@@ -841,10 +896,16 @@ pub(super) fn read_hdf5_snapshot(path: impl AsRef<Path>) -> Result<Hdf5Snapshot,
     })
 }
 
+/// Whether `/Header` says `Code = "benzine"`: a fixed-length string (as
+/// benzine writes it now) or a variable-length one (as it did before).
 fn is_benzine(hdr: &Group) -> bool {
-    hdr.attr("Code")
-        .and_then(|a| a.read_scalar::<VarLenUnicode>())
-        .is_ok_and(|s| s.as_str() == "benzine")
+    let Ok(a) = hdr.attr("Code") else {
+        return false;
+    };
+    a.read_scalar::<FixedAscii<16>>()
+        .map(|s| s.as_str() == CODE)
+        .or_else(|_| a.read_scalar::<VarLenUnicode>().map(|s| s.as_str() == CODE))
+        .unwrap_or(false)
 }
 
 /// The files of a set: `path` alone, or for `NAME.K.EXT` with `n` files,

@@ -257,6 +257,61 @@ fn layout_compression_and_units() {
     }
 }
 
+/// `Code` is a fixed-length ASCII string (what yt's GADGET-HDF5 test can
+/// decode: h5py gives it bytes); a file from before, with a
+/// variable-length `Code`, still reads as benzine's; any other `Code` is
+/// not benzine's. The GADGET names in `/Units` equal the SWIFT ones.
+#[test]
+fn code_attribute_fixed_length_and_the_old_form_reads() {
+    let dir = Scratch::new("h5-code");
+    let (p, s) = mixed_store(3, 4, 2);
+    let f = dir.path("c.hdf5");
+    let units = Units::gasoline(1e10, 1.0);
+    let opts = Hdf5WriteOptions {
+        units: Some(units),
+        stars: Some(&s),
+        ..Default::default()
+    };
+    write_hdf5_snapshot(&f, &header(1.0, false), &p, &opts).unwrap();
+    {
+        let file = h5::File::open(&f).unwrap();
+        let code = file.group("Header").unwrap().attr("Code").unwrap();
+        let td = code.dtype().unwrap().to_descriptor().unwrap();
+        assert!(
+            matches!(td, h5::types::TypeDescriptor::FixedAscii(_)),
+            "{td:?}"
+        );
+        let ug = file.group("Units").unwrap();
+        let get = |n: &str| -> f64 { ug.attr(n).unwrap().read_scalar().unwrap() };
+        assert_eq!(get("UnitMass_in_g"), get("Unit mass in cgs (U_M)"));
+        assert_eq!(get("UnitLength_in_cm"), get("Unit length in cgs (U_L)"));
+        assert_eq!(get("UnitTime_in_s"), get("Unit time in cgs (U_t)"));
+        assert_eq!(get("UnitVelocity_in_cm_per_s"), units.velocity_cm_s());
+    }
+    // (The store is interleaved, the file grouped by kind: other tests
+    // compare the values; here the old form must read the same.)
+    let first = read_hdf5_snapshot(&f).unwrap();
+    assert_eq!(first.particles.len(), p.len());
+    for (code, benzine) in [("benzine", true), ("SWIFT", false)] {
+        {
+            let file = h5::File::open_rw(&f).unwrap();
+            let hdr = file.group("Header").unwrap();
+            hdr.delete_attr("Code").unwrap();
+            let v: h5::types::VarLenUnicode = code.parse().unwrap();
+            hdr.new_attr::<h5::types::VarLenUnicode>()
+                .create("Code")
+                .unwrap()
+                .write_scalar(&v)
+                .unwrap();
+        }
+        let r = read_hdf5_snapshot(&f);
+        assert_eq!(r.is_ok(), benzine, "{code}: {r:?}");
+        if let Ok(back) = r {
+            assert_eq!(back, first);
+        }
+    }
+}
+
 // ------------------------------------------------------- GADGET ICs (MUSIC)
 
 /// Attributes of a GADGET header, as MUSIC writes them (counts uint32,
