@@ -95,7 +95,13 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # gracklepy (Grackle's wheel, libgrackle inside) is the independent
   # answer of python/tests/test_cooling_grackle.py; wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: gracklepy
-  .venv/bin/python -m pip install -q "$root/python"
+  # yt and h5py read benzine's HDF5 snapshots in tests/test_yt.py and
+  # tests/test_hdf5.py (pynbody's HDF5 loader needs h5py too); wheels only.
+  .venv/bin/python -m pip install -q --only-binary=:all: yt h5py
+  # The wheel with HDF5 (the python crate's feature hdf5; HDF5_DIR above
+  # picks the serial library), so the HDF5 tests run; the default
+  # `pip install ./python` stays without it.
+  MATURIN_PEP517_ARGS="--features hdf5" .venv/bin/python -m pip install -q "$root/python"
   # The CLI-equality tests use the release binary (built by the MPI step,
   # with MPI; outside mpirun it runs on threads).
   export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/benzine"

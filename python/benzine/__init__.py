@@ -14,6 +14,9 @@ parameter, 1 by default):
   cooling of primordial gas in ionisation equilibrium in a UV background;
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
   :class:`Snapshot` objects of per-particle arrays;
+- :func:`read_snapshot`, :func:`write_snapshot`: Tipsy or HDF5 (GADGET/SWIFT
+  layout, with the cargo feature ``hdf5``) snapshots; :func:`yt_unit_base`
+  for ``yt.load`` of benzine's HDF5 files;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
 - :class:`Simulation`: whole runs (the ``benzine run`` command as an
   object), stepped from Python with particles, energies and the log as
@@ -62,6 +65,10 @@ from ._snapshot import (
     plummer,
     read_tipsy,
     write_tipsy,
+    read_snapshot,
+    write_snapshot,
+    yt_unit_base,
+    HDF5_ENABLED,
 )
 from ._simulation import LogRecord, Simulation, params_toml
 
@@ -84,6 +91,10 @@ __all__ = [
     "Snapshot",
     "read_tipsy",
     "write_tipsy",
+    "read_snapshot",
+    "write_snapshot",
+    "yt_unit_base",
+    "HDF5_ENABLED",
     "plummer",
     "DARK",
     "GAS",

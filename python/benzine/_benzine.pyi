@@ -23,6 +23,11 @@ __all__ = [
     "equilibrium_temperature",
     "read_tipsy",
     "write_tipsy",
+    "HDF5",
+    "is_hdf5",
+    "gasoline_units",
+    "read_hdf5",
+    "write_hdf5",
     "plummer",
     "default_threads",
     "Simulation",
@@ -107,6 +112,38 @@ def write_tipsy(
     mean_molecular_weight: float,
     gamma: float,
     gas_hsmooth: str,
+) -> None: ...
+HDF5: bool
+
+def is_hdf5(path: str) -> bool: ...
+def gasoline_units(msol: float, kpc: float) -> tuple[float, float, float]: ...
+def read_hdf5(path: str) -> dict[str, Any]: ...
+def write_hdf5(
+    path: str,
+    time: float,
+    pos: NDArray[np.float64],
+    vel: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    eps: NDArray[np.float64],
+    pot: NDArray[np.float64],
+    kind: NDArray[np.uint8],
+    id: NDArray[np.uint64] | None,
+    rho: NDArray[np.float64] | None,
+    u: NDArray[np.float64] | None,
+    h: NDArray[np.float64] | None,
+    metals: NDArray[np.float64] | None,
+    tform: NDArray[np.float64] | None,
+    comoving: bool,
+    box_size: float,
+    omega0: float,
+    omega_lambda: float,
+    hubble_param: float,
+    units: tuple[float, float, float] | None,
+    compression: int,
+    gas_const: float,
+    mean_molecular_weight: float,
+    gamma: float,
+    parameters: list[tuple[str, str]],
 ) -> None: ...
 def plummer(n: int, mass: float, a: float, eps: float, seed: int) -> dict[str, Any]: ...
 def default_threads() -> int: ...

@@ -140,7 +140,10 @@ fn io_error_path(e: &IoError) -> Option<&Path> {
         | IoError::InvalidParticles { path, .. }
         | IoError::Unwritable { path, .. }
         | IoError::CannotWrite { path, .. }
-        | IoError::Parse { path, .. } => Some(path),
+        | IoError::Parse { path, .. }
+        | IoError::Hdf5 { path, .. }
+        | IoError::Layout { path, .. }
+        | IoError::Hdf5Disabled { path } => Some(path),
         #[allow(unreachable_patterns)]
         _ => None,
     }
@@ -152,6 +155,8 @@ pub fn io_error(py: Python<'_>, e: &IoError, dir: Direction) -> PyErr {
     let class = match e {
         IoError::Io { .. } => Class::File,
         IoError::BadOption { .. } => Class::Parameter,
+        // Built without HDF5 (the Python wrapper says so first).
+        IoError::Hdf5Disabled { .. } => Class::Benzine,
         IoError::InvalidParticles { .. } if dir == Direction::Read => Class::Format,
         IoError::InvalidParticles { .. }
         | IoError::Unwritable { .. }

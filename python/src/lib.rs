@@ -23,6 +23,7 @@ mod arrays;
 mod cooling;
 mod errors;
 mod gravity;
+mod hdf5;
 mod neighbours;
 mod plummer;
 mod simulation;
@@ -46,6 +47,11 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
+    m.add("HDF5", benzine_io::gadget_hdf5::ENABLED)?;
+    m.add_function(wrap_pyfunction!(hdf5::is_hdf5, m)?)?;
+    m.add_function(wrap_pyfunction!(hdf5::gasoline_units, m)?)?;
+    m.add_function(wrap_pyfunction!(hdf5::read_hdf5, m)?)?;
+    m.add_function(wrap_pyfunction!(hdf5::write_hdf5, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;
     m.add_class::<simulation::PySimulation>()?;
     Ok(())

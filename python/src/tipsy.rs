@@ -72,7 +72,7 @@ pub fn particles_dict<'py>(
 }
 
 /// Gas temperature conversion from the Python arguments.
-fn temperature_units(
+pub fn temperature_units(
     py: Python<'_>,
     gas_const: f64,
     mean_molecular_weight: f64,
@@ -145,6 +145,128 @@ fn at(a: &Option<Cow<'_, [f64]>>, i: usize) -> f64 {
     a.as_ref().map_or(0.0, |v| v[i])
 }
 
+/// The per-particle arrays of a store, as the Python wrappers pass them.
+pub struct StoreArrays<'py> {
+    /// Particle ids; `None`: 0..N.
+    pub id: Option<PyReadonlyArray1<'py, u64>>,
+    /// Positions (N, 3).
+    pub pos: PyReadonlyArray2<'py, f64>,
+    /// Velocities (N, 3).
+    pub vel: PyReadonlyArray2<'py, f64>,
+    /// Masses.
+    pub mass: PyReadonlyArray1<'py, f64>,
+    /// Softenings.
+    pub eps: PyReadonlyArray1<'py, f64>,
+    /// Potentials.
+    pub pot: PyReadonlyArray1<'py, f64>,
+    /// Kind codes (0 dark, 1 gas, 2 star).
+    pub kind: PyReadonlyArray1<'py, u8>,
+    /// Gas densities (read for gas only).
+    pub rho: Option<PyReadonlyArray1<'py, f64>>,
+    /// Gas internal energies (gas only).
+    pub u: Option<PyReadonlyArray1<'py, f64>>,
+    /// Gas smoothing lengths (gas only).
+    pub h: Option<PyReadonlyArray1<'py, f64>>,
+    /// Metal fractions (gas and stars).
+    pub metals: Option<PyReadonlyArray1<'py, f64>>,
+    /// Stars' formation times (stars only).
+    pub tform: Option<PyReadonlyArray1<'py, f64>>,
+}
+
+/// A store (and the star fields) from per-particle arrays, every length
+/// checked against the positions'.
+pub fn store_from_arrays(
+    py: Python<'_>,
+    a: StoreArrays<'_>,
+) -> PyResult<(Particles, Option<StarFields>)> {
+    let StoreArrays {
+        id,
+        pos,
+        vel,
+        mass,
+        eps,
+        pot,
+        kind,
+        rho,
+        u,
+        h,
+        metals,
+        tform,
+    } = a;
+    let pos = rows3(py, "pos", &pos)?;
+    let n = pos.len();
+    let vel = rows3(py, "vel", &vel)?;
+    if vel.len() != n {
+        return Err(input_error(
+            py,
+            format!("vel has {} rows, but there are {n} particles", vel.len()),
+        ));
+    }
+    let mass = values(py, "mass", n, &mass)?;
+    let eps = values(py, "eps", n, &eps)?;
+    let pot = values(py, "pot", n, &pot)?;
+    let kind_codes = values(py, "kind", n, &kind)?;
+    let mut kinds = Vec::with_capacity(n);
+    for (i, &c) in kind_codes.iter().enumerate() {
+        kinds.push(Kind::from_code(c).ok_or_else(|| {
+            input_error(
+                py,
+                format!("particle {i}: kind = {c} is not a particle kind (0 dark, 1 gas, 2 star)"),
+            )
+        })?);
+    }
+    let rho = optional(py, "rho", n, &rho)?;
+    let u = optional(py, "u", n, &u)?;
+    let h = optional(py, "h", n, &h)?;
+    let metals = optional(py, "metals", n, &metals)?;
+    let tform = optional(py, "tform", n, &tform)?;
+    let ids = id.as_ref().map(|a| values(py, "id", n, a)).transpose()?;
+
+    let mut p = Particles::with_capacity(n);
+    for i in 0..n {
+        p.push(
+            kinds[i],
+            ids.as_ref().map_or(i as u64, |v| v[i]),
+            pos[i],
+            vel[i],
+            mass[i],
+            eps[i],
+        );
+        p.pot[i] = pot[i];
+        if kinds[i] == Kind::Gas
+            && let Some(g) = p.gas.as_mut()
+        {
+            g.rho[i] = at(&rho, i);
+            g.u[i] = at(&u, i);
+            g.u_pred[i] = g.u[i];
+            g.h[i] = at(&h, i);
+            g.metals[i] = at(&metals, i);
+            g.vel_pred[i] = vel[i];
+        }
+    }
+    let stars = kinds.contains(&Kind::Star).then(|| StarFields {
+        metals: (0..n)
+            .map(|i| {
+                if kinds[i] == Kind::Star {
+                    at(&metals, i)
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+        tform: (0..n)
+            .map(|i| {
+                if kinds[i] == Kind::Star {
+                    at(&tform, i)
+                } else {
+                    0.0
+                }
+            })
+            .collect(),
+    });
+    Ok((p, stars))
+}
+
 /// Write a Tipsy binary file from arrays; the Python wrapper
 /// `benzine.write_tipsy` documents the arguments.
 #[pyfunction]
@@ -194,69 +316,23 @@ pub fn write_tipsy<'py>(
         }
     };
     let temperature = temperature_units(py, gas_const, mean_molecular_weight, gamma)?;
-    let pos = rows3(py, "pos", &pos)?;
-    let n = pos.len();
-    let vel = rows3(py, "vel", &vel)?;
-    if vel.len() != n {
-        return Err(input_error(
-            py,
-            format!("vel has {} rows, but there are {n} particles", vel.len()),
-        ));
-    }
-    let mass = values(py, "mass", n, &mass)?;
-    let eps = values(py, "eps", n, &eps)?;
-    let pot = values(py, "pot", n, &pot)?;
-    let kind_codes = values(py, "kind", n, &kind)?;
-    let mut kinds = Vec::with_capacity(n);
-    for (i, &c) in kind_codes.iter().enumerate() {
-        kinds.push(Kind::from_code(c).ok_or_else(|| {
-            input_error(
-                py,
-                format!("particle {i}: kind = {c} is not a particle kind (0 dark, 1 gas, 2 star)"),
-            )
-        })?);
-    }
-    let rho = optional(py, "rho", n, &rho)?;
-    let u = optional(py, "u", n, &u)?;
-    let h = optional(py, "h", n, &h)?;
-    let metals = optional(py, "metals", n, &metals)?;
-    let tform = optional(py, "tform", n, &tform)?;
-
-    let mut p = Particles::with_capacity(n);
-    for i in 0..n {
-        p.push(kinds[i], i as u64, pos[i], vel[i], mass[i], eps[i]);
-        p.pot[i] = pot[i];
-        if kinds[i] == Kind::Gas
-            && let Some(g) = p.gas.as_mut()
-        {
-            g.rho[i] = at(&rho, i);
-            g.u[i] = at(&u, i);
-            g.u_pred[i] = g.u[i];
-            g.h[i] = at(&h, i);
-            g.metals[i] = at(&metals, i);
-            g.vel_pred[i] = vel[i];
-        }
-    }
-    let stars = kinds.contains(&Kind::Star).then(|| StarFields {
-        metals: (0..n)
-            .map(|i| {
-                if kinds[i] == Kind::Star {
-                    at(&metals, i)
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-        tform: (0..n)
-            .map(|i| {
-                if kinds[i] == Kind::Star {
-                    at(&tform, i)
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-    });
+    let (p, stars) = store_from_arrays(
+        py,
+        StoreArrays {
+            id: None,
+            pos,
+            vel,
+            mass,
+            eps,
+            pot,
+            kind,
+            rho,
+            u,
+            h,
+            metals,
+            tform,
+        },
+    )?;
     let opts = TipsyWriteOptions {
         endian,
         temperature,
