@@ -445,6 +445,7 @@ def write_snapshot(
             "options mass_unit_msun and length_unit_kpc go together: give both "
             "or neither"
         )
+    units: tuple[float, float, float] | None
     if mass_unit_msun is not None and length_unit_kpc is not None:
         units = _benzine.gasoline_units(
             real("mass_unit_msun", mass_unit_msun),
