@@ -267,7 +267,9 @@ def test_h5py_reads_every_unit_attribute(tmp_path: Path, comoving: bool) -> None
                 assert got == (m, l, t, temp, a_exp), f"{group}/{name}"
                 assert float(at["h-scale exponent"]) == 0.0
                 factor = m_g**m * l_cm**l * t_s**t
-                # Products of up to four rounded powers: a few ulps.
+                # Products of up to four rounded powers, formed here as the
+                # writer forms them: measured equal (0); 1e-14 allows for
+                # another order of the products (a few ulps).
                 f0 = float(at["Conversion factor to CGS (not including cosmological corrections)"])
                 f1 = float(at["Conversion factor to physical CGS (including cosmological corrections)"])
                 assert math.isclose(f0, factor, rel_tol=1e-14), f"{group}/{name}"

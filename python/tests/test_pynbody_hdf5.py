@@ -83,7 +83,8 @@ def test_pynbody_reads_physical_values(
         assert (len(f.gas), len(f.dm), len(f.star)) == (gas.sum(), dark.sum(), star.sum())
         assert math.isclose(float(f.properties["a"]), a, rel_tol=1e-14)
         # pynbody's unit arithmetic goes through fractions and float64
-        # products: measured agreement 4e-16; 1e-12 leaves room.
+        # products: measured worst 3.3e-16 relative (pos, vel, mass, rho,
+        # u; open and a = 0.5); 1e-12 leaves room for its a factors.
         tol = dict(rtol=1e-12, atol=0.0)
         for fam, sel in ((f.gas, gas), (f.dm, dark), (f.star, star)):
             np.testing.assert_array_equal(np.asarray(fam["iord"]), s.id[sel])

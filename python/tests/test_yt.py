@@ -105,8 +105,9 @@ def test_yt_reads_physical_values(tmp_path: Path, case: tuple[bool, float, float
         pos = s.pos[sel][order]
         vel = s.vel[sel][order]
         # Physical position a x L; peculiar velocity a (dx/dt) L/T.
-        # yt's unit conversions are float64 products (measured: 2e-16
-        # relative); 1e-12 allows for the a and h factors' rounding.
+        # yt's unit conversions are float64 products: measured worst
+        # 2.2e-16 relative (one ulp) over every field and case here;
+        # 1e-12 allows for the a and h factors' rounding in other builds.
         tol = dict(rtol=1e-12, atol=0.0)
         np.testing.assert_allclose(by_id(ad, ptype, "Coordinates", "cm"), pos * a * l_cm, **tol)
         np.testing.assert_allclose(by_id(ad, ptype, "Velocities", "cm/s"), vel * a * v_cms, **tol)
