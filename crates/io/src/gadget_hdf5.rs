@@ -8,8 +8,9 @@
 //!   all zero because every particle's mass is in `Masses`, `Time`,
 //!   `Redshift`, `BoxSize`, `Omega0`, `OmegaLambda`, `HubbleParam`,
 //!   `NumFilesPerSnapshot` = 1, `Flag_*`), plus `Code = "benzine"` (which
-//!   tells [`read_hdf5_input`] the file is in code units) and
-//!   `Comoving`.
+//!   tells [`read_hdf5_input`] the file is in code units; a fixed-length
+//!   ASCII string as GADGET-4 and SWIFT write it, which yt's GADGET-HDF5
+//!   frontend can decode) and `Comoving`.
 //! - `/PartType0` gas, `/PartType1` dark matter, `/PartType4` stars (a
 //!   group only for a kind that has particles), each with `Coordinates`,
 //!   `Velocities`, `Masses`, `ParticleIDs`, `Potential`, `Acceleration`,
@@ -31,7 +32,12 @@
 //!   `Conversion factor to CGS (not including cosmological corrections)`,
 //!   `Conversion factor to physical CGS (including cosmological
 //!   corrections)`, `Expression for physical CGS units` and
-//!   `Description`. Without a unit system ([`Hdf5WriteOptions::units`]
+//!   `Description`. The same under GADGET's and EAGLE's names, for
+//!   pynbody's GADGET-HDF5 reader: `/Units` also holds `UnitMass_in_g`,
+//!   `UnitLength_in_cm`, `UnitTime_in_s`, `UnitVelocity_in_cm_per_s`, and
+//!   every dataset `CGSConversionFactor`, `aexp-scale-exponent`,
+//!   `h-scale-exponent` and `VarDescription` (`U_M^1 U_L^-3 [g cm^-3]`,
+//!   `U_T` being time there). Without a unit system ([`Hdf5WriteOptions::units`]
 //!   `None`) the exponents and descriptions are written but no `/Units`
 //!   group and no conversion factors, rather than a made-up unit.
 //! - `/Parameters`: one string attribute per run parameter, as given.
