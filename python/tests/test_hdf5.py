@@ -281,3 +281,19 @@ def test_h5py_reads_every_unit_attribute(tmp_path: Path, comoving: bool) -> None
                 assert isinstance(at["Description"], str) and at["Description"]
                 seen.add(name)
     assert seen == set(DIMS)
+
+
+@needs_hdf5
+def test_a_run_from_an_hdf5_snapshot_equals_the_run_from_memory(tmp_path: Path) -> None:
+    p = benzine.plummer(200, seed=1, eps=0.01)
+    path = tmp_path / "p.hdf5"
+    benzine.write_snapshot(path, p)
+    s = benzine.read_snapshot(path)
+    params = {"run": {"n_steps": 2, "dt": 0.05}}
+    a = benzine.Simulation(p, params)
+    b = benzine.Simulation(s, params)
+    a.run(progress=False)
+    b.run(progress=False)
+    pa, pb = a.particles, b.particles
+    for name in ("pos", "vel", "id"):
+        assert same_bits(np.asarray(pa[name]), np.asarray(pb[name])), name
