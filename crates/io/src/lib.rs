@@ -56,3 +56,11 @@ pub mod units;
 pub use ::hdf5;
 
 pub use error::IoError;
+
+/// Write `bytes` to `path` atomically: under a temporary name in the
+/// target's directory, synced, then renamed over `path` (see the crate
+/// docs), for other crates' outputs (tables, images) held in memory.
+pub fn write_file_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
+    use std::io::Write;
+    atomic::write_atomically(path, |w| w.write_all(bytes).map_err(|e| IoError::io(path, e)))
+}

@@ -1,0 +1,240 @@
+//! The three-dimensional discrete Fourier transform of a real periodic
+//! field on an `n^3` grid, over `rustfft`'s one-dimensional transforms.
+//!
+//! Conventions (shared with the initial-condition generator's `Fft3`, to
+//! be merged into one):
+//!
+//! - real layout: `f[(i*n + j)*n + k]`, `k` fastest;
+//! - modes layout: `F[(i*n + j)*(n/2 + 1) + k]`, `k` in `0..=n/2` (the
+//!   other half is the complex conjugate, `F(-m) = conj F(m)`), `i` and `j`
+//!   in `0..n` with `i > n/2` meaning the negative frequency `i - n`;
+//! - [`Fft3::forward`] is the unnormalised sum
+//!   `F(m) = sum_x f(x) exp(-2 pi i m.x / n)`;
+//! - [`Fft3::inverse`] includes the `1/n^3`, so `inverse(forward(f)) = f`
+//!   to rounding.
+//!
+//! The transform is separable: one-dimensional transforms along `k`
+//! (real input, the half spectrum kept), then along `j`, then along `i`.
+//! Lines are independent and are transformed in parallel with rayon, each
+//! by the same plan in the same order of operations, so the result does
+//! not depend on the thread count (the same bits).
+
+use num_complex::Complex;
+use rayon::prelude::*;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+/// A planned 3D transform of size `n^3` (forward and inverse).
+pub struct Fft3 {
+    n: usize,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+}
+
+impl std::fmt::Debug for Fft3 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fft3").field("n", &self.n).finish()
+    }
+}
+
+impl Fft3 {
+    /// Plan the transforms of an `n^3` grid. Panics if `n` is 0 (callers
+    /// check their grid size first).
+    #[must_use]
+    pub fn new(n: usize) -> Self {
+        assert!(n > 0, "Fft3::new: the grid size must be positive");
+        let mut planner = FftPlanner::new();
+        Fft3 {
+            n,
+            fwd: planner.plan_fft_forward(n),
+            inv: planner.plan_fft_inverse(n),
+        }
+    }
+
+    /// The grid size `n` per axis.
+    #[must_use]
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The number of stored modes, `n * n * (n/2 + 1)`.
+    fn n_modes(&self) -> usize {
+        self.n * self.n * (self.n / 2 + 1)
+    }
+
+    /// `F(m) = sum_x f(x) exp(-2 pi i m.x / n)` of the real field `real`
+    /// (`n^3` values, layout in the module docs), as the half spectrum.
+    /// Panics if `real.len() != n^3`.
+    #[must_use]
+    pub fn forward(&self, real: &[f64]) -> Vec<Complex<f64>> {
+        let n = self.n;
+        let m = n / 2 + 1;
+        assert_eq!(real.len(), n * n * n, "Fft3::forward: wrong input length");
+        let mut modes = vec![Complex::new(0.0, 0.0); self.n_modes()];
+        // Along k: each real line of n gives n/2 + 1 modes.
+        modes
+            .par_chunks_mut(m)
+            .zip(real.par_chunks(n))
+            .for_each_init(
+                || (vec![Complex::new(0.0, 0.0); n], self.scratch(&self.fwd)),
+                |(line, scratch), (out, inp)| {
+                    for (c, &x) in line.iter_mut().zip(inp) {
+                        *c = Complex::new(x, 0.0);
+                    }
+                    self.fwd.process_with_scratch(line, scratch);
+                    out.copy_from_slice(&line[..m]);
+                },
+            );
+        self.along_j(&mut modes, &self.fwd);
+        self.along_i(&mut modes, &self.fwd);
+        modes
+    }
+
+    /// The real field whose half spectrum is `modes` (layout in the module
+    /// docs), with the `1/n^3` normalisation. The imaginary parts that a
+    /// real field's spectrum cannot have (of the self-conjugate modes) are
+    /// ignored. Panics if `modes.len() != n^2 (n/2 + 1)`.
+    #[must_use]
+    pub fn inverse(&self, modes: &[Complex<f64>]) -> Vec<f64> {
+        let n = self.n;
+        let m = n / 2 + 1;
+        assert_eq!(modes.len(), self.n_modes(), "Fft3::inverse: wrong input length");
+        let mut work = modes.to_vec();
+        self.along_i(&mut work, &self.inv);
+        self.along_j(&mut work, &self.inv);
+        let norm = 1.0 / (n as f64 * n as f64 * n as f64);
+        let mut real = vec![0.0; n * n * n];
+        real.par_chunks_mut(n).zip(work.par_chunks(m)).for_each_init(
+            || (vec![Complex::new(0.0, 0.0); n], self.scratch(&self.inv)),
+            |(line, scratch), (out, half)| {
+                // The full Hermitian line from its half.
+                line[..m].copy_from_slice(half);
+                for k in m..n {
+                    line[k] = half[n - k].conj();
+                }
+                self.inv.process_with_scratch(line, scratch);
+                for (o, c) in out.iter_mut().zip(line.iter()) {
+                    *o = c.re * norm;
+                }
+            },
+        );
+        real
+    }
+
+    fn scratch(&self, plan: &Arc<dyn Fft<f64>>) -> Vec<Complex<f64>> {
+        vec![Complex::new(0.0, 0.0); plan.get_inplace_scratch_len()]
+    }
+
+    /// Transform along `j` (stride `n/2 + 1` inside each `i` slab).
+    fn along_j(&self, data: &mut [Complex<f64>], plan: &Arc<dyn Fft<f64>>) {
+        let n = self.n;
+        let m = n / 2 + 1;
+        data.par_chunks_mut(n * m).for_each_init(
+            || (vec![Complex::new(0.0, 0.0); n], self.scratch(plan)),
+            |(line, scratch), slab| {
+                for k in 0..m {
+                    for j in 0..n {
+                        line[j] = slab[j * m + k];
+                    }
+                    plan.process_with_scratch(line, scratch);
+                    for j in 0..n {
+                        slab[j * m + k] = line[j];
+                    }
+                }
+            },
+        );
+    }
+
+    /// Transform along `i` (stride `n (n/2 + 1)`): lines gathered in
+    /// parallel into a transposed copy, then written back.
+    fn along_i(&self, data: &mut [Complex<f64>], plan: &Arc<dyn Fft<f64>>) {
+        let n = self.n;
+        let plane = n * (n / 2 + 1);
+        let src: &[Complex<f64>] = data;
+        let mut lines = vec![Complex::new(0.0, 0.0); n * plane];
+        lines.par_chunks_mut(n).enumerate().for_each_init(
+            || self.scratch(plan),
+            |scratch, (jk, line)| {
+                for i in 0..n {
+                    line[i] = src[i * plane + jk];
+                }
+                plan.process_with_scratch(line, scratch);
+            },
+        );
+        data.par_chunks_mut(plane).enumerate().for_each(|(i, out)| {
+            for (jk, o) in out.iter_mut().enumerate() {
+                *o = lines[jk * n + i];
+            }
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The direct O(n^6) sum `sum_x f(x) exp(-2 pi i m.x / n)`.
+    fn direct(f: &[f64], n: usize, mi: [usize; 3]) -> Complex<f64> {
+        let mut s = Complex::new(0.0, 0.0);
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..n {
+                    let ph = -2.0 * std::f64::consts::PI * ((mi[0] * i + mi[1] * j + mi[2] * k) as f64)
+                        / n as f64;
+                    s += f[(i * n + j) * n + k] * Complex::new(ph.cos(), ph.sin());
+                }
+            }
+        }
+        s
+    }
+
+    #[test]
+    fn forward_matches_the_direct_sum_and_inverse_undoes_it() {
+        for n in [1usize, 5, 6] {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(n as u64);
+            let f: Vec<f64> = (0..n * n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let t = Fft3::new(n);
+            assert_eq!(t.n(), n);
+            let modes = t.forward(&f);
+            let m = n / 2 + 1;
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..m {
+                        let d = direct(&f, n, [i, j, k]);
+                        let got = modes[(i * n + j) * m + k];
+                        // Rounding of sums of n^3 = 216 terms of size 1.
+                        assert!((got - d).norm() < 1e-11, "n {n} mode {i} {j} {k}: {got} vs {d}");
+                    }
+                }
+            }
+            let back = t.inverse(&modes);
+            for (a, b) in back.iter().zip(&f) {
+                assert!((a - b).abs() < 1e-13, "{a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_thread_count_does_not_change_a_bit() {
+        let n = 16;
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let f: Vec<f64> = (0..n * n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let t = Fft3::new(n);
+                    let modes = t.forward(&f);
+                    (modes.clone(), t.inverse(&modes))
+                })
+        };
+        let (m1, r1) = run(1);
+        let (m3, r3) = run(3);
+        assert!(m1.iter().zip(&m3).all(|(a, b)| a.re.to_bits() == b.re.to_bits()
+            && a.im.to_bits() == b.im.to_bits()));
+        assert!(r1.iter().zip(&r3).all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+}
