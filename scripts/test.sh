@@ -95,6 +95,9 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # gracklepy (Grackle's wheel, libgrackle inside) is the independent
   # answer of python/tests/test_cooling_grackle.py; wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: gracklepy
+  # scipy's cKDTree links friends independently of benzine's tree in
+  # python/tests/test_analysis.py; wheels only, as above.
+  .venv/bin/python -m pip install -q --only-binary=:all: scipy
   .venv/bin/python -m pip install -q "$root/python"
   # The CLI-equality tests use the release binary (built by the MPI step,
   # with MPI; outside mpirun it runs on threads).

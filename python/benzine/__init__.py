@@ -10,6 +10,8 @@ parameter, 1 by default):
   ``n_smooth`` nearest neighbours (GASOLINE's ``smooth``);
 - :func:`sph_density`: GASOLINE's symmetric SPH density and smoothing
   length, open or in a periodic (cubic or rectangular) box;
+- :func:`fof`, :func:`power_spectrum`: friends-of-friends groups and the
+  CIC matter power spectrum of a periodic box;
 - :func:`cooling_equilibrium`, :func:`equilibrium_temperature`: radiative
   cooling of primordial gas in ionisation equilibrium in a UV background;
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
@@ -53,6 +55,7 @@ from ._errors import (
 from ._gravity import GravityStats, direct_gravity, gravity
 from ._neighbours import neighbours
 from ._sph import sph_density
+from ._analysis import fof, power_spectrum
 from ._cooling import cooling_equilibrium, equilibrium_temperature
 from ._snapshot import (
     DARK,
@@ -79,6 +82,8 @@ __all__ = [
     "direct_gravity",
     "neighbours",
     "sph_density",
+    "fof",
+    "power_spectrum",
     "cooling_equilibrium",
     "equilibrium_temperature",
     "Snapshot",

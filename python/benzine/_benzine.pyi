@@ -19,6 +19,8 @@ __all__ = [
     "direct_gravity",
     "neighbours",
     "sph_density",
+    "fof",
+    "power_spectrum",
     "cooling_equilibrium",
     "equilibrium_temperature",
     "read_tipsy",
@@ -58,6 +60,21 @@ def neighbours(
     periodic: float | None,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+def fof(
+    pos: NDArray[np.float64],
+    box_size: float,
+    linking_length: float,
+    min_members: int,
+    periodic: bool,
+    threads: int | None,
+) -> NDArray[np.int64]: ...
+def power_spectrum(
+    pos: NDArray[np.float64],
+    mass: NDArray[np.float64],
+    box_size: float,
+    n_grid: int,
+    threads: int | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.uint64], float]: ...
 def sph_density(
     pos: NDArray[np.float64],
     mass: NDArray[np.float64],

@@ -16,6 +16,7 @@
 
 use std::path::Path;
 
+use benzine_analysis::AnalysisError;
 use benzine_io::IoError;
 use benzine_sph::SphError;
 use benzine_tree::TreeError;
@@ -112,6 +113,21 @@ pub fn sph_class(e: &SphError) -> Class {
         SphError::Tree(t) => tree_class(t),
         SphError::OtherRank => Class::Benzine,
     }
+}
+
+/// An analysis error as its exception: bad particles are an
+/// `InputError`, a parameter out of range a `ParameterError`, the tree's
+/// and the file writers' as theirs.
+pub fn analysis_error(py: Python<'_>, e: &AnalysisError) -> PyErr {
+    let class = match e {
+        AnalysisError::NonFinite { .. }
+        | AnalysisError::NonPositiveMass { .. }
+        | AnalysisError::LengthMismatch { .. } => Class::Input,
+        AnalysisError::BadParameter { .. } => Class::Parameter,
+        AnalysisError::Tree(t) => tree_class(t),
+        AnalysisError::Io(io) => return io_error(py, io, Direction::Write),
+    };
+    error(py, class, e.to_string())
 }
 
 /// An SPH error as its exception, with the whole Rust message.

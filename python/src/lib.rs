@@ -19,6 +19,7 @@
 
 #![warn(missing_docs)]
 
+mod analysis;
 mod arrays;
 mod cooling;
 mod errors;
@@ -41,6 +42,8 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(gravity::direct_gravity, m)?)?;
     m.add_function(wrap_pyfunction!(neighbours::neighbours, m)?)?;
     m.add_function(wrap_pyfunction!(sph::sph_density, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::fof, m)?)?;
+    m.add_function(wrap_pyfunction!(analysis::power_spectrum, m)?)?;
     m.add_function(wrap_pyfunction!(cooling::cooling_equilibrium, m)?)?;
     m.add_function(wrap_pyfunction!(cooling::equilibrium_temperature, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;

@@ -132,6 +132,10 @@ pub(crate) fn check_box(l: f64) -> Result<(), AnalysisError> {
     if l.is_finite() && l > 0.0 {
         Ok(())
     } else {
-        Err(AnalysisError::bad("box", l, "the box side must be positive and finite"))
+        Err(AnalysisError::bad(
+            "box",
+            l,
+            "the box side must be positive and finite",
+        ))
     }
 }

@@ -98,26 +98,32 @@ impl Fft3 {
     pub fn inverse(&self, modes: &[Complex<f64>]) -> Vec<f64> {
         let n = self.n;
         let m = n / 2 + 1;
-        assert_eq!(modes.len(), self.n_modes(), "Fft3::inverse: wrong input length");
+        assert_eq!(
+            modes.len(),
+            self.n_modes(),
+            "Fft3::inverse: wrong input length"
+        );
         let mut work = modes.to_vec();
         self.along_i(&mut work, &self.inv);
         self.along_j(&mut work, &self.inv);
         let norm = 1.0 / (n as f64 * n as f64 * n as f64);
         let mut real = vec![0.0; n * n * n];
-        real.par_chunks_mut(n).zip(work.par_chunks(m)).for_each_init(
-            || (vec![Complex::new(0.0, 0.0); n], self.scratch(&self.inv)),
-            |(line, scratch), (out, half)| {
-                // The full Hermitian line from its half.
-                line[..m].copy_from_slice(half);
-                for k in m..n {
-                    line[k] = half[n - k].conj();
-                }
-                self.inv.process_with_scratch(line, scratch);
-                for (o, c) in out.iter_mut().zip(line.iter()) {
-                    *o = c.re * norm;
-                }
-            },
-        );
+        real.par_chunks_mut(n)
+            .zip(work.par_chunks(m))
+            .for_each_init(
+                || (vec![Complex::new(0.0, 0.0); n], self.scratch(&self.inv)),
+                |(line, scratch), (out, half)| {
+                    // The full Hermitian line from its half.
+                    line[..m].copy_from_slice(half);
+                    for k in m..n {
+                        line[k] = half[n - k].conj();
+                    }
+                    self.inv.process_with_scratch(line, scratch);
+                    for (o, c) in out.iter_mut().zip(line.iter()) {
+                        *o = c.re * norm;
+                    }
+                },
+            );
         real
     }
 
@@ -180,8 +186,9 @@ mod tests {
         for i in 0..n {
             for j in 0..n {
                 for k in 0..n {
-                    let ph = -2.0 * std::f64::consts::PI * ((mi[0] * i + mi[1] * j + mi[2] * k) as f64)
-                        / n as f64;
+                    let ph =
+                        -2.0 * std::f64::consts::PI * ((mi[0] * i + mi[1] * j + mi[2] * k) as f64)
+                            / n as f64;
                     s += f[(i * n + j) * n + k] * Complex::new(ph.cos(), ph.sin());
                 }
             }
@@ -193,7 +200,9 @@ mod tests {
     fn forward_matches_the_direct_sum_and_inverse_undoes_it() {
         for n in [1usize, 5, 6] {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(n as u64);
-            let f: Vec<f64> = (0..n * n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let f: Vec<f64> = (0..n * n * n)
+                .map(|_| rng.random_range(-1.0..1.0))
+                .collect();
             let t = Fft3::new(n);
             assert_eq!(t.n(), n);
             let modes = t.forward(&f);
@@ -204,7 +213,10 @@ mod tests {
                         let d = direct(&f, n, [i, j, k]);
                         let got = modes[(i * n + j) * m + k];
                         // Rounding of sums of n^3 = 216 terms of size 1.
-                        assert!((got - d).norm() < 1e-11, "n {n} mode {i} {j} {k}: {got} vs {d}");
+                        assert!(
+                            (got - d).norm() < 1e-11,
+                            "n {n} mode {i} {j} {k}: {got} vs {d}"
+                        );
                     }
                 }
             }
@@ -219,7 +231,9 @@ mod tests {
     fn the_thread_count_does_not_change_a_bit() {
         let n = 16;
         let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
-        let f: Vec<f64> = (0..n * n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let f: Vec<f64> = (0..n * n * n)
+            .map(|_| rng.random_range(-1.0..1.0))
+            .collect();
         let run = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -233,8 +247,11 @@ mod tests {
         };
         let (m1, r1) = run(1);
         let (m3, r3) = run(3);
-        assert!(m1.iter().zip(&m3).all(|(a, b)| a.re.to_bits() == b.re.to_bits()
-            && a.im.to_bits() == b.im.to_bits()));
+        assert!(
+            m1.iter()
+                .zip(&m3)
+                .all(|(a, b)| a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits())
+        );
         assert!(r1.iter().zip(&r3).all(|(a, b)| a.to_bits() == b.to_bits()));
     }
 }

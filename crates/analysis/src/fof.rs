@@ -516,7 +516,10 @@ mod tests {
             ..opts
         };
         let r = fof(&pos, &vec![1.0; pos.len()], None, &open).unwrap();
-        assert_eq!(r.halos.iter().map(|h| h.n).collect::<Vec<_>>(), vec![11, 10]);
+        assert_eq!(
+            r.halos.iter().map(|h| h.n).collect::<Vec<_>>(),
+            vec![11, 10]
+        );
     }
 
     #[test]
@@ -561,9 +564,27 @@ mod tests {
         for (opts, word) in [
             (FofOptions { b: 0.0, ..per }, "fof b"),
             (FofOptions { b: f64::NAN, ..per }, "fof b"),
-            (FofOptions { periodic: Some(-1.0), ..per }, "box"),
-            (FofOptions { periodic: Some(0.0), ..per }, "box"),
-            (FofOptions { min_members: 0, ..per }, "min_members"),
+            (
+                FofOptions {
+                    periodic: Some(-1.0),
+                    ..per
+                },
+                "box",
+            ),
+            (
+                FofOptions {
+                    periodic: Some(0.0),
+                    ..per
+                },
+                "box",
+            ),
+            (
+                FofOptions {
+                    min_members: 0,
+                    ..per
+                },
+                "min_members",
+            ),
             (FofOptions::default(), "mean_spacing"),
             (FofOptions { b: 3.0, ..per }, "half the periodic box"),
         ] {

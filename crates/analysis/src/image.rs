@@ -64,7 +64,11 @@ pub fn project(
     check_particles(pos, Some(mass), None)?;
     check_box(box_size)?;
     if axis > 2 {
-        return Err(AnalysisError::bad("axis", axis, "the axis is 0 (x), 1 (y) or 2 (z)"));
+        return Err(AnalysisError::bad(
+            "axis",
+            axis,
+            "the axis is 0 (x), 1 (y) or 2 (z)",
+        ));
     }
     if !(1..=MAX_PIXELS).contains(&pixels) {
         return Err(AnalysisError::bad(
@@ -159,7 +163,10 @@ pub fn write_png(path: &Path, panels: &[Projection]) -> Result<(), AnalysisError
         return Err(AnalysisError::bad("panels", 0, "an image needs a panel"));
     };
     let np = first.pixels;
-    if panels.iter().any(|p| p.pixels != np || p.sigma.len() != np * np) {
+    if panels
+        .iter()
+        .any(|p| p.pixels != np || p.sigma.len() != np * np)
+    {
         return Err(AnalysisError::bad(
             "panels",
             panels.len(),
@@ -221,7 +228,11 @@ mod tests {
         let pos: Vec<[f64; 3]> = (0..n)
             .map(|i| {
                 if i % 2 == 0 {
-                    [rng.random::<f64>() * 2.0, rng.random::<f64>() * 2.0, rng.random::<f64>() * 2.0]
+                    [
+                        rng.random::<f64>() * 2.0,
+                        rng.random::<f64>() * 2.0,
+                        rng.random::<f64>() * 2.0,
+                    ]
                 } else {
                     [0.5 + 0.1 * rng.random::<f64>(), 1.5, 1.0]
                 }
@@ -235,19 +246,23 @@ mod tests {
         assert!((total - 0.5 * n as f64).abs() < 1e-9 * total, "{total}");
         // The clump (x 0.5-0.6, y 1.5) projected along z: column 10-12,
         // row 40 - 1 - 29.5 ~ 10; the brightest pixel is there.
-        let (imax, _) = a
-            .sigma
-            .iter()
-            .enumerate()
-            .fold((0, 0.0), |acc, (i, &s)| if s > acc.1 { (i, s) } else { acc });
+        let (imax, _) =
+            a.sigma.iter().enumerate().fold(
+                (0, 0.0),
+                |acc, (i, &s)| if s > acc.1 { (i, s) } else { acc },
+            );
         let (row, col) = (imax / 40, imax % 40);
-        assert!((9..=11).contains(&row) && (9..=12).contains(&col), "{row} {col}");
+        assert!(
+            (9..=11).contains(&row) && (9..=12).contains(&col),
+            "{row} {col}"
+        );
 
         let dir = std::env::temp_dir().join(format!("benzine-analysis-png-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("two.png");
         write_png(&file, &[a, b]).unwrap();
-        let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&file).unwrap()));
+        let decoder =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&file).unwrap()));
         let mut reader = decoder.read_info().unwrap();
         let mut buf = vec![0; reader.output_buffer_size()];
         let info = reader.next_frame(&mut buf).unwrap();
@@ -255,13 +270,19 @@ mod tests {
         assert_eq!(info.color_type, png::ColorType::Rgb);
         let px = &buf[..info.buffer_size()];
         // Not constant: dark and bright pixels in both panels.
-        let lum: Vec<u32> = px.chunks(3).map(|c| c.iter().map(|&v| v as u32).sum()).collect();
+        let lum: Vec<u32> = px
+            .chunks(3)
+            .map(|c| c.iter().map(|&v| v as u32).sum())
+            .collect();
         let (lo, hi) = (lum.iter().min().unwrap(), lum.iter().max().unwrap());
         assert!(*hi > 600 && *lo < 300, "{lo} {hi}");
         // The brightest pixel of the left panel is the clump's.
         assert_eq!(lum[row * 80 + col], 765);
         // No temporary file left behind.
-        let names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
         assert_eq!(names.len(), 1, "{names:?}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -269,16 +290,27 @@ mod tests {
     #[test]
     fn bad_input_is_an_error_naming_it() {
         let pos = [[0.1, 0.2, f64::NAN]];
-        let e = project(&pos, &[1.0], 1.0, true, 2, 8).unwrap_err().to_string();
-        assert!(e.contains("position z"), "{e}");
-        let pos = [[0.1, 0.2, 0.3]];
-        for (l, axis, px, word) in [(0.0, 2, 8, "box"), (1.0, 3, 8, "axis"), (1.0, 2, 0, "pixels")] {
-            let e = project(&pos, &[1.0], l, true, axis, px).unwrap_err().to_string();
-            assert!(e.contains(word), "{e}");
-        }
-        let e = write_png(Path::new("/nonexistent-dir/x.png"), &[project(&pos, &[1.0], 1.0, true, 2, 4).unwrap()])
+        let e = project(&pos, &[1.0], 1.0, true, 2, 8)
             .unwrap_err()
             .to_string();
+        assert!(e.contains("position z"), "{e}");
+        let pos = [[0.1, 0.2, 0.3]];
+        for (l, axis, px, word) in [
+            (0.0, 2, 8, "box"),
+            (1.0, 3, 8, "axis"),
+            (1.0, 2, 0, "pixels"),
+        ] {
+            let e = project(&pos, &[1.0], l, true, axis, px)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(word), "{e}");
+        }
+        let e = write_png(
+            Path::new("/nonexistent-dir/x.png"),
+            &[project(&pos, &[1.0], 1.0, true, 2, 4).unwrap()],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("/nonexistent-dir"), "{e}");
     }
 }

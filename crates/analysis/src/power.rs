@@ -160,7 +160,11 @@ pub fn power_spectrum(
     let kf = 2.0 * std::f64::consts::PI / l;
     // Per-axis window factors sinc^2(pi m / n), by index.
     let freq = |i: usize| -> i64 {
-        if i <= half { i as i64 } else { i as i64 - n as i64 }
+        if i <= half {
+            i as i64
+        } else {
+            i as i64 - n as i64
+        }
     };
     let w1: Vec<f64> = (0..n)
         .map(|i| sinc(std::f64::consts::PI * freq(i) as f64 / n as f64).powi(2))
@@ -267,18 +271,22 @@ mod tests {
                 .collect();
             let mass = vec![1.0; pos.len()];
             let ps = power_spectrum(&pos, &mass, l, n).unwrap();
-            let bin = ps
-                .k
-                .iter()
-                .position(|&kb| (kb / (2.0 * PI / l) - mode as f64).abs() < 0.5)
-                .unwrap();
+            let bin =
+                ps.k.iter()
+                    .position(|&kb| (kb / (2.0 * PI / l) - mode as f64).abs() < 0.5)
+                    .unwrap();
             let a_est = (2.0 * ps.p[bin] * ps.n_modes[bin] as f64 / l.powi(3)).sqrt() / k;
             let rel = a_est / amp - 1.0;
             let predicted = 1.0 / sinc(0.5 * k * h) - 1.0;
-            eprintln!("mode {mode} grid {n}: A recovered to {rel:+.4e} (predicted {predicted:+.4e})");
+            eprintln!(
+                "mode {mode} grid {n}: A recovered to {rel:+.4e} (predicted {predicted:+.4e})"
+            );
             // Measured agreement 1e-13 or better: rounding of the CIC
             // weights of a sub-percent displacement.
-            assert!((rel - predicted).abs() < 1e-9, "mode {mode}: {rel} vs {predicted}");
+            assert!(
+                (rel - predicted).abs() < 1e-9,
+                "mode {mode}: {rel} vs {predicted}"
+            );
             // The bias is (k H)^2 / 24 to leading order; the next term of
             // 1/sinc(x) - 1 = x^2/6 + 7 x^4/360 adds 7 x^2/60 relative,
             // 2.8 percent at the largest x = k H / 2 = 0.49 here.
@@ -339,7 +347,13 @@ mod tests {
         let half = grid / 2;
         let mut expect = vec![0.0; half + 1];
         let mut count = vec![0.0; half + 1];
-        let f = |i: usize| if i <= half { i as f64 } else { i as f64 - grid as f64 };
+        let f = |i: usize| {
+            if i <= half {
+                i as f64
+            } else {
+                i as f64 - grid as f64
+            }
+        };
         for i in 0..grid {
             for j in 0..grid {
                 for k in 0..grid {
@@ -369,21 +383,33 @@ mod tests {
             // n_modes / 2 independent ones: relative sigma sqrt(2 / n_modes).
             let sigma = e * (2.0 / nm as f64).sqrt();
             let z = (p - e) / sigma;
-            assert!(z.abs() < 5.0, "bin {bin} (n_modes {nm}): {p} vs {e}, z = {z}");
+            assert!(
+                z.abs() < 5.0,
+                "bin {bin} (n_modes {nm}): {p} vs {e}, z = {z}"
+            );
             chi2 += z * z;
         }
         let dof = ps.p.len() as f64;
         eprintln!("Poisson: chi2 {chi2:.1} for {dof} bins");
         // chi2 with `dof` degrees of freedom: mean dof, sigma sqrt(2 dof);
         // 4 sigma above.
-        assert!(chi2 < dof + 4.0 * (2.0 * dof).sqrt(), "chi2 {chi2} for {dof}");
+        assert!(
+            chi2 < dof + 4.0 * (2.0 * dof).sqrt(),
+            "chi2 {chi2} for {dof}"
+        );
     }
 
     #[test]
     fn the_thread_count_does_not_change_a_bit() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
         let pos: Vec<[f64; 3]> = (0..20_000)
-            .map(|_| [rng.random::<f64>() * 7.0, rng.random::<f64>() * 7.0, rng.random::<f64>() * 7.0])
+            .map(|_| {
+                [
+                    rng.random::<f64>() * 7.0,
+                    rng.random::<f64>() * 7.0,
+                    rng.random::<f64>() * 7.0,
+                ]
+            })
             .collect();
         let mass: Vec<f64> = (0..20_000).map(|i| 1.0 + (i % 5) as f64).collect();
         let run = |t: usize| {
@@ -394,7 +420,11 @@ mod tests {
                 .install(|| power_spectrum(&pos, &mass, 7.0, 24).unwrap())
         };
         let (a, b) = (run(1), run(3));
-        assert!(a.p.iter().zip(&b.p).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert!(
+            a.p.iter()
+                .zip(&b.p)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
         assert_eq!(a, b);
     }
 

@@ -42,7 +42,11 @@ pub fn power_csv(ps: &PowerSpectrum, units: &str) -> String {
         ps.n_grid, ps.box_size
     );
     for i in 0..ps.k.len() {
-        let _ = writeln!(s, "{:?},{:?},{},{:?}", ps.k[i], ps.p[i], ps.n_modes[i], ps.shot_noise);
+        let _ = writeln!(
+            s,
+            "{:?},{:?},{},{:?}",
+            ps.k[i], ps.p[i], ps.n_modes[i], ps.shot_noise
+        );
     }
     s
 }
@@ -71,6 +75,9 @@ mod tests {
         assert!(lines[0].starts_with('#'));
         assert_eq!(lines[1], "id,n,mass,x,y,z,vx,vy,vz");
         let v: Vec<f64> = lines[2].split(',').map(|x| x.parse().unwrap()).collect();
-        assert_eq!(v, vec![0.0, 3.0, 0.1 + 0.2, 1.0 / 3.0, 2.0, 1e-300, -0.5, 0.0, 7.25]);
+        assert_eq!(
+            v,
+            vec![0.0, 3.0, 0.1 + 0.2, 1.0 / 3.0, 2.0, 1e-300, -0.5, 0.0, 7.25]
+        );
     }
 }

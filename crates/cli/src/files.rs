@@ -18,28 +18,35 @@ use benzine_io::units::Units;
 use benzine_particles::{Kind, Particles};
 
 /// A snapshot in memory, whatever file it came from.
-struct Loaded {
-    format: String,
+pub(crate) struct Loaded {
+    pub(crate) format: String,
     /// Header time: a in comoving files, t otherwise.
     time: f64,
-    comoving: Option<bool>,
-    particles: Particles,
+    pub(crate) comoving: Option<bool>,
+    pub(crate) particles: Particles,
     stars: Option<StarFields>,
     notes: Vec<String>,
-    box_size: f64,
+    /// Periodic box side (code length; 0 if the file has none).
+    pub(crate) box_size: f64,
+    /// The code length in cm and the Hubble parameter h, where the file
+    /// (or the parameter file) gives them.
+    pub(crate) length_cm: Option<f64>,
+    pub(crate) hubble_h: Option<f64>,
 }
 
 /// What the optional parameter file says about units and the gas.
-struct FileContext {
+pub(crate) struct FileContext {
     temperature: TemperatureUnits,
     units: Option<(Units, f64, f64)>,
     comoving: bool,
     compression: u8,
     omega: (f64, f64),
     softening: Option<f64>,
+    /// `gravity.periodic`: the periodic box side (code length).
+    pub(crate) periodic: Option<f64>,
 }
 
-fn context_of(params: Option<&Path>) -> Result<FileContext> {
+pub(crate) fn context_of(params: Option<&Path>) -> Result<FileContext> {
     let p = match params {
         Some(f) => {
             let (p, warnings) =
@@ -65,6 +72,7 @@ fn context_of(params: Option<&Path>) -> Result<FileContext> {
         compression: p.run.hdf5_compression.min(9) as u8,
         omega: (p.cosmology.omega_matter, p.cosmology.omega_lambda),
         softening: p.gravity.softening,
+        periodic: p.gravity.periodic,
     })
 }
 
@@ -77,7 +85,7 @@ fn starts_with_checkpoint_magic(path: &Path) -> bool {
         && b == MAGIC
 }
 
-fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
+pub(crate) fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
     if starts_with_checkpoint_magic(path) {
         let ck =
             read_checkpoint(path).with_context(|| format!("cannot read {}", path.display()))?;
@@ -95,6 +103,8 @@ fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
             stars: None,
             notes: Vec::new(),
             box_size: ck.params.gravity.periodic.unwrap_or(0.0),
+            length_cm: ck.params.run.units().map(|u| u.length_cm),
+            hubble_h: None,
         });
     }
     if is_hdf5(path) {
@@ -126,6 +136,8 @@ fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
                 stars: s.stars,
                 notes: Vec::new(),
                 box_size: s.header.box_size,
+                length_cm: s.units.map(|u| u.length_cm),
+                hubble_h: (s.header.hubble_param > 0.0).then_some(s.header.hubble_param),
             },
             Hdf5Input::Gadget(ic) => Loaded {
                 format: format!(
@@ -138,6 +150,8 @@ fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
                 stars: None,
                 notes: ic.log,
                 box_size: ic.box_size,
+                length_cm: cx.units.map(|(u, _, _)| u.length_cm),
+                hubble_h: (ic.hubble_param > 0.0).then_some(ic.hubble_param),
             },
         });
     }
@@ -154,6 +168,8 @@ fn load(path: &Path, cx: &FileContext) -> Result<Loaded> {
         stars: s.stars,
         notes: Vec::new(),
         box_size: 0.0,
+        length_cm: cx.units.map(|(u, _, _)| u.length_cm),
+        hubble_h: None,
     })
 }
 

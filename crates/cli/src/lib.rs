@@ -11,7 +11,9 @@
 //! - `benzine info FILE`: header, particle counts and field ranges of a
 //!   Tipsy file, an HDF5 snapshot or initial conditions, or a checkpoint;
 //! - `benzine convert IN OUT`: between Tipsy and HDF5 (by `OUT`'s name:
-//!   `.hdf5`/`.h5` is HDF5); HDF5 needs the `hdf5` feature.
+//!   `.hdf5`/`.h5` is HDF5); HDF5 needs the `hdf5` feature;
+//! - `benzine analyse SNAPSHOT -o DIR`: friends-of-friends halos, the
+//!   power spectrum (CSV) and a projection image (PNG) of a snapshot.
 
 #![warn(missing_docs)]
 
@@ -27,6 +29,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 use std::time::Instant;
 
+mod analyse;
 mod demo;
 mod files;
 mod run;
@@ -160,6 +163,46 @@ pub enum Command {
         #[arg(long)]
         params: Option<PathBuf>,
     },
+    /// Friends-of-friends halos, the matter power spectrum and a
+    /// projection image of a snapshot: writes DIR/NAME.halos.csv,
+    /// DIR/NAME.pk.csv and DIR/NAME.png. Positions, k and P are in Mpc/h
+    /// for comoving snapshots whose units and h are known, else in code
+    /// units (each CSV's first line says which).
+    Analyse {
+        /// The snapshot: Tipsy, benzine HDF5, GADGET HDF5 ICs, or a checkpoint.
+        snapshot: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(short = 'o', long = "output", default_value = ".")]
+        output: PathBuf,
+        /// Friends-of-friends linking length, in units of the mean
+        /// interparticle spacing of the dark matter.
+        #[arg(long = "fof-b", default_value_t = benzine_analysis::fof::DEFAULT_B)]
+        fof_b: f64,
+        /// Least particles of a reported halo.
+        #[arg(long = "min-members", default_value_t = benzine_analysis::fof::DEFAULT_MIN_MEMBERS)]
+        min_members: usize,
+        /// Grid cells per axis of the power spectrum (CIC, 2 to 1024).
+        #[arg(long = "pk-grid", default_value_t = 64)]
+        pk_grid: usize,
+        /// Side of each image panel in pixels.
+        #[arg(long = "image-pixels", default_value_t = 512)]
+        image_pixels: usize,
+        /// Projection axis of the image.
+        #[arg(long, default_value = "z", value_parser = ["x", "y", "z"])]
+        axis: String,
+        /// Periodic box side (code length), if the snapshot does not give it.
+        #[arg(long = "box")]
+        box_size: Option<f64>,
+        /// The Hubble parameter h (for Mpc/h), if the snapshot does not give it.
+        #[arg(long = "hubble-h")]
+        hubble_h: Option<f64>,
+        /// A parameter file: units, gravity.periodic, the gas constant.
+        #[arg(long)]
+        params: Option<PathBuf>,
+        /// Rayon threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
     /// The built-in default problem (what `cargo run --release` runs).
     Demo {
         /// Number of particles of the Plummer sphere for the force check.
@@ -194,6 +237,36 @@ pub fn run(cli: Cli) -> Result<()> {
             output,
             params,
         }) => files::convert(&input, &output, params.as_deref()),
+        Some(Command::Analyse {
+            snapshot,
+            output,
+            fof_b,
+            min_members,
+            pk_grid,
+            image_pixels,
+            axis,
+            box_size,
+            hubble_h,
+            params,
+            threads,
+        }) => {
+            let opts = analyse::AnalyseOptions {
+                fof_b,
+                min_members,
+                pk_grid,
+                image_pixels,
+                axis: match axis.as_str() {
+                    "x" => 0,
+                    "y" => 1,
+                    _ => 2,
+                },
+                box_size,
+                hubble_h,
+            };
+            with_threads(threads, || {
+                analyse::analyse(&snapshot, &output, params.as_deref(), &opts)
+            })
+        }
         Some(Command::Ic {
             kind,
             n,

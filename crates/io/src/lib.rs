@@ -62,5 +62,7 @@ pub use error::IoError;
 /// docs), for other crates' outputs (tables, images) held in memory.
 pub fn write_file_atomically(path: &std::path::Path, bytes: &[u8]) -> Result<(), IoError> {
     use std::io::Write;
-    atomic::write_atomically(path, |w| w.write_all(bytes).map_err(|e| IoError::io(path, e)))
+    atomic::write_atomically(path, |w| {
+        w.write_all(bytes).map_err(|e| IoError::io(path, e))
+    })
 }
