@@ -136,7 +136,7 @@ fn analyse_rejects_bad_options_naming_them() {
     for (args, word) in [
         (&["--box", "1", "--fof-b", "0"][..], "fof b"),
         (&["--box", "1", "--pk-grid", "0"][..], "n_grid"),
-        (&["--box", "-2"][..], "--box"),
+        (&["--box=-2"][..], "--box"),
         (&[][..], "--box"),
         (&["--box", "1", "--min-members", "0"][..], "min_members"),
     ] {
