@@ -188,7 +188,7 @@ pub fn power_spectrum(
                 let p = modes[(i * n + j) * m_z + k].norm_sqr() * norm / (w * w);
                 // The conjugate -m is a mode of its own, except in the
                 // self-conjugate planes.
-                let weight = if k == 0 || (n % 2 == 0 && k == half) {
+                let weight = if k == 0 || (n.is_multiple_of(2) && k == half) {
                     1
                 } else {
                     2

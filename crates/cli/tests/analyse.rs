@@ -3,13 +3,19 @@
 //! power spectrum table and a PNG with a gas and a dark-matter panel; bad
 //! options end with an error naming the option.
 
-mod common;
-
 use benzine_analysis::fof::{FofOptions, fof};
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy, write_tipsy};
 use benzine_particles::{Kind, Particles};
 use rand::{Rng, SeedableRng};
 use std::process::Command;
+
+/// A fresh, empty scratch folder for test `name`.
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("benzine-analyse-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
 
 fn snapshot(dir: &std::path::Path) -> std::path::PathBuf {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
@@ -53,7 +59,7 @@ fn snapshot(dir: &std::path::Path) -> std::path::PathBuf {
 
 #[test]
 fn analyse_writes_halos_power_and_an_image() {
-    let dir = common::scratch("analyse", "outputs");
+    let dir = scratch("outputs");
     let file = snapshot(&dir);
     let out = dir.join("out");
     let run = Command::new(env!("CARGO_BIN_EXE_benzine"))
@@ -131,7 +137,7 @@ fn analyse_writes_halos_power_and_an_image() {
 
 #[test]
 fn analyse_rejects_bad_options_naming_them() {
-    let dir = common::scratch("analyse", "bad");
+    let dir = scratch("bad");
     let file = snapshot(&dir);
     for (args, word) in [
         (&["--box", "1", "--fof-b", "0"][..], "fof b"),
