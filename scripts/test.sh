@@ -95,6 +95,9 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # gracklepy (Grackle's wheel, libgrackle inside) is the independent
   # answer of python/tests/test_cooling_grackle.py; wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: gracklepy
+  # scipy's cKDTree links friends independently of benzine's tree in
+  # python/tests/test_analysis.py; wheels only, as above.
+  .venv/bin/python -m pip install -q --only-binary=:all: scipy
   # yt and h5py read benzine's HDF5 snapshots in tests/test_yt.py and
   # tests/test_hdf5.py (pynbody's HDF5 loader needs h5py too); wheels only.
   .venv/bin/python -m pip install -q --only-binary=:all: yt h5py
