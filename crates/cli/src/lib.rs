@@ -50,6 +50,56 @@ pub enum Layout {
     Interleaved,
 }
 
+/// Options of `benzine ic cosmo` (defaults: Planck-like, as the Python
+/// `benzine.cosmological_ic`).
+#[derive(clap::Args, Debug)]
+pub struct CosmoArgs {
+    /// Particles per side of each lattice (even).
+    #[arg(long = "n-grid", default_value_t = 32)]
+    pub n_grid: usize,
+    /// Comoving box side, Mpc/h.
+    #[arg(long = "box", default_value_t = 100.0)]
+    pub box_mpc_h: f64,
+    /// Start redshift.
+    #[arg(long = "z-start", default_value_t = 49.0)]
+    pub z_start: f64,
+    /// sigma_8 today.
+    #[arg(long, default_value_t = 0.81)]
+    pub sigma8: f64,
+    /// Primordial spectral index.
+    #[arg(long = "n-s", default_value_t = 0.965)]
+    pub n_s: f64,
+    /// Matter density parameter today.
+    #[arg(long = "omega-m", default_value_t = 0.31)]
+    pub omega_m: f64,
+    /// Cosmological-constant density parameter today.
+    #[arg(long = "omega-lambda", default_value_t = 0.69)]
+    pub omega_lambda: f64,
+    /// Baryon density parameter today.
+    #[arg(long = "omega-b", default_value_t = 0.049)]
+    pub omega_b: f64,
+    /// H0 / (100 km/s/Mpc).
+    #[arg(long = "h", default_value_t = 0.68)]
+    pub h: f64,
+    /// Lagrangian perturbation theory order, 1 (Zel'dovich) or 2.
+    #[arg(long, default_value_t = 2)]
+    pub lpt: u8,
+    /// Add gas on a lattice offset by half a cell.
+    #[arg(long)]
+    pub gas: bool,
+    /// A transfer-function table (k in h/Mpc in column 0) instead of
+    /// Eisenstein & Hu (1998).
+    #[arg(long)]
+    pub transfer_table: Option<PathBuf>,
+    /// The table's value column (0-based).
+    #[arg(long, default_value_t = 1)]
+    pub transfer_column: usize,
+    /// What the column holds: `t` (T(k)), `t-over-k2` (CAMB's T/k^2) or
+    /// `p` (P(k)).
+    #[arg(long, default_value = "t", value_parser = ["t", "t-over-k2", "p"])]
+    pub transfer_kind: String,
+}
+
 /// The commands.
 #[derive(Subcommand, Debug)]
 pub enum Command {
@@ -118,22 +168,28 @@ pub enum Command {
     },
     /// Write seeded initial conditions as a Tipsy standard file.
     Ic {
-        /// The distribution: `plummer` (G = M = a = 1, virial equilibrium) or
-        /// `uniform` (the unit cube [-0.5, 0.5)^3, at rest).
-        #[arg(value_parser = ["plummer", "uniform"])]
+        /// The distribution: `plummer` (G = M = a = 1, virial equilibrium),
+        /// `uniform` (the unit cube [-0.5, 0.5)^3, at rest), or `cosmo` (a
+        /// periodic cosmological box in code units for a comoving run; a
+        /// parameter file OUT.toml for `benzine run` is written beside it).
+        #[arg(value_parser = ["plummer", "uniform", "cosmo"])]
         kind: String,
-        /// Number of particles.
+        /// Number of particles (plummer, uniform).
         #[arg(long, default_value_t = 10_000)]
         n: usize,
-        /// Softening eps of every particle (code length).
-        #[arg(long, default_value_t = 0.01)]
-        eps: f64,
+        /// Softening eps of every particle, code length (default 0.01;
+        /// cosmo: 1/30 of the mean lattice spacing).
+        #[arg(long)]
+        eps: Option<f64>,
         /// Random seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Output file.
         #[arg(short = 'o', long = "output")]
         output: PathBuf,
+        /// The cosmological box's options (kind `cosmo`).
+        #[command(flatten)]
+        cosmo: CosmoArgs,
     },
     /// Header, particle counts and field ranges of a snapshot: Tipsy, HDF5
     /// (benzine's, or GADGET initial conditions) or a checkpoint, told
@@ -200,7 +256,12 @@ pub fn run(cli: Cli) -> Result<()> {
             eps,
             seed,
             output,
+            cosmo,
         }) => {
+            if kind == "cosmo" {
+                return cosmo_ic(&cosmo, eps, seed, &output);
+            }
+            let eps = eps.unwrap_or(0.01);
             if n == 0 || !(eps.is_finite() && eps >= 0.0) {
                 bail!("--n must be positive and --eps a non-negative number");
             }
@@ -239,6 +300,81 @@ pub fn run(cli: Cli) -> Result<()> {
             })
         }
     }
+}
+
+/// `benzine ic cosmo`: the box as a Tipsy file in code units (header time
+/// a at z_start) and OUT.toml, the parameters of a comoving run from it.
+fn cosmo_ic(c: &CosmoArgs, eps: Option<f64>, seed: u64, output: &std::path::Path) -> Result<()> {
+    use benzine_ic::cosmo::{CosmologicalIc, MEAN_MOLECULAR_WEIGHT, Transfer};
+    use benzine_ic::linear::TableColumn;
+    let transfer = match &c.transfer_table {
+        None => Transfer::EisensteinHu,
+        Some(path) => Transfer::Table {
+            path: path.clone(),
+            column: c.transfer_column,
+            kind: match c.transfer_kind.as_str() {
+                "t" => TableColumn::Transfer,
+                "t-over-k2" => TableColumn::TransferOverK2,
+                _ => TableColumn::Power,
+            },
+        },
+    };
+    let mut ic = CosmologicalIc {
+        n_grid: c.n_grid,
+        box_mpc_h: c.box_mpc_h,
+        z_start: c.z_start,
+        seed,
+        sigma8: c.sigma8,
+        n_s: c.n_s,
+        omega_m: c.omega_m,
+        omega_lambda: c.omega_lambda,
+        omega_b: c.omega_b,
+        h: c.h,
+        lpt: c.lpt,
+        gas: c.gas,
+        transfer,
+        ..CosmologicalIc::default()
+    };
+    if let Some(e) = eps {
+        // --eps is in code length (the box side); the IC wants it per spacing.
+        ic.eps_fraction = e * c.n_grid as f64;
+    }
+    let b = ic.generate().context("benzine ic cosmo")?;
+    let p = b.to_code_units();
+    let cu = b.code_units();
+    let opts = benzine_io::tipsy::TipsyWriteOptions {
+        temperature: benzine_io::tipsy::TemperatureUnits {
+            gas_const: cu.gas_const,
+            mean_molecular_weight: MEAN_MOLECULAR_WEIGHT,
+            gamma: 5.0 / 3.0,
+        },
+        ..Default::default()
+    };
+    benzine_io::tipsy::write_tipsy(output, b.a_start, &p, &opts)
+        .with_context(|| format!("cannot write {}", output.display()))?;
+    let toml_path = with_suffix(output, "toml");
+    let name = output
+        .file_name()
+        .map(|f| f.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let text = b.params_toml(&name, &format!("{name}.out"));
+    let tmp = with_suffix(&toml_path, "tmp");
+    std::fs::write(&tmp, &text)
+        .and_then(|_| std::fs::rename(&tmp, &toml_path))
+        .with_context(|| format!("cannot write {}", toml_path.display()))?;
+    println!(
+        "wrote {} ({} particles, a = {:.6}) and {}: run it with `benzine run {}`",
+        output.display(),
+        p.len(),
+        b.a_start,
+        toml_path.display(),
+        toml_path.display()
+    );
+    println!(
+        "code units: length {:.6e} kpc (comoving box), mass {:.6e} Msun, velocity {:.6e} km/s, H0 {:.10}",
+        cu.length_unit_kpc, cu.mass_unit_msun, cu.velocity_km_s, cu.hubble0
+    );
+    Ok(())
 }
 
 /// Run `f` on a rayon pool of `threads` threads (the global pool if `None`).
