@@ -391,7 +391,12 @@ impl LinearPower {
     /// The linear power `P(k, z)`, (Mpc/h)^3, at `k` in h/Mpc; 0 beyond a
     /// table's last `k` (check [`LinearPower::k_max`] first).
     pub fn power(&self, k: f64, z: f64) -> f64 {
-        let d = self.background.growth(1.0 / (1.0 + z));
+        // D(1) = 1 exactly; skipping its quadrature makes P(k, 0) cheap.
+        let d = if z == 0.0 {
+            1.0
+        } else {
+            self.background.growth(1.0 / (1.0 + z))
+        };
         self.amplitude * self.shape(k).unwrap_or(0.0) * d * d
     }
 
