@@ -95,6 +95,10 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # gracklepy (Grackle's wheel, libgrackle inside) is the independent
   # answer of python/tests/test_cooling_grackle.py; wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: gracklepy
+  # colossus (pure Python, with scipy) is the independent EH98 transfer
+  # function, sigma_8 normalisation and growth factor of
+  # python/tests/test_cosmo_ic.py; wheels only, as above.
+  .venv/bin/python -m pip install -q --only-binary=:all: colossus scipy
   .venv/bin/python -m pip install -q "$root/python"
   # The CLI-equality tests use the release binary (built by the MPI step,
   # with MPI; outside mpirun it runs on threads).

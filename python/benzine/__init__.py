@@ -15,6 +15,9 @@ parameter, 1 by default):
 - :func:`read_tipsy`, :func:`write_tipsy`: Tipsy binary snapshots, as
   :class:`Snapshot` objects of per-particle arrays;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
+- :func:`cosmological_ic`: a cosmological box (EH98 power spectrum,
+  Zel'dovich or 2LPT, dark matter and gas), with :func:`linear_power`
+  and :func:`growth_factor`;
 - :class:`Simulation`: whole runs (the ``benzine run`` command as an
   object), stepped from Python with particles, energies and the log as
   arrays, snapshots, checkpoints and restarts.
@@ -64,6 +67,7 @@ from ._snapshot import (
     write_tipsy,
 )
 from ._simulation import LogRecord, Simulation, params_toml
+from ._cosmo import CosmologicalBox, cosmological_ic, growth_factor, linear_power
 
 __version__: str = _benzine.__version__
 
@@ -91,6 +95,10 @@ __all__ = [
     "Simulation",
     "LogRecord",
     "params_toml",
+    "CosmologicalBox",
+    "cosmological_ic",
+    "linear_power",
+    "growth_factor",
     "default_threads",
     "__version__",
 ]

@@ -24,6 +24,9 @@ __all__ = [
     "read_tipsy",
     "write_tipsy",
     "plummer",
+    "cosmological_ic",
+    "linear_power",
+    "growth_factor",
     "default_threads",
     "Simulation",
 ]
@@ -109,6 +112,37 @@ def write_tipsy(
     gas_hsmooth: str,
 ) -> None: ...
 def plummer(n: int, mass: float, a: float, eps: float, seed: int) -> dict[str, Any]: ...
+def cosmological_ic(
+    n_grid: int,
+    box_mpc_h: float,
+    z_start: float,
+    seed: int,
+    sigma8: float,
+    n_s: float,
+    omega_m: float,
+    omega_lambda: float,
+    omega_b: float,
+    h: float,
+    lpt: int,
+    gas: bool,
+    transfer_table: str | None,
+    transfer_column: int,
+    transfer_kind: str,
+) -> dict[str, Any]: ...
+def linear_power(
+    k: NDArray[np.float64],
+    z: float,
+    sigma8: float,
+    n_s: float,
+    omega_m: float,
+    omega_lambda: float,
+    omega_b: float,
+    h: float,
+    t_cmb: float,
+) -> NDArray[np.float64]: ...
+def growth_factor(
+    a: NDArray[np.float64], omega_m: float, omega_lambda: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
 def default_threads() -> int: ...
 
 @final

@@ -21,6 +21,7 @@
 
 mod arrays;
 mod cooling;
+mod cosmo;
 mod errors;
 mod gravity;
 mod neighbours;
@@ -46,6 +47,9 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(tipsy::read_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(tipsy::write_tipsy, m)?)?;
     m.add_function(wrap_pyfunction!(plummer::plummer, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::cosmological_ic, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::linear_power, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::growth_factor, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;
     m.add_class::<simulation::PySimulation>()?;
     Ok(())
