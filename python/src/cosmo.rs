@@ -22,7 +22,12 @@ fn ic_error(py: Python<'_>, e: IcError) -> PyErr {
     error(py, class, e.to_string())
 }
 
-fn transfer(py: Python<'_>, table: Option<String>, column: usize, kind: &str) -> PyResult<Transfer> {
+fn transfer(
+    py: Python<'_>,
+    table: Option<String>,
+    column: usize,
+    kind: &str,
+) -> PyResult<Transfer> {
     let Some(path) = table else {
         return Ok(Transfer::EisensteinHu);
     };
@@ -137,11 +142,19 @@ pub fn linear_power<'py>(
     })()
     .map_err(|e| ic_error(py, e))?;
     if !(z.is_finite() && z > -1.0) {
-        return Err(error(py, Class::Parameter, format!("z = {z}: must be > -1")));
+        return Err(error(
+            py,
+            Class::Parameter,
+            format!("z = {z}: must be > -1"),
+        ));
     }
     let k: Vec<f64> = k.as_array().iter().copied().collect();
     if let Some(bad) = k.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-        return Err(error(py, Class::Input, format!("k = {bad}: must be finite and >= 0")));
+        return Err(error(
+            py,
+            Class::Input,
+            format!("k = {bad}: must be finite and >= 0"),
+        ));
     }
     let out: Vec<f64> = k.iter().map(|&x| p.power(x, z)).collect();
     Ok(values_out(py, out))
@@ -155,11 +168,21 @@ pub fn growth_factor<'py>(
     a: PyReadonlyArray1<'py, f64>,
     omega_m: f64,
     omega_lambda: f64,
-) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+) -> PyResult<(
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+)> {
     let bg = Background::new(omega_m, omega_lambda).map_err(|e| ic_error(py, e))?;
     let a: Vec<f64> = a.as_array().iter().copied().collect();
-    if let Some(bad) = a.iter().find(|x| !(x.is_finite() && **x > 0.0 && **x <= 1.0)) {
-        return Err(error(py, Class::Input, format!("a = {bad}: must be in (0, 1]")));
+    if let Some(bad) = a
+        .iter()
+        .find(|x| !(x.is_finite() && **x > 0.0 && **x <= 1.0))
+    {
+        return Err(error(
+            py,
+            Class::Input,
+            format!("a = {bad}: must be in (0, 1]"),
+        ));
     }
     let d: Vec<f64> = a.iter().map(|&x| bg.growth(x)).collect();
     let f: Vec<f64> = a.iter().map(|&x| bg.growth_rate(x)).collect();
