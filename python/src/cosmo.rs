@@ -160,6 +160,9 @@ pub fn linear_power<'py>(
     Ok(values_out(py, out))
 }
 
+/// A float64 numpy array.
+type Array<'py> = Bound<'py, numpy::PyArray1<f64>>;
+
 /// The linear growth factor D(a) (D(1) = 1) and rate f = dln D / dln a.
 #[pyfunction]
 #[pyo3(signature = (a, omega_m, omega_lambda))]
@@ -168,10 +171,7 @@ pub fn growth_factor<'py>(
     a: PyReadonlyArray1<'py, f64>,
     omega_m: f64,
     omega_lambda: f64,
-) -> PyResult<(
-    Bound<'py, numpy::PyArray1<f64>>,
-    Bound<'py, numpy::PyArray1<f64>>,
-)> {
+) -> PyResult<(Array<'py>, Array<'py>)> {
     let bg = Background::new(omega_m, omega_lambda).map_err(|e| ic_error(py, e))?;
     let a: Vec<f64> = a.as_array().iter().copied().collect();
     if let Some(bad) = a
