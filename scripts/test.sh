@@ -96,11 +96,12 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # answer of python/tests/test_cooling_grackle.py; wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: gracklepy
   # scipy's cKDTree links friends independently of benzine's tree in
-  # python/tests/test_analysis.py; wheels only, as above.
-  .venv/bin/python -m pip install -q --only-binary=:all: scipy
-  # yt and h5py read benzine's HDF5 snapshots in tests/test_yt.py and
-  # tests/test_hdf5.py (pynbody's HDF5 loader needs h5py too); wheels only.
-  .venv/bin/python -m pip install -q --only-binary=:all: yt h5py
+  # python/tests/test_analysis.py; colossus (pure Python, with scipy) is
+  # the independent EH98 transfer function, sigma_8 normalisation and
+  # growth factor of python/tests/test_cosmo_ic.py; yt and h5py read
+  # benzine's HDF5 snapshots in tests/test_yt.py and tests/test_hdf5.py
+  # (pynbody's HDF5 loader needs h5py too). Wheels only, as above.
+  .venv/bin/python -m pip install -q --only-binary=:all: scipy colossus yt h5py
   # The wheel with HDF5 (the python crate's feature hdf5; HDF5_DIR above
   # picks the serial library), so the HDF5 tests run; the default
   # `pip install ./python` stays without it.

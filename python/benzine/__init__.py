@@ -20,6 +20,9 @@ parameter, 1 by default):
   layout, with the cargo feature ``hdf5``) snapshots; :func:`yt_unit_base`
   for ``yt.load`` of benzine's HDF5 files;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
+- :func:`cosmological_ic`: a cosmological box (EH98 power spectrum,
+  Zel'dovich or 2LPT, dark matter and gas), with :func:`linear_power`
+  and :func:`growth_factor`;
 - :class:`Simulation`: whole runs (the ``benzine run`` command as an
   object), stepped from Python with particles, energies and the log as
   arrays, snapshots, checkpoints and restarts.
@@ -74,6 +77,7 @@ from ._snapshot import (
     HDF5_ENABLED,
 )
 from ._simulation import LogRecord, Simulation, params_toml
+from ._cosmo import CosmologicalBox, cosmological_ic, growth_factor, linear_power
 
 __version__: str = _benzine.__version__
 
@@ -107,6 +111,10 @@ __all__ = [
     "Simulation",
     "LogRecord",
     "params_toml",
+    "CosmologicalBox",
+    "cosmological_ic",
+    "linear_power",
+    "growth_factor",
     "default_threads",
     "__version__",
 ]

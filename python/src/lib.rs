@@ -22,6 +22,7 @@
 mod analysis;
 mod arrays;
 mod cooling;
+mod cosmo;
 mod errors;
 mod gravity;
 mod hdf5;
@@ -55,6 +56,9 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(hdf5::gasoline_units, m)?)?;
     m.add_function(wrap_pyfunction!(hdf5::read_hdf5, m)?)?;
     m.add_function(wrap_pyfunction!(hdf5::write_hdf5, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::cosmological_ic, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::linear_power, m)?)?;
+    m.add_function(wrap_pyfunction!(cosmo::growth_factor, m)?)?;
     m.add_function(wrap_pyfunction!(default_threads, m)?)?;
     m.add_class::<simulation::PySimulation>()?;
     Ok(())

@@ -7,7 +7,6 @@
 //!   neighbour gather, with a lock-free union-find (Davis et al. 1985);
 //! - [`power`]: the power spectrum by cloud-in-cell assignment and FFT,
 //!   the window deconvolved, shot noise reported;
-//! - [`fft3`]: the 3D real-to-complex FFT over `rustfft`;
 //! - [`image`]: log surface-density projections with the cubehelix colour
 //!   map (Green 2011), as PNG;
 //! - [`table`]: CSV tables.
@@ -26,7 +25,6 @@
 #![forbid(unsafe_code)]
 
 mod error;
-pub mod fft3;
 pub mod fof;
 pub mod image;
 pub mod power;

@@ -49,7 +49,7 @@
 //! does not change a bit.
 
 use crate::error::{AnalysisError, check_box, check_particles};
-use crate::fft3::Fft3;
+use benzine_fft::Fft3;
 
 /// The largest grid size per axis accepted (`1024^3` cells is 8 GiB of
 /// `f64`; more would not fit on the machines this runs on).

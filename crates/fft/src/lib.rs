@@ -1,8 +1,8 @@
 //! The three-dimensional discrete Fourier transform of a real periodic
 //! field on an `n^3` grid, over `rustfft`'s one-dimensional transforms.
 //!
-//! Conventions (shared with the initial-condition generator's `Fft3`, to
-//! be merged into one):
+//! One transform serves the initial conditions (`benzine-ic`) and the
+//! power spectrum (`benzine-analysis`). Conventions:
 //!
 //! - real layout: `f[(i*n + j)*n + k]`, `k` fastest;
 //! - modes layout: `F[(i*n + j)*(n/2 + 1) + k]`, `k` in `0..=n/2` (the
@@ -198,7 +198,7 @@ mod tests {
 
     #[test]
     fn forward_matches_the_direct_sum_and_inverse_undoes_it() {
-        for n in [1usize, 5, 6] {
+        for n in [1usize, 2, 5, 6, 8] {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(n as u64);
             let f: Vec<f64> = (0..n * n * n)
                 .map(|_| rng.random_range(-1.0..1.0))
@@ -212,7 +212,8 @@ mod tests {
                     for k in 0..m {
                         let d = direct(&f, n, [i, j, k]);
                         let got = modes[(i * n + j) * m + k];
-                        // Rounding of sums of n^3 = 216 terms of size 1.
+                        // Rounding of sums of up to n^3 = 512 terms of
+                        // size 1.
                         assert!(
                             (got - d).norm() < 1e-11,
                             "n {n} mode {i} {j} {k}: {got} vs {d}"
@@ -246,12 +247,15 @@ mod tests {
                 })
         };
         let (m1, r1) = run(1);
-        let (m3, r3) = run(3);
-        assert!(
-            m1.iter()
-                .zip(&m3)
-                .all(|(a, b)| a.re.to_bits() == b.re.to_bits() && a.im.to_bits() == b.im.to_bits())
-        );
-        assert!(r1.iter().zip(&r3).all(|(a, b)| a.to_bits() == b.to_bits()));
+        for threads in [2, 3] {
+            let (m, r) = run(threads);
+            assert!(
+                m1.iter()
+                    .zip(&m)
+                    .all(|(a, b)| a.re.to_bits() == b.re.to_bits()
+                        && a.im.to_bits() == b.im.to_bits())
+            );
+            assert!(r1.iter().zip(&r).all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
     }
 }
