@@ -818,8 +818,10 @@ impl<H: Hydro> Simulation<H> {
         mut records: Vec<ParticleRecord>,
     ) -> Result<(), IntegrateError> {
         let (p, header_time) = self.snapshot_store(&mut records)?;
+        let cooled = self.cooling_state(&p)?;
         let opts = TipsyWriteOptions {
             temperature: self.temperature_units(),
+            gas_temperature: cooled.as_ref().map(|c| &c[0][..]),
             ..TipsyWriteOptions::default()
         };
         write_tipsy(path, header_time, &p, &opts)?;
@@ -838,11 +840,18 @@ impl<H: Hydro> Simulation<H> {
                     .map(|&i| if p.kind[i] == Kind::Gas { v[i] } else { 0.0 })
                     .collect()
             };
-            for (name, values) in [
+            let mut arrays = vec![
                 ("smoothlength", &g.h),
                 ("pressure", &g.pressure),
                 ("uDot", &g.du_dt),
-            ] {
+            ];
+            // GASOLINE's bDoIonOutput arrays.
+            if let Some(c) = &cooled
+                && self.params.gas.ion_output
+            {
+                arrays.extend([("HI", &c[1]), ("HeI", &c[2]), ("HeII", &c[3])]);
+            }
+            for (name, values) in arrays {
                 let mut aux = path.as_os_str().to_owned();
                 aux.push(format!(".{name}"));
                 write_scalar_array(PathBuf::from(aux), &gas_or_zero(values))?;
@@ -857,6 +866,7 @@ impl<H: Hydro> Simulation<H> {
         mut records: Vec<ParticleRecord>,
     ) -> Result<(), IntegrateError> {
         let (p, time) = self.snapshot_store(&mut records)?;
+        let cooled = self.cooling_state(&p)?;
         let comoving = self.frame.is_comoving();
         let units = self.params.run.units();
         let c = &self.params.cosmology;
@@ -880,9 +890,47 @@ impl<H: Hydro> Simulation<H> {
             compression: self.params.run.hdf5_compression.min(9) as u8,
             parameters: &parameters,
             stars: None,
+            gas_temperature: cooled.as_ref().map(|c| &c[0][..]),
+            ion_fractions: cooled
+                .as_ref()
+                .filter(|_| self.params.gas.ion_output)
+                .map(|c| [&c[1][..], &c[2][..], &c[3][..]]),
         };
         write_hdf5_snapshot(path, &header, &p, &opts)?;
         Ok(())
+    }
+
+    /// In a cooling run, the temperature (K) and the equilibrium HI, HeI
+    /// and HeII fractions of every gas particle of the store `p` (zero for
+    /// other kinds), from its density and `u` at the current time.
+    fn cooling_state(&self, p: &Particles) -> Result<Option<[Vec<f64>; 4]>, IntegrateError> {
+        let Some(g) = p.gas.as_ref() else {
+            return Ok(None);
+        };
+        if !(self.params.gas.cooling && self.params.gas.enabled) {
+            return Ok(None);
+        }
+        let a = self.expansion()?;
+        let (cooling, units) = crate::sph::run_cooling(&self.params, a)?;
+        let mut out = [
+            vec![0.0; p.len()],
+            vec![0.0; p.len()],
+            vec![0.0; p.len()],
+            vec![0.0; p.len()],
+        ];
+        for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Gas) {
+            let rho = crate::sph::physical_density(&self.params, g.rho[i], a);
+            let (t, ion) = benzine_sph::cooling::particle_state(&cooling, &units, rho, g.u[i])
+                .map_err(|e| IntegrateError::Gas {
+                    id: p.id[i],
+                    reason: format!("its temperature for the snapshot: {e}"),
+                })?;
+            out[0][i] = t;
+            out[1][i] = ion.x_hi;
+            out[2][i] = ion.x_hei;
+            out[3][i] = ion.x_heii;
+        }
+        Ok(Some(out))
     }
 
     fn temperature_units(&self) -> TemperatureUnits {

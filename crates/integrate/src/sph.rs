@@ -32,7 +32,9 @@
 
 use benzine_mdl::{Mdl, MdlExt};
 use benzine_particles::{GasFields, Kind, Particles};
+use benzine_sph::cooling::{CodeUnits, Cooling, CoolingError, StiffOptions, cool_particle, cooling_at};
 use benzine_sph::{Expansion, GasInput, SphOptions, sph_forces};
+use rayon::prelude::*;
 use benzine_tree::global::GlobalTree;
 
 use crate::cosmology::Frame;
@@ -92,6 +94,80 @@ fn expansion(frame: &Frame, a: f64) -> Expansion {
 fn gas_fields(p: &mut Particles) -> &mut GasFields {
     let n = p.len();
     p.gas.get_or_insert_with(|| GasFields::with_len(n))
+}
+
+/// The cooling of a run at expansion factor `a`, and its code units.
+pub fn run_cooling(params: &Params, a: f64) -> Result<(Cooling, CodeUnits), IntegrateError> {
+    let units = params.run.units().ok_or_else(|| IntegrateError::Param {
+        name: "gas.cooling",
+        value: "true".to_string(),
+        reason: "needs run.mass_unit_msun and run.length_unit_kpc".to_string(),
+    })?;
+    let g = &params.gas;
+    let z = if params.cosmology.comoving {
+        (1.0 / a - 1.0).max(0.0)
+    } else {
+        0.0
+    };
+    let cooling = cooling_at(z, g.uv_background.then_some(g.uv_table))
+        .map_err(|e| IntegrateError::Sph(e.into()))?;
+    let units = CodeUnits::from_mass_length_time(units.mass_g, units.length_cm, units.time_s);
+    Ok((cooling, units))
+}
+
+/// The physical code density of a particle of code density `rho` (the
+/// frame of the positions) at expansion factor `a`.
+pub fn physical_density(params: &Params, rho: f64, a: f64) -> f64 {
+    if params.cosmology.comoving {
+        rho / (a * a * a)
+    } else {
+        rho
+    }
+}
+
+/// The internal energies at the end of a kick over `[t1, t2]` of the gas
+/// particles in `mask` (others: their `u`), integrated with the stiff
+/// solver at the density of their last force calculation, with their
+/// `du/dt` (compression, viscosity, diffusion) held fixed, the rates at
+/// the interval's middle. Each particle independently, on rayon's
+/// threads: the same bits on any number of them.
+fn cool_kick(
+    particles: &Particles,
+    mask: &[bool],
+    t1: f64,
+    t2: f64,
+    ctx: &HydroContext<'_>,
+) -> Result<Vec<f64>, IntegrateError> {
+    let g = particles.gas.as_ref().expect("the caller checked the gas fields");
+    let a = ctx.frame.expansion_at(0.5 * (t1 + t2))?;
+    let (cooling, units) = run_cooling(ctx.params, a)?;
+    let opts = StiffOptions {
+        t_floor: ctx.params.gas.temperature_floor,
+        ..StiffOptions::default()
+    };
+    let out: Vec<Result<f64, (usize, CoolingError)>> = (0..particles.len())
+        .into_par_iter()
+        .map(|i| {
+            if !mask[i] || particles.kind[i] != Kind::Gas {
+                return Ok(g.u[i]);
+            }
+            let rho = physical_density(ctx.params, g.rho[i], a);
+            cool_particle(&cooling, &units, rho, g.u[i], g.du_dt[i], t2 - t1, &opts)
+                .map(|c| c.u)
+                .map_err(|e| (i, e))
+        })
+        .collect();
+    out.into_iter()
+        .map(|r| {
+            r.map_err(|(i, e)| IntegrateError::Gas {
+                id: particles.id[i],
+                reason: format!(
+                    "{e} (density {} code, u {} code, du/dt {} code)",
+                    g.rho[i], g.u[i], g.du_dt[i]
+                ),
+            })
+        })
+        .collect()
 }
 
 impl Hydro for SphHydro {
@@ -177,6 +253,14 @@ impl Hydro for SphHydro {
         _kick_factor: f64,
         ctx: &HydroContext<'_>,
     ) -> Result<(), IntegrateError> {
+        if particles.gas.is_none() {
+            return Ok(());
+        }
+        let cooled = if ctx.params.gas.cooling && ctx.params.gas.enabled {
+            Some(cool_kick(particles, mask, t1, t2, ctx)?)
+        } else {
+            None
+        };
         let Some(g) = particles.gas.as_mut() else {
             return Ok(());
         };
@@ -203,7 +287,18 @@ impl Hydro for SphHydro {
                 }
                 g.metals[i] = z;
             }
-            if evolves {
+            if let Some(cooled) = &cooled {
+                let u = cooled[i];
+                // After an opening kick the drift predicts u for the
+                // neighbours with the kick's mean rate, cooling included
+                // (GASOLINE's uDot); a closing kick's particle gets new
+                // forces, and with them the external rate, before its
+                // next kick.
+                if !ctx.closing && t2 > t1 {
+                    g.du_dt[i] = (u - g.u[i]) / (t2 - t1);
+                }
+                g.u[i] = u;
+            } else if evolves {
                 let u = g.u[i] + g.du_dt[i] * (t2 - t1);
                 if !(u > 0.0 && u.is_finite()) {
                     return Err(IntegrateError::Gas {
@@ -241,6 +336,7 @@ impl Hydro for SphHydro {
         };
         let k = ctx.frame.kick_factor(t1, t2)?;
         let evolves = ctx.params.gas.model.evolves_u();
+        let cooling = ctx.params.gas.cooling && ctx.params.gas.enabled;
         for i in 0..particles.kind.len() {
             if particles.kind[i] != Kind::Gas {
                 continue;
@@ -248,7 +344,18 @@ impl Hydro for SphHydro {
             for d in 0..3 {
                 g.vel_pred[i][d] += particles.acc[i][d] * k;
             }
-            if evolves {
+            if cooling {
+                // Linear with the opening kick's mean rate, from u at the
+                // step's start towards the kicked u (which lies half a
+                // step on), and no further: past it the prediction holds,
+                // so it never leaves the range the solver's u spans.
+                let u = g.u_pred[i] + g.du_dt[i] * (t2 - t1);
+                g.u_pred[i] = if g.du_dt[i] < 0.0 {
+                    u.max(g.u[i])
+                } else {
+                    u.min(g.u[i])
+                };
+            } else if evolves {
                 // Linear, as the kick; floored at a tenth for the
                 // prediction only (a long drift of strongly cooling gas),
                 // which the particle's own kick then checks.
@@ -264,6 +371,9 @@ impl Hydro for SphHydro {
         (particles.kind[i] == Kind::Gas && g.dt[i].is_finite()).then_some(g.dt[i])
     }
 }
+
+#[cfg(test)]
+mod cooling_tests;
 
 #[cfg(test)]
 mod tests {

@@ -111,6 +111,14 @@ pub struct Hdf5WriteOptions<'a> {
     pub parameters: &'a [(String, String)],
     /// Stars' metals and formation times, indexed like the store.
     pub stars: Option<&'a StarFields>,
+    /// Gas temperatures (K), indexed like the store, for the `Temperature`
+    /// dataset instead of `temperature`'s conversion of `u` (a cooling
+    /// run's, from its ionisation state).
+    pub gas_temperature: Option<&'a [f64]>,
+    /// Gas ionisation fractions n_HI/n_H, n_HeI/n_He, n_HeII/n_He, indexed
+    /// like the store: datasets `HI`, `HeI`, `HeII` (a cooling run with
+    /// `gas.ion_output`).
+    pub ion_fractions: Option<[&'a [f64]; 3]>,
 }
 
 /// A benzine HDF5 snapshot read by [`read_hdf5_snapshot`].

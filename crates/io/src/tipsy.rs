@@ -302,6 +302,10 @@ pub struct TipsyWriteOptions<'a> {
     /// Stars' metals and formation times, indexed like the store; `None`
     /// writes zero for both.
     pub stars: Option<&'a StarFields>,
+    /// Gas temperatures (K), indexed like the store, written instead of
+    /// `temperature`'s conversion of `u` (a cooling run's, from its
+    /// ionisation state); `None`: the conversion.
+    pub gas_temperature: Option<&'a [f64]>,
 }
 
 /// The star fields of a Tipsy file that [`Particles`] has no place for,
@@ -732,6 +736,12 @@ pub fn write_tipsy(
 ) -> Result<(), IoError> {
     let path = path.as_ref();
     let p = particles;
+    if opts.gas_temperature.is_some_and(|t| t.len() != p.len()) {
+        return Err(IoError::cannot_write(
+            path,
+            "the gas temperatures are not one per particle",
+        ));
+    }
     opts.temperature.check()?;
     if !time.is_finite() {
         return Err(IoError::cannot_write(
@@ -786,7 +796,10 @@ pub fn write_tipsy(
                         return Err(IoError::cannot_write(path, "gas fields vanished"));
                     };
                     v[7] = g.rho[i];
-                    v[8] = opts.temperature.temperature_from_u(g.u[i]);
+                    v[8] = match opts.gas_temperature {
+                        Some(t) => t[i],
+                        None => opts.temperature.temperature_from_u(g.u[i]),
+                    };
                     v[9] = match opts.gas_hsmooth {
                         GasHsmooth::Softening => p.eps[i],
                         GasHsmooth::SmoothingLength => g.h[i],

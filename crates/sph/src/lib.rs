@@ -474,6 +474,9 @@ pub enum SphError {
     /// Another rank found bad input (its own error is reported there).
     #[error("another rank rejected its SPH input; see that rank's error")]
     OtherRank,
+    /// Radiative cooling refused its input or did not converge.
+    #[error(transparent)]
+    Cooling(#[from] cooling::CoolingError),
 }
 
 fn check_input(gas: &GasInput<'_>, n: usize, active: &[bool]) -> Result<(), SphError> {

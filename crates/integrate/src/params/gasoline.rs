@@ -81,7 +81,6 @@ const GASOLINE_HARMLESS: &[(&str, Option<&str>)] = &[
     ("bDoSinks", Some("0")),
     ("bStarForm", Some("0")),
     ("bFeedBack", Some("0")),
-    ("bGasCooling", Some("0")),
     // The limiter's type: 1 is Balsara's, the only one (bViscosityLimiter
     // turns it on and off).
     ("iViscosityLimiter", Some("1")),
@@ -509,20 +508,15 @@ pub(super) fn parse_gasoline(
             0 => "adiabatic",
             1 => "isothermal",
             2 => {
-                return Err(ParamError::Invalid {
-                    at: Location::new(origin, Some(e.line)),
-                    key: gasoline_key_text("iGasModel", model_meta),
-                    message: "2 (radiative cooling) is not implemented yet: use 0 (adiabatic) \
-                              or 1 (isothermal)"
-                        .to_string(),
-                });
+                p.gas.cooling = true;
+                "adiabatic"
             }
             _ => {
                 return Err(ParamError::OutOfRange {
                     at: Location::new(origin, Some(e.line)),
                     key: gasoline_key_text("iGasModel", model_meta),
                     value: e.value.clone(),
-                    range: "0 (adiabatic) or 1 (isothermal)".to_string(),
+                    range: "0 (adiabatic), 1 (isothermal) or 2 (cooling)".to_string(),
                 });
             }
         };

@@ -6,6 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use super::{Params, SnapshotFormat};
+use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 
 /// The TOML tables, in the order they are printed.
@@ -1050,7 +1051,7 @@ pub(super) static META: &[ParamMeta] = &[
         name: "model",
         unit: "name",
         gasoline: Some("iGasModel"),
-        gasoline_note: Some("0 adiabatic, 1 isothermal (2, cooling, is not implemented)"),
+        gasoline_note: Some("0 adiabatic, 1 isothermal, 2 adiabatic with gas.cooling"),
         gasoline_default: None,
         description: "equation of state: adiabatic (u evolves) or isothermal (u fixed)",
         kind: Kind::Choice {
@@ -1227,6 +1228,76 @@ pub(super) static META: &[ParamMeta] = &[
             get: |p| p.gas.eta_diffusion,
             set: |p, v| p.gas.eta_diffusion = v,
             range: Range::above(0.0),
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "cooling",
+        unit: "on/off",
+        gasoline: Some("bGasCooling"),
+        gasoline_note: Some("iGasModel = 2 sets it too"),
+        gasoline_default: None,
+        description: "radiative cooling and photoheating of primordial H/He in ionisation \
+                      equilibrium (needs run.mass_unit_msun, run.length_unit_kpc)",
+        kind: Kind::Bool {
+            get: |p| p.gas.cooling,
+            set: |p, v| p.gas.cooling = v,
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "uv_background",
+        unit: "on/off",
+        gasoline: Some("bUV"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "with cooling: photoionisation and photoheating by the UV background",
+        kind: Kind::Bool {
+            get: |p| p.gas.uv_background,
+            set: |p, v| p.gas.uv_background = v,
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "uv_table",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "the UV background: hm2012 (Haardt & Madau 2012) or fg2011 \
+                      (Faucher-Giguere et al. 2009, 2011 update)",
+        kind: Kind::Choice {
+            get: |p| p.gas.uv_table.name(),
+            set: |p, v| p.gas.uv_table = UvBackground::from_name(v).unwrap_or_default(),
+            choices: &["hm2012", "fg2011"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "temperature_floor",
+        unit: "K",
+        gasoline: Some("dCoolingTmin"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "with cooling: no gas cools below this temperature (>= 1 K, the rate \
+                      fits' lower end)",
+        kind: Kind::Float {
+            get: |p| p.gas.temperature_floor,
+            set: |p, v| p.gas.temperature_floor = v,
+            range: Range::at_least(1.0),
+        },
+    },
+    ParamMeta {
+        table: "gas",
+        name: "ion_output",
+        unit: "on/off",
+        gasoline: Some("bDoIonOutput"),
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "with cooling: HI, HeI and HeII fractions in snapshots",
+        kind: Kind::Bool {
+            get: |p| p.gas.ion_output,
+            set: |p, v| p.gas.ion_output = v,
         },
     },
     ParamMeta {

@@ -90,6 +90,7 @@ mod validate;
 #[cfg(test)]
 mod tests;
 
+use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 use std::path::{Path, PathBuf};
 
@@ -263,7 +264,8 @@ pub struct GasParams {
     pub periodic_box: Option<[f64; 3]>,
     /// The SPH kernel (support `2h`).
     pub kernel: Kernel,
-    /// Adiabatic or isothermal; GASOLINE `iGasModel` 0 or 1.
+    /// Adiabatic or isothermal; GASOLINE `iGasModel` 0 or 1 (2, cooling,
+    /// is adiabatic with [`GasParams::cooling`]).
     pub model: GasModel,
     /// The pressure terms: GASOLINE's classic or Gasoline2's geometric.
     pub force_form: ForceForm,
@@ -300,6 +302,25 @@ pub struct GasParams {
     /// Diffusion step factor: gas steps at most `eta h^2 / (K rho)`
     /// (dimensionless, > 0); GASOLINE `dEtaDiffusion`.
     pub eta_diffusion: f64,
+    /// Radiative cooling and photoheating of primordial gas in ionisation
+    /// equilibrium ([`benzine_sph::cooling`]), integrated over each kick
+    /// with the stiff solver; needs the adiabatic model and the unit
+    /// system (`run.mass_unit_msun`, `run.length_unit_kpc`). GASOLINE
+    /// `bGasCooling`, or `iGasModel = 2`.
+    pub cooling: bool,
+    /// With cooling: photoionisation and photoheating by the UV
+    /// background; GASOLINE `bUV`.
+    pub uv_background: bool,
+    /// The UV background's table: Haardt & Madau 2012 (`hm2012`) or
+    /// Faucher-Giguere et al. 2009/2011 (`fg2011`).
+    pub uv_table: UvBackground,
+    /// With cooling: the temperature floor (K, >= 1, the rate fits' lower
+    /// end); GASOLINE `dCoolingTmin`.
+    pub temperature_floor: f64,
+    /// With cooling: write the equilibrium HI, HeI and HeII fractions in
+    /// snapshots (Tipsy arrays `.HI`, `.HeI`, `.HeII`; HDF5 datasets);
+    /// GASOLINE `bDoIonOutput`.
+    pub ion_output: bool,
 }
 
 impl Default for Params {
@@ -369,6 +390,11 @@ impl Default for Params {
                 thermal_diffusion_form: DiffusionForm::Shear,
                 metal_diffusion: 0.0,
                 eta_diffusion: 0.1,
+                cooling: false,
+                uv_background: true,
+                uv_table: UvBackground::HaardtMadau2012,
+                temperature_floor: 10.0,
+                ion_output: false,
             },
         }
     }

@@ -1,7 +1,8 @@
 //! Validation: every value against its range in the metadata table, then
 //! the rules between values (periodic gravity needs a cubic box, gravity
 //! stepping needs gravity, a comoving run needs `H0 > 0`, a final redshift
-//! needs a comoving run). Both readers and [`Params::validate`] end here.
+//! needs a comoving run, cooling needs the unit system and the adiabatic
+//! model). Both readers and [`Params::validate`] end here.
 
 use super::Params;
 use super::error::{Location, ParamError};
@@ -107,6 +108,22 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             "gas",
             "fast_gas",
             format!("{} is not a fraction of the gas (0 to 1)", p.gas.fast_gas),
+        ));
+    }
+    if p.gas.cooling && p.run.units().is_none() {
+        return Some(rule(
+            "gas",
+            "cooling",
+            "needs physical units: set run.mass_unit_msun and run.length_unit_kpc \
+             (GASOLINE dMsolUnit and dKpcUnit)"
+                .to_string(),
+        ));
+    }
+    if p.gas.cooling && p.gas.model != benzine_sph::GasModel::Adiabatic {
+        return Some(rule(
+            "gas",
+            "cooling",
+            "needs gas.model = \"adiabatic\": isothermal gas keeps its u".to_string(),
         ));
     }
     if p.run.grav_step && !p.gravity.enabled {

@@ -79,6 +79,16 @@ pub(super) fn write_hdf5_snapshot(
 ) -> Result<(), IoError> {
     let path = path.as_ref();
     let p = particles;
+    if opts.gas_temperature.is_some_and(|t| t.len() != p.len())
+        || opts
+            .ion_fractions
+            .is_some_and(|f| f.iter().any(|v| v.len() != p.len()))
+    {
+        return Err(IoError::cannot_write(
+            path,
+            "the gas temperatures or ion fractions are not one per particle",
+        ));
+    }
     opts.temperature.check()?;
     if opts.compression > 9 {
         return Err(IoError::BadOption {
@@ -343,9 +353,17 @@ fn write_body(
                 Column {
                     name: "Temperature",
                     width: 1,
-                    values: scalar(&|i| t.temperature_from_u(g.u[i])),
+                    values: match opts.gas_temperature {
+                        Some(temp) => scalar(&|i| temp[i]),
+                        None => scalar(&|i| t.temperature_from_u(g.u[i])),
+                    },
                     dims: dims(0, 0, 0, 1, 0),
-                    description: "Temperatures T = u (gamma - 1) mu / gas_const",
+                    description: if opts.gas_temperature.is_some() {
+                        "Temperatures (K) from u and the equilibrium ionisation of the \
+                         cooling"
+                    } else {
+                        "Temperatures T = u (gamma - 1) mu / gas_const"
+                    },
                 },
                 Column {
                     name: "Pressure",
@@ -355,6 +373,21 @@ fn write_body(
                     description: "Pressures of the last force calculation",
                 },
             ]);
+            if let Some(ions) = opts.ion_fractions {
+                for (name, v, description) in [
+                    ("HI", ions[0], "Neutral hydrogen fractions n_HI / n_H (equilibrium)"),
+                    ("HeI", ions[1], "Neutral helium fractions n_HeI / n_He (equilibrium)"),
+                    ("HeII", ions[2], "Singly ionised helium fractions n_HeII / n_He"),
+                ] {
+                    cols.push(Column {
+                        name,
+                        width: 1,
+                        values: scalar(&|i| v[i]),
+                        dims: dims(0, 0, 0, 0, 0),
+                        description,
+                    });
+                }
+            }
         }
         if kind == Kind::Star
             && let Some(s) = opts.stars
