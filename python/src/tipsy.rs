@@ -262,6 +262,7 @@ pub fn write_tipsy<'py>(
         temperature,
         gas_hsmooth,
         stars: stars.as_ref(),
+        gas_temperature: None,
     };
     run_detached(py, None, || {
         benzine_io::tipsy::write_tipsy(&path, time, &p, &opts)

@@ -298,6 +298,7 @@ pub fn convert(input: &Path, output: &Path, params: Option<&Path>) -> Result<()>
             compression: cx.compression,
             parameters: &[],
             stars: s.stars.as_ref(),
+            ..Hdf5WriteOptions::default()
         };
         write_hdf5_snapshot(output, &header, &s.particles, &opts)
             .with_context(|| format!("cannot write {}", output.display()))?;

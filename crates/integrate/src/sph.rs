@@ -32,10 +32,12 @@
 
 use benzine_mdl::{Mdl, MdlExt};
 use benzine_particles::{GasFields, Kind, Particles};
-use benzine_sph::cooling::{CodeUnits, Cooling, CoolingError, StiffOptions, cool_particle, cooling_at};
+use benzine_sph::cooling::{
+    CodeUnits, Cooling, CoolingError, StiffOptions, cool_particle, cooling_at,
+};
 use benzine_sph::{Expansion, GasInput, SphOptions, sph_forces};
-use rayon::prelude::*;
 use benzine_tree::global::GlobalTree;
+use rayon::prelude::*;
 
 use crate::cosmology::Frame;
 use crate::error::IntegrateError;
@@ -138,7 +140,10 @@ fn cool_kick(
     t2: f64,
     ctx: &HydroContext<'_>,
 ) -> Result<Vec<f64>, IntegrateError> {
-    let g = particles.gas.as_ref().expect("the caller checked the gas fields");
+    let g = particles
+        .gas
+        .as_ref()
+        .expect("the caller checked the gas fields");
     let a = ctx.frame.expansion_at(0.5 * (t1 + t2))?;
     let (cooling, units) = run_cooling(ctx.params, a)?;
     let opts = StiffOptions {

@@ -105,7 +105,10 @@ fn cool_against_reference(dt_cool: f64, steps: usize, t_floor: f64) -> Vec<(f64,
         sim.step(&mdl).unwrap();
         let q = sim.particles();
         let g = q.gas.as_ref().unwrap();
-        assert!(q.rung.iter().all(|r| r.0 == 0), "the Courant step got shorter");
+        assert!(
+            q.rung.iter().all(|r| r.0 == 0),
+            "the Courant step got shorter"
+        );
         let (mut worst, mut lowest) = (0.0f64, f64::INFINITY);
         // Every particle sees the same density to 1e-12: check a few.
         for i in [0, 17, q.len() - 1] {
@@ -172,7 +175,9 @@ fn photoheated_gas_settles_at_its_equilibrium_temperature() {
     let g = q.gas.as_ref().unwrap();
     let n_h_0 = units.n_h(g.rho[0]);
     let t_eq = cooling.equilibrium_temperature(n_h_0, 3e3, 1e5).unwrap();
-    let t = cooling.temperature(n_h_0, g.u[0] * units.energy_erg_g).unwrap();
+    let t = cooling
+        .temperature(n_h_0, g.u[0] * units.energy_erg_g)
+        .unwrap();
     eprintln!("T = {t} K, equilibrium {t_eq} K");
     assert!((t / t_eq - 1.0).abs() < 0.01, "T = {t} K against {t_eq} K");
 }
@@ -191,7 +196,11 @@ fn restart_with_cooling_is_bit_identical() {
         let v = 4e6 / units.energy_erg_g.sqrt();
         for i in 0..p.len() {
             let x = p.pos[i];
-            p.vel[i] = [v * (k * x[1]).sin(), v * (k * x[2]).cos(), v * (k * x[0]).sin()];
+            p.vel[i] = [
+                v * (k * x[1]).sin(),
+                v * (k * x[2]).cos(),
+                v * (k * x[0]).sin(),
+            ];
         }
         (params, p)
     };
@@ -221,7 +230,10 @@ fn restart_with_cooling_is_bit_identical() {
     // The run did something a restart could get wrong.
     let g = whole.particles().gas.as_ref().unwrap();
     let u0 = setup().1.gas.unwrap().u[0];
-    assert!(g.u.iter().all(|&u| (u / u0 - 1.0).abs() > 1e-3), "u did not change");
+    assert!(
+        g.u.iter().all(|&u| (u / u0 - 1.0).abs() > 1e-3),
+        "u did not change"
+    );
     eprintln!("deepest rung {deepest}");
 }
 
@@ -256,7 +268,9 @@ fn cooling_kicks_are_the_same_bits_on_any_thread_count() {
     let one = run(1);
     for t in [2, 3] {
         assert!(
-            one.iter().zip(run(t)).all(|(a, b)| a.to_bits() == b.to_bits()),
+            one.iter()
+                .zip(run(t))
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
             "{t} threads"
         );
     }
@@ -283,9 +297,12 @@ fn bad_cooling_parameters_are_errors_naming_the_key() {
     .unwrap_err()
     .to_string();
     assert!(e.contains("gas.cooling") && e.contains("adiabatic"), "{e}");
-    let e = Params::from_toml_str(&format!("{base}cooling = true\nuv_table = \"hm2013\"\n"), "t")
-        .unwrap_err()
-        .to_string();
+    let e = Params::from_toml_str(
+        &format!("{base}cooling = true\nuv_table = \"hm2013\"\n"),
+        "t",
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("gas.uv_table") && e.contains("hm2012"), "{e}");
     let e = Params::from_toml_str(
         &format!("{base}cooling = true\ntemperature_floor = -10.0\n"),
@@ -293,7 +310,10 @@ fn bad_cooling_parameters_are_errors_naming_the_key() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("gas.temperature_floor") && e.contains("-10"), "{e}");
+    assert!(
+        e.contains("gas.temperature_floor") && e.contains("-10"),
+        "{e}"
+    );
     // GASOLINE: iGasModel = 2 without dMsolUnit/dKpcUnit.
     let e = Params::from_gasoline_str("iGasModel = 2\nbDoGas = 1\n", "t.param")
         .unwrap_err()

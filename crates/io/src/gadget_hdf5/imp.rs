@@ -375,9 +375,21 @@ fn write_body(
             ]);
             if let Some(ions) = opts.ion_fractions {
                 for (name, v, description) in [
-                    ("HI", ions[0], "Neutral hydrogen fractions n_HI / n_H (equilibrium)"),
-                    ("HeI", ions[1], "Neutral helium fractions n_HeI / n_He (equilibrium)"),
-                    ("HeII", ions[2], "Singly ionised helium fractions n_HeII / n_He"),
+                    (
+                        "HI",
+                        ions[0],
+                        "Neutral hydrogen fractions n_HI / n_H (equilibrium)",
+                    ),
+                    (
+                        "HeI",
+                        ions[1],
+                        "Neutral helium fractions n_HeI / n_He (equilibrium)",
+                    ),
+                    (
+                        "HeII",
+                        ions[2],
+                        "Singly ionised helium fractions n_HeII / n_He",
+                    ),
                 ] {
                     cols.push(Column {
                         name,

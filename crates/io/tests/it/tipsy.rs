@@ -341,6 +341,7 @@ fn mixed_store_round_trips_to_f32_values() {
             temperature: units,
             gas_hsmooth: GasHsmooth::SmoothingLength,
             stars: Some(&stars),
+            gas_temperature: None,
         };
         write_tipsy(&f, 0.125, &p, &wo).unwrap();
         let ro = TipsyReadOptions {

@@ -61,7 +61,9 @@ pub mod rates;
 pub mod solver;
 pub mod uvb;
 
-pub use code::{CodeUnits, CooledParticle, cool_particle, cooling_at, particle_energy, particle_state};
+pub use code::{
+    CodeUnits, CooledParticle, cool_particle, cooling_at, particle_energy, particle_state,
+};
 pub use solver::{Integrated, StiffOptions, integrate_energy};
 pub use uvb::{PhotoRates, UvBackground, UvbTable};
 
