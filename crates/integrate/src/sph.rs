@@ -29,6 +29,24 @@
 //! time). A kick that would leave `u <= 0` is an error naming the
 //! particle: its step was too long for its cooling, which only a smaller
 //! `gas.eta_courant` cures (the error never passes silently).
+//!
+//! # Radiative cooling (`gas.cooling`)
+//!
+//! GASOLINE's form: cooling acts in the kicks. Each kick of a gas particle
+//! over `[t1, t2]` integrates `u` with the stiff solver of
+//! [`benzine_sph::cooling`] ([`cool_particle`]) at the density of its last
+//! force calculation (physical: comoving over a^3), with the `du/dt` of
+//! that calculation (compression, viscosity, diffusion) held fixed, as
+//! GASOLINE's `CoolIntegrateEnergyCode` holds its `ExternalHeating`, the
+//! rates at the interval's middle (z from a), never below
+//! `gas.temperature_floor`. After an opening kick the particle's `du_dt`
+//! becomes the kick's mean rate, cooling included (GASOLINE's `uDot`), and
+//! the drift predicts `u_pred` with it from the step's start towards the
+//! kicked `u`, no further. The force calculation before the particle's
+//! closing kick resets `du_dt` to the external rate, so at every
+//! synchronised time (snapshots, checkpoints) it is the external rate and
+//! the checkpoint needs no more state. Particles cool independently on
+//! rayon's threads: the same bits on any number of them.
 
 use benzine_mdl::{Mdl, MdlExt};
 use benzine_particles::{GasFields, Kind, Particles};

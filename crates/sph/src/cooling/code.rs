@@ -157,4 +157,17 @@ mod tests {
         assert!((t - a.temperature).abs() < 1e-9 * t);
         assert!(ion.x_hi >= 0.0 && ion.x_hi <= 1.0);
     }
+
+    /// The energy of the rate fits' lowest temperature, 1 K (a floor there),
+    /// and an ulp below it, are 1 K, not out of range.
+    #[test]
+    fn the_energy_of_one_kelvin_is_one_kelvin() {
+        let c = Cooling::new(10.0, None).unwrap();
+        let u = c.energy(1e-4, 1.0).unwrap();
+        for v in [u, u * (1.0 - 1e-15), u * (1.0 + 1e-15)] {
+            let t = c.temperature(1e-4, v).unwrap();
+            assert!((t - 1.0).abs() < 1e-12, "{t}");
+        }
+        assert!(c.temperature(1e-4, 0.9 * u).is_err());
+    }
 }

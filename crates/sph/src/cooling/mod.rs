@@ -454,14 +454,16 @@ impl Cooling {
             t_of_mu((1.0 + 4.0 * y) / (2.0 + 3.0 * y)),
             t_of_mu((1.0 + 4.0 * y) / (1.0 + y)),
         );
-        if t_lo > T_MAX || t_hi < T_MIN {
+        // The energy of T_MIN itself (a floor at 1 K) may round to a
+        // neutral temperature an ulp below it: within 1e-12 is T_MIN.
+        if t_lo > T_MAX * (1.0 + 1e-12) || t_hi < T_MIN * (1.0 - 1e-12) {
             return Err(CoolingError::BadInput {
                 name: "u (erg/g)",
                 value: u,
                 reason: "its temperature is outside the rate fits' range, 1 K to 1e9 K",
             });
         }
-        let (t_lo, t_hi) = (t_lo.max(T_MIN), t_hi.min(T_MAX));
+        let (t_lo, t_hi) = (t_lo.clamp(T_MIN, T_MAX), t_hi.clamp(T_MIN, T_MAX));
         // ln u(T) - ln u rises with T (ionisation only adds particles).
         let g = |s: f64| {
             let t = s.exp();

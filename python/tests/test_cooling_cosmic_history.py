@@ -1,0 +1,254 @@
+"""GASOLINE's cosmic gas history (``cosmo16`` of N-BodyShop's
+flatiron-tests): uniform gas from z = 99 at 30 K to z = 0 in a Planck
+cosmology, no gravity, cooling and the HM2012 UV background on, run by
+the ``benzine`` binary, against a Grackle parcel with the same density
+history (issue 14).
+
+The box is 4^3 particles, not 16^3. The gas is uniform and gravity is off,
+so every particle has the same history and the box size changes nothing
+but the cost. The run is a TOML file driving ``benzine run``. It starts
+from a Tipsy file that this test writes: a lattice at rest at a = 0.01,
+of mean baryon density, at 30 K.
+
+Grackle's side: ``primordial_chemistry = 1``, which is non-equilibrium
+ionisation, with HM2012 from ``CloudyData_UVB=HM2012.h5`` and
+``metal_cooling = 0``. It works in physical units with the density
+n_H = X Omega_b rho_crit / m_H a^-3. The adiabatic expansion is applied
+as u a^2 = const between calls (operator split, in steps of 1e-3 in
+ln a), and ``a_value`` sets the background's redshift. benzine's
+ionisation is equilibrium at every (rho, T). The comparison is therefore
+equilibrium against non-equilibrium. Both share the rates of
+test_cooling_grackle.py, so what differs here is the non-equilibrium
+ionisation after the background turns on. Grackle has no equilibrium
+mode with species: ``primordial_chemistry = 0`` carries no HI.
+
+Checks:
+
+- before the background turns on (z > 10.6, the first redshift of
+  HM2012), benzine's T falls as a^-2 from 30 K until it reaches the floor
+  of 1 K;
+- after the background turns on, T rises past 1e4 K;
+- at z = 3, 2 and 0 (the snapshots nearest to them, with Grackle at the
+  same a), T and x_HI agree within 10 percent (issue 14's bound).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import REFERENCE
+from test_cli import cli_binary, read_array
+
+gracklepy = pytest.importorskip("gracklepy", reason="gracklepy is not installed")
+
+CLOUDY = REFERENCE / "grackle" / "CloudyData_UVB=HM2012.h5"
+X = 0.76
+# Planck 2015 (TT+lowP+lensing+ext), as cosmo16 uses.
+H = 0.6774
+OMEGA_M, OMEGA_L, OMEGA_B = 0.3089, 0.6911, 0.0486
+H0_S = H * 100e5 / 3.085678e24
+# GASOLINE's constants (benzine_io::units).
+KBOLTZ, MHYDR, MSOLG, GCGS, KPCCM = 1.38e-16, 1.67e-24, 1.99e33, 6.67e-8, 3.085678e21
+M_H = 1.67262171e-24
+RHO_CRIT0 = 3 * H0_S**2 / (8 * np.pi * 6.6743e-8)
+A0, T0 = 0.01, 30.0
+N = 4
+
+
+def write_tipsy_gas(path: Path, a: float, pos, mass, temp, eps):
+    """Standard (big-endian) Tipsy, gas only."""
+    n = len(pos)
+    header = np.zeros(1, dtype=[("time", ">f8"), ("n", ">i4"), ("dim", ">i4"),
+                                ("nsph", ">i4"), ("ndark", ">i4"), ("nstar", ">i4"),
+                                ("pad", ">i4")])
+    header["time"], header["n"], header["dim"], header["nsph"] = a, n, 3, n
+    gas = np.zeros(n, dtype=[(f, ">f4") for f in (
+        "mass", "x", "y", "z", "vx", "vy", "vz", "rho", "temp", "hsmooth", "metals", "phi")])
+    gas["mass"] = mass
+    gas["x"], gas["y"], gas["z"] = pos.T
+    gas["temp"] = temp
+    gas["hsmooth"] = eps
+    with open(path, "wb") as f:
+        f.write(header.tobytes())
+        f.write(gas.tobytes())
+
+
+def read_tipsy_gas(path: Path):
+    """(a, temperatures) of a standard Tipsy gas-only snapshot."""
+    raw = path.read_bytes()
+    a = np.frombuffer(raw[:8], ">f8")[0]
+    nsph = np.frombuffer(raw[16:20], ">i4")[0]
+    gas = np.frombuffer(raw[32:32 + 48 * nsph], ">f4").reshape(nsph, 12)
+    return float(a), gas[:, 8].astype(float)
+
+
+def benzine_history(tmp: Path, n_steps: int):
+    """Run the box; (a, T, x_HI) of every snapshot, T and x_HI the means
+    over the particles (which agree to round-off)."""
+    kpc = 1000.0  # the box: 1 comoving Mpc
+    msol = 1e12
+    time_s = np.sqrt((kpc * KPCCM) ** 3 / (GCGS * msol * MSOLG))
+    h0_code = H0_S * time_s
+    rho_b_code = OMEGA_B * 3 * h0_code**2 / (8 * np.pi)
+    gas_const = kpc * KPCCM * KBOLTZ / MHYDR / GCGS / msol / MSOLG
+    g = (np.arange(N) + 0.5) / N - 0.5
+    pos = np.array(np.meshgrid(g, g, g, indexing="ij")).reshape(3, -1).T
+    ic = tmp / "cosmo.std"
+    write_tipsy_gas(ic, A0, pos, rho_b_code / N**3, T0, 0.01)
+    toml = f"""
+[run]
+input = "{ic}"
+output = "{tmp / 'cosmo'}"
+n_steps = {n_steps}
+output_interval = 1
+log_interval = {n_steps}
+mass_unit_msun = {msol!r}
+length_unit_kpc = {kpc!r}
+threads = 1
+[gravity]
+enabled = false
+periodic = 1.0
+[cosmology]
+comoving = true
+hubble0 = {float(h0_code)!r}
+omega_matter = {OMEGA_M!r}
+omega_lambda = {OMEGA_L!r}
+redshift_final = 0.0
+[gas]
+enabled = true
+n_smooth = 16
+gas_const = {float(gas_const)!r}
+mean_molecular_weight = {float(1 / (X + (1 - X) / 4))!r}
+analytic_hubble_cooling = true
+cooling = true
+uv_background = true
+temperature_floor = 1.0
+ion_output = true
+"""
+    (tmp / "cosmo.toml").write_text(toml)
+    run = subprocess.run([str(cli_binary()), "run", str(tmp / "cosmo.toml")],
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-3000:]
+    out = []
+    for k in range(1, n_steps + 1):
+        snap = tmp / f"cosmo.{k:06d}"
+        a, t = read_tipsy_gas(snap)
+        _, hi = read_array(Path(f"{snap}.HI"))
+        out.append((a, t.mean(), hi.mean(), np.ptp(t) / t.mean()))
+    return np.array(out)
+
+
+def cosmic_time(a):
+    """t(a) in s for the flat Planck cosmology (matter + Lambda)."""
+    x = OMEGA_L / OMEGA_M * np.asarray(a) ** 3
+    return 2 / (3 * H0_S * np.sqrt(OMEGA_L)) * np.arcsinh(np.sqrt(x))
+
+
+def grackle_history(a_out):
+    """Grackle's parcel (module doc): (T, x_HI) at each a of ``a_out``."""
+    c = gracklepy.chemistry_data()
+    c.use_grackle = 1
+    c.with_radiative_cooling = 1
+    c.primordial_chemistry = 1
+    c.metal_cooling = 0
+    c.UVbackground = 1
+    c.grackle_data_file = str(CLOUDY)
+    c.comoving_coordinates = 0
+    c.a_units = 1.0
+    c.a_value = A0
+    c.density_units = M_H
+    c.length_units = 1.0
+    c.time_units = 1e12
+    c.velocity_units = c.length_units / c.time_units
+    c.HydrogenFractionByMass = X
+    assert c.initialize() == 1
+    fc = gracklepy.FluidContainer(c, 1)
+
+    def density(a):
+        return OMEGA_B * RHO_CRIT0 / a**3 / M_H
+
+    rho = density(A0)
+    fc["density"][:] = rho
+    # Neutral, as benzine's equilibrium at 30 K.
+    fc["HI_density"][:] = X * rho * (1 - 1e-10)
+    fc["HII_density"][:] = X * rho * 1e-10
+    fc["HeI_density"][:] = (1 - X) * rho * (1 - 1e-10)
+    fc["HeII_density"][:] = (1 - X) * rho * 1e-10
+    fc["HeIII_density"][:] = 0.0
+    fc["e_density"][:] = fc["HII_density"] + fc["HeII_density"] / 4
+    for v in ("x_velocity", "y_velocity", "z_velocity"):
+        fc[v][:] = 0.0
+    fc.calculate_mean_molecular_weight()
+    fc["internal_energy"][:] = T0 / c.temperature_units / fc["mean_molecular_weight"] / (c.Gamma - 1)
+    out = []
+    a = A0
+    for a_next in a_out:
+        while a < a_next:
+            a_new = min(a * np.exp(1e-3), a_next)
+            # Expansion: densities scale as a^-3, u as a^-2 (gamma 5/3).
+            s = (a / a_new) ** 3
+            for f in fc.density_fields:
+                fc[f][:] *= s
+            fc["internal_energy"][:] *= (a / a_new) ** 2
+            c.a_value = 0.5 * (a + a_new)
+            fc.solve_chemistry((cosmic_time(a_new) - cosmic_time(a)) / c.time_units)
+            a = a_new
+        fc.calculate_temperature()
+        out.append((fc["temperature"][0], fc["HI_density"][0] / (X * fc["density"][0])))
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def histories(tmp_path_factory):
+    if not CLOUDY.is_file():
+        pytest.skip(f"Grackle's UVB table not found at {CLOUDY}")
+    tmp = tmp_path_factory.mktemp("cosmo")
+    b = benzine_history(tmp, 200)
+    g = grackle_history(b[:, 0])
+    return b, g
+
+
+def test_uniform_box_stays_uniform(histories):
+    b, _ = histories
+    # Every particle has the same history: T spread at round-off level.
+    assert np.max(b[:, 3]) < 1e-6, np.max(b[:, 3])
+
+
+def test_adiabatic_before_reionisation(histories):
+    b, _ = histories
+    a, t = b[:, 0], b[:, 1]
+    pre = (1 / a - 1 > 10.6) & (t > 1.5)
+    assert pre.sum() >= 3, "too few snapshots before the background turns on"
+    adiabatic = T0 * (A0 / a[pre]) ** 2
+    # The equilibrium gas is neutral below 1e3 K (no Compton coupling), so
+    # only the Hubble expansion acts: the exact a^-2, up to the kicks'
+    # first-order integration of du/dt = -2 H u over each step
+    # (measured: see the docs).
+    dev = np.max(np.abs(t[pre] / adiabatic - 1))
+    print(f"adiabatic phase: {pre.sum()} snapshots, largest deviation {dev:.3e}")
+    assert dev < 0.02, dev
+
+
+def test_photoheated_past_1e4_kelvin(histories):
+    b, _ = histories
+    post = 1 / b[:, 0] - 1 < 6
+    assert np.max(b[post, 1]) > 1e4, np.max(b[post, 1])
+
+
+@pytest.mark.parametrize("z", [3.0, 2.0, 0.0])
+def test_temperature_and_hi_against_grackle(histories, z):
+    b, g = histories
+    k = int(np.argmin(np.abs(1 / b[:, 0] - 1 - z)))
+    zk = 1 / b[k, 0] - 1
+    dt = b[k, 1] / g[k, 0] - 1
+    dhi = b[k, 2] / g[k, 1] - 1
+    print(f"z = {zk:.3f}: T {b[k, 1]:.1f} K vs Grackle {g[k, 0]:.1f} K ({dt:+.3f}); "
+          f"x_HI {b[k, 2]:.3e} vs {g[k, 1]:.3e} ({dhi:+.3f})")
+    assert abs(zk - z) < 0.1
+    assert abs(dt) < 0.10, dt
+    assert abs(dhi) < 0.10, dhi
