@@ -46,7 +46,7 @@ impl CodeUnits {
 }
 
 /// The cooling at redshift `z` in a run with the UV background `uvb`:
-/// above the background's table (z 10.6 for HM2012, 15.1 for FG2011) the
+/// above the background's table (z 15.1 for HM2012, 10.6 for FG2011) the
 /// background is not yet on and only collisional processes and Compton
 /// cooling act.
 pub fn cooling_at(z: f64, uvb: Option<UvBackground>) -> Result<Cooling, CoolingError> {
