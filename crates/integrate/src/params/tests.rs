@@ -410,6 +410,13 @@ fn everything_changed() -> [Params; 2] {
     a.gas.gas_const = 0.66667;
     a.gas.mean_molecular_weight = 0.59;
     let mut b = a.clone();
+    // Cooling needs the adiabatic model (and the units `a` has).
+    b.gas.model = benzine_sph::GasModel::Adiabatic;
+    b.gas.cooling = true;
+    b.gas.uv_background = false;
+    b.gas.uv_table = benzine_sph::cooling::UvBackground::FaucherGiguere2011;
+    b.gas.temperature_floor = 1e4;
+    b.gas.ion_output = true;
     b.run.grav_step = false;
     b.gravity.enabled = false;
     b.gravity.periodic = None;
