@@ -9,22 +9,12 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::arrays::{values, values_out};
-use crate::errors::{Class, error, parameter_error};
+use crate::errors::{cooling_class, error, parameter_error};
 use crate::threads::run_detached;
 
-/// A cooling error as its exception: bad densities, temperatures or
-/// energies are `InputError`, a redshift outside the table a
-/// `ParameterError`.
+/// A cooling error as its exception (see [`cooling_class`]).
 fn cooling_error(py: Python<'_>, e: &CoolingError) -> PyErr {
-    let class = match e {
-        CoolingError::BadInput {
-            name: "redshift", ..
-        }
-        | CoolingError::RedshiftOutOfTable { .. } => Class::Parameter,
-        CoolingError::BadInput { .. } => Class::Input,
-        _ => Class::Benzine,
-    };
-    error(py, class, e.to_string())
+    error(py, cooling_class(e), e.to_string())
 }
 
 /// The cooling model at `redshift` with the background named `uvb`.

@@ -19,6 +19,7 @@ use std::path::Path;
 use benzine_analysis::AnalysisError;
 use benzine_io::IoError;
 use benzine_sph::SphError;
+use benzine_sph::cooling::CoolingError;
 use benzine_tree::TreeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -112,6 +113,21 @@ pub fn sph_class(e: &SphError) -> Class {
         SphError::BadParticle { .. } | SphError::LengthMismatch { .. } => Class::Input,
         SphError::Tree(t) => tree_class(t),
         SphError::OtherRank => Class::Benzine,
+        SphError::Cooling(c) => cooling_class(c),
+    }
+}
+
+/// The exception class of a cooling error: bad densities, temperatures
+/// or energies are an `InputError`, a redshift outside the table a
+/// `ParameterError`, the rest (tables, convergence) a `BenzineError`.
+pub fn cooling_class(e: &CoolingError) -> Class {
+    match e {
+        CoolingError::BadInput {
+            name: "redshift", ..
+        }
+        | CoolingError::RedshiftOutOfTable { .. } => Class::Parameter,
+        CoolingError::BadInput { .. } => Class::Input,
+        _ => Class::Benzine,
     }
 }
 

@@ -159,6 +159,8 @@ pub fn write_hdf5<'py>(
         compression,
         parameters: &parameters,
         stars: stars.as_ref(),
+        gas_temperature: None,
+        ion_fractions: None,
     };
     run_detached(py, None, || {
         benzine_io::gadget_hdf5::write_hdf5_snapshot(&path, &header, &p, &opts)
