@@ -177,9 +177,10 @@ fn sod_shock_tube_with_diffusion_still_beats_gasoline() {
 /// within the 1e-3) and the profile's guard (0.31 dex) must hold.
 /// Measured: energy drift 1.52e-4 (direct sum) and 1.51e-4 (log), profile
 /// 0.2538 dex (without diffusion 1.51e-4, 1.50e-4, 0.2543). Run by hand,
-/// not in CI: some 19 min on the shared 2 cores, three times the run
-/// without it (the diffusion step puts the collapsing core on deeper
-/// rungs; not yet profiled):
+/// not in CI, for CI's time alone: it costs what the run without
+/// diffusion costs (`benzine run`, 30 steps, 2 threads: 4,025,150 force
+/// evaluations and 299 CPU-s against 4,026,633 and 309 CPU-s; the 19 min
+/// once reported here was the shared machine's load, docs/sph.md):
 ///
 /// `cargo test -p benzine-tests --test validation
 /// evrard_collapse_with_diffusion -- --ignored --nocapture`

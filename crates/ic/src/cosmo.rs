@@ -48,8 +48,8 @@ use num_complex::Complex;
 use std::path::PathBuf;
 
 /// `H0` in GASOLINE's box units, `sqrt(8 pi / 3)` (= 2.894405018233...;
-/// note that `benzine_integrate::cosmology::BOX_UNITS_HUBBLE0` reads
-/// 2.8944054030, 1.3e-7 higher).
+/// the same as `benzine_integrate::cosmology::BOX_UNITS_HUBBLE0`, which
+/// this crate does not depend on).
 pub const BOX_HUBBLE0: f64 = 2.894_405_018_233_070_5;
 
 /// Mean molecular weight of the starting gas (neutral H and He, Y = 0.24).

@@ -62,7 +62,7 @@ use std::sync::OnceLock;
 
 /// `H0` in GASOLINE's box units (G = 1, critical density 1):
 /// `sqrt(8 pi / 3)`, code time^-1.
-pub const BOX_UNITS_HUBBLE0: f64 = 2.894_405_403_031_462_6;
+pub const BOX_UNITS_HUBBLE0: f64 = 2.894_405_018_233_070_5;
 
 /// A Friedmann–Lemaître background.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -424,6 +424,14 @@ pub(crate) fn integrate<F: Fn(f64) -> f64>(f: F, a: f64, b: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The box units' H0 is sqrt(8 pi / 3) (until 2026-12-20 the constant
+    /// read 2.8944054030, 1.3e-7 too high).
+    #[test]
+    fn box_units_hubble0_is_sqrt_8_pi_over_3() {
+        let exact = (8.0 * std::f64::consts::PI / 3.0).sqrt();
+        assert!((BOX_UNITS_HUBBLE0 - exact).abs() <= f64::EPSILON * exact);
+    }
 
     #[test]
     fn gauss_legendre_is_exact_for_polynomials_to_degree_31() {
