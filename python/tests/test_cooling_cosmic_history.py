@@ -37,10 +37,11 @@ Measured (2026-12-20, 4^3 box, 400 base steps, a 95 s test): the
 adiabatic phase and the comparison with Grackle both miss their bounds,
 and both are marked xfail with the figures. Before reionisation, T is
 0.63, 0.51 and 0.45 of 30 K (a0/a)^2 at z = 47, 33 and 26. The Hubble
-cooling is over-integrated there: DensityStep put the particles on rung
-3, not the rung 10 its eta / sqrt(G rho) asks for, so the kicks hold
-du/dt fixed while H changes by a factor of 2 or more. This was not
-resolved in the time. Against Grackle's non-equilibrium parcel: T is
+cooling is over-integrated there: DensityStep's eta / sqrt(G rho_b) is
+0.36 / H at eta 0.05 (rungs 2-3 of the 1.3 / H base step at z = 99), and
+each kick holds du/dt = -2 H u fixed over H dt ~ 0.3, a first-order
+error (docs/cooling.md says what would fix it). This was not resolved in
+the time. Against Grackle's non-equilibrium parcel: T is
 within 10 percent at z = 2 and 0 but 13.2 percent low at z = 3, and x_HI
 is 18.5 and 14.5 percent high at z = 2 and 0 (x_HI at z = 3 was not
 reached, because the assertion on T stops first). That is the size expected from equilibrium against non-equilibrium
