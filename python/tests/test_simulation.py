@@ -259,6 +259,14 @@ def test_checkpoint_errors(tmp_path):
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+# As the Ctrl-C tests of test_gravity.py: a process started with SIGINT
+# ignored (a background job of a non-interactive shell) has no
+# KeyboardInterrupt to raise, and the run would go on for its 100000 steps.
+@pytest.mark.skipif(
+    threading.current_thread() is not threading.main_thread()
+    or signal.getsignal(signal.SIGINT) is not signal.default_int_handler,
+    reason="needs Python's default SIGINT handler in the main thread",
+)
 def test_ctrl_c_stops_at_a_step_boundary():
     s = sphere(500, seed=10)
     params = {"run": {"n_steps": 100000, "dt": 1 / 32}}
