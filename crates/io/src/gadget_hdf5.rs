@@ -46,10 +46,17 @@
 //!   contiguous and uncompressed.
 //! - The file is written under a temporary name in the same folder and
 //!   renamed when complete.
-//! - Under MPI, benzine gathers the particles to rank 0, which writes one
-//!   file (`NumFilesPerSnapshot` = 1), as for Tipsy. Neither parallel HDF5
-//!   nor one file per rank is implemented; the reader already reads
-//!   GADGET's multi-file sets.
+//! - A snapshot is one file, or a set of files `NAME.0.hdf5 ...
+//!   NAME.{N-1}.hdf5` as GADGET writes it ([`write_hdf5_snapshot_part`],
+//!   one per MPI rank under `run.snapshot_files = "per_rank"`): every file
+//!   has the whole header, `NumFilesPerSnapshot` = N, its own
+//!   `NumPart_ThisFile` and the set's `NumPart_Total`. [`read_hdf5_snapshot`]
+//!   reads a set whole, given any file of it or the base name (`NAME.hdf5`
+//!   or `NAME`, see [`resolve_hdf5_path`]), checks that every file is there
+//!   and agrees with the first (header, totals), and returns the particles
+//!   as the one-file snapshot of the same store holds them: each kind in id
+//!   order. Parallel HDF5 is not used: Debian's serial libhdf5 is what CI
+//!   links (see docs/io.md).
 //!
 //! # GADGET initial conditions ([`read_gadget_ic`])
 //!
@@ -184,14 +191,63 @@ pub enum Hdf5Input {
     Gadget(GadgetIc),
 }
 
-/// Whether `path` starts with the HDF5 signature, at byte 0 or at a user
-/// block offset (512, 1024, 2048, ... bytes), as the HDF5 library looks
-/// for it. Unreadable files are "not HDF5": the reader that follows
-/// reports why.
+/// One file of a multi-file snapshot set (GADGET's `NumFilesPerSnapshot`
+/// files), for [`write_hdf5_snapshot_part`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FilePart {
+    /// This file's index K in the set (its name is `NAME.K.hdf5`, see
+    /// [`set_file_name`]).
+    pub index: usize,
+    /// The number of files in the set (`NumFilesPerSnapshot`).
+    pub files: usize,
+    /// The particles of the whole set by GADGET type (`NumPart_Total`):
+    /// gas 0, dark matter 1, stars 4.
+    pub total: [u64; 6],
+}
+
+/// The name of file `k` of the set whose base name is `path`: `NAME.hdf5`
+/// (or `.h5`) gives `NAME.k.hdf5`, any other name `path.k.hdf5`.
+pub fn set_file_name(path: impl AsRef<Path>, k: usize) -> std::path::PathBuf {
+    let path = path.as_ref();
+    let ext = path.extension().and_then(|e| e.to_str());
+    match (ext, path.file_stem().and_then(|s| s.to_str())) {
+        (Some(e), Some(stem)) if e.eq_ignore_ascii_case("hdf5") || e.eq_ignore_ascii_case("h5") => {
+            path.with_file_name(format!("{stem}.{k}.{e}"))
+        }
+        _ => {
+            let mut s = path.as_os_str().to_owned();
+            s.push(format!(".{k}.hdf5"));
+            std::path::PathBuf::from(s)
+        }
+    }
+}
+
+/// The file to open for `path`: `path` itself when it exists, else the
+/// first file of the set it is the base name of ([`set_file_name`]`(path,
+/// 0)`) when that exists, else `path` (whose reader then reports it
+/// missing).
+pub fn resolve_hdf5_path(path: impl AsRef<Path>) -> std::path::PathBuf {
+    let path = path.as_ref();
+    if path.exists() {
+        return path.to_path_buf();
+    }
+    let first = set_file_name(path, 0);
+    if first.exists() {
+        first
+    } else {
+        path.to_path_buf()
+    }
+}
+
+/// Whether `path` (or, when it does not exist, the first file of the set
+/// it is the base name of: [`resolve_hdf5_path`]) starts with the HDF5
+/// signature, at byte 0 or at a user block offset (512, 1024, 2048, ...
+/// bytes), as the HDF5 library looks for it. Unreadable files are "not
+/// HDF5": the reader that follows reports why.
 pub fn is_hdf5(path: impl AsRef<Path>) -> bool {
     use std::io::{Read, Seek, SeekFrom};
     const SIGNATURE: [u8; 8] = [0x89, b'H', b'D', b'F', b'\r', b'\n', 0x1a, b'\n'];
-    let Ok(mut f) = std::fs::File::open(path.as_ref()) else {
+    let Ok(mut f) = std::fs::File::open(resolve_hdf5_path(path)) else {
         return false;
     };
     let len = f.metadata().map(|m| m.len()).unwrap_or(0);
@@ -228,9 +284,33 @@ pub fn write_hdf5_snapshot(
     }
 }
 
+/// Write `particles` to `path` as file `part.index` of a set of
+/// `part.files` (see the [module docs](self)): as [`write_hdf5_snapshot`],
+/// with `NumFilesPerSnapshot` = `part.files` and `NumPart_Total` =
+/// `part.total`, which must hold at least this file's particles. The
+/// caller names the file ([`set_file_name`]). Without the `hdf5` feature:
+/// [`IoError::Hdf5Disabled`].
+pub fn write_hdf5_snapshot_part(
+    path: impl AsRef<Path>,
+    header: &SnapshotHeader,
+    particles: &Particles,
+    opts: &Hdf5WriteOptions<'_>,
+    part: &FilePart,
+) -> Result<(), IoError> {
+    #[cfg(feature = "hdf5")]
+    return imp::write_hdf5_snapshot_part(path.as_ref(), header, particles, opts, part);
+    #[cfg(not(feature = "hdf5"))]
+    {
+        let _ = (header, particles, opts, part);
+        Err(disabled(path.as_ref()))
+    }
+}
+
 /// Read a benzine HDF5 snapshot (written by [`write_hdf5_snapshot`]) into
 /// a store, in file order (gas, dark, stars), with the file's ids, the
-/// values bit for bit as written.
+/// values bit for bit as written. A multi-file set (given by any of its
+/// files or its base name, see the [module docs](self)) is read whole,
+/// each kind in id order, as the one-file snapshot of the same particles.
 ///
 /// The store is built as [`read_tipsy`](crate::tipsy::read_tipsy) builds
 /// it from the same values: the predicted u and v equal u and v, the

@@ -2,7 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{GadgetIc, GadgetIcOptions, Hdf5Input, Hdf5Snapshot, Hdf5WriteOptions, SnapshotHeader};
+use super::{
+    FilePart, GadgetIc, GadgetIcOptions, Hdf5Input, Hdf5Snapshot, Hdf5WriteOptions, SnapshotHeader,
+    resolve_hdf5_path,
+};
 
 use ::hdf5::types::{FixedAscii, VarLenUnicode};
 use ::hdf5::{Dataset, File, Group, H5Type};
@@ -77,7 +80,60 @@ pub(super) fn write_hdf5_snapshot(
     particles: &Particles,
     opts: &Hdf5WriteOptions<'_>,
 ) -> Result<(), IoError> {
-    let path = path.as_ref();
+    write_file(path.as_ref(), header, particles, opts, None)
+}
+
+/// Write file `part.index` of a set of `part.files` (see
+/// [`super::write_hdf5_snapshot_part`]).
+pub(super) fn write_hdf5_snapshot_part(
+    path: &Path,
+    header: &SnapshotHeader,
+    particles: &Particles,
+    opts: &Hdf5WriteOptions<'_>,
+    part: &FilePart,
+) -> Result<(), IoError> {
+    if part.files == 0 || part.index >= part.files || part.files > MAX_FILES {
+        return Err(IoError::cannot_write(
+            path,
+            format!(
+                "file {} of a set of {} (a set has 1 to {MAX_FILES} files, indexed from 0)",
+                part.index, part.files
+            ),
+        ));
+    }
+    let this = type_counts(particles);
+    if let Some(t) = (0..6).find(|&t| this[t] > part.total[t]) {
+        return Err(IoError::cannot_write(
+            path,
+            format!(
+                "{} particles of type {t} in this file, more than the set's total {}",
+                this[t], part.total[t]
+            ),
+        ));
+    }
+    write_file(path, header, particles, opts, Some(part))
+}
+
+/// The most files a set may have (a reader's bound on a count read from a
+/// file, as for GADGET's initial conditions).
+const MAX_FILES: usize = 65536;
+
+/// Particles of each GADGET type in `p`.
+fn type_counts(p: &Particles) -> [u64; 6] {
+    let mut counts = [0u64; 6];
+    for &k in &p.kind {
+        counts[part_type(k)] += 1;
+    }
+    counts
+}
+
+fn write_file(
+    path: &Path,
+    header: &SnapshotHeader,
+    particles: &Particles,
+    opts: &Hdf5WriteOptions<'_>,
+    part: Option<&FilePart>,
+) -> Result<(), IoError> {
     let p = particles;
     if opts.gas_temperature.is_some_and(|t| t.len() != p.len())
         || opts
@@ -160,7 +216,7 @@ pub(super) fn write_hdf5_snapshot(
     quiet();
     write_atomically_by_name(path, |tmp| {
         let file = File::create_excl(tmp).map_err(|e| h5err(tmp, "(file)", e))?;
-        write_body(tmp, &file, header, p, opts)?;
+        write_body(tmp, &file, header, p, opts, part)?;
         file.close().map_err(|e| h5err(tmp, "(file)", e))
     })
 }
@@ -171,16 +227,18 @@ fn write_body(
     header: &SnapshotHeader,
     p: &Particles,
     opts: &Hdf5WriteOptions<'_>,
+    part: Option<&FilePart>,
 ) -> Result<(), IoError> {
-    let mut counts = [0u64; 6];
-    for &k in &p.kind {
-        counts[part_type(k)] += 1;
-    }
+    let counts = type_counts(p);
+    let (total, n_files) = match part {
+        Some(f) => (f.total, f.files as i32),
+        None => (counts, 1),
+    };
     let hdr = file
         .create_group("Header")
         .map_err(|e| h5err(path, "/Header", e))?;
-    let low: Vec<u32> = counts.iter().map(|&c| (c & 0xffff_ffff) as u32).collect();
-    let high: Vec<u32> = counts.iter().map(|&c| (c >> 32) as u32).collect();
+    let low: Vec<u32> = total.iter().map(|&c| (c & 0xffff_ffff) as u32).collect();
+    let high: Vec<u32> = total.iter().map(|&c| (c >> 32) as u32).collect();
     put_attr(path, &hdr, "/Header", "NumPart_ThisFile", &counts[..])?;
     put_attr(path, &hdr, "/Header", "NumPart_Total", &low[..])?;
     put_attr(path, &hdr, "/Header", "NumPart_Total_HighWord", &high[..])?;
@@ -203,7 +261,7 @@ fn write_body(
     let has_stars = counts[4] > 0;
     let has_metals = p.gas.is_some() || (has_stars && opts.stars.is_some());
     for (name, x) in [
-        ("NumFilesPerSnapshot", 1i32),
+        ("NumFilesPerSnapshot", n_files),
         ("Flag_Sfr", 0),
         ("Flag_Cooling", 0),
         (
@@ -710,6 +768,45 @@ impl<'a> Reader<'a> {
         Ok(out)
     }
 
+    /// `NumPart_Total` with `NumPart_Total_HighWord` (0 when absent) as
+    /// the high 32 bits.
+    fn total_counts(&self, g: &Group) -> Result<[u64; 6], IoError> {
+        let low = self.counts(g, "NumPart_Total")?;
+        let high = if g.attr("NumPart_Total_HighWord").is_ok() {
+            self.counts(g, "NumPart_Total_HighWord")?
+        } else {
+            [0; 6]
+        };
+        let mut total = [0u64; 6];
+        for t in 0..6 {
+            // GADGET's words are 32-bit: a larger word is a damaged file.
+            if low[t] > u64::from(u32::MAX) || high[t] > u64::from(u32::MAX) {
+                return Err(IoError::layout(
+                    self.path,
+                    "/Header attribute NumPart_Total",
+                    format!("type {t}: a word above 2^32 ({} and {})", low[t], high[t]),
+                ));
+            }
+            total[t] = low[t] | (high[t] << 32);
+        }
+        Ok(total)
+    }
+
+    /// `NumFilesPerSnapshot`, 1 when absent; 1 to [`MAX_FILES`].
+    fn file_count(&self, g: &Group) -> Result<u64, IoError> {
+        let n = self
+            .attr_opt_f64(g, "/Header", "NumFilesPerSnapshot")?
+            .unwrap_or(1.0);
+        if !(n >= 1.0 && n.fract() == 0.0 && n <= MAX_FILES as f64) {
+            return Err(IoError::layout(
+                self.path,
+                "/Header attribute NumFilesPerSnapshot",
+                format!("{n} is not a file count (1 to {MAX_FILES})"),
+            ));
+        }
+        Ok(n as u64)
+    }
+
     /// Dataset `name` of group `gname`: `n` rows of `width` values.
     fn dataset<T: H5Type>(
         &self,
@@ -804,7 +901,164 @@ fn rows3(v: &[f64]) -> impl Iterator<Item = [f64; 3]> + '_ {
 /// benzine's (no `/Header` attribute `Code = "benzine"`) is an error: see
 /// [`read_hdf5_input`] for GADGET initial conditions.
 pub(super) fn read_hdf5_snapshot(path: impl AsRef<Path>) -> Result<Hdf5Snapshot, IoError> {
-    let path = path.as_ref();
+    let path = resolve_hdf5_path(path);
+    let given = read_one(&path)?;
+    if given.n_files == 1 {
+        if given.total != given.this {
+            return Err(IoError::layout(
+                &path,
+                "/Header attribute NumPart_Total",
+                format!(
+                    "{:?} particles by type in the set, but NumFilesPerSnapshot is 1 and the \
+                     file holds {:?}",
+                    given.total, given.this
+                ),
+            ));
+        }
+        return Ok(given.snap);
+    }
+    let files = file_set(&path, given.n_files)?;
+    let mut given = Some(given);
+    let mut parts: Vec<OneFile> = Vec::with_capacity(files.len());
+    for (k, f) in files.iter().enumerate() {
+        let part = if *f == path {
+            given.take().expect("a set names each file once")
+        } else if !f.exists() {
+            return Err(IoError::layout(
+                f,
+                "(file)",
+                format!(
+                    "missing: file {k} of the {} of the set {} belongs to \
+                     (its NumFilesPerSnapshot)",
+                    files.len(),
+                    path.display()
+                ),
+            ));
+        } else {
+            read_one(f)?
+        };
+        if let Some(first) = parts.first() {
+            let differs = if part.n_files != first.n_files {
+                Some(format!("NumFilesPerSnapshot {}", part.n_files))
+            } else if part.total != first.total {
+                Some(format!("NumPart_Total {:?}", part.total))
+            } else if part.snap.header != first.snap.header {
+                Some(format!("header {:?}", part.snap.header))
+            } else if part.snap.units != first.snap.units {
+                Some(format!("units {:?}", part.snap.units))
+            } else {
+                None
+            };
+            if let Some(what) = differs {
+                return Err(IoError::layout(
+                    f,
+                    "/Header",
+                    format!(
+                        "{what} differs from the first file's of the set, {} (a file of \
+                         another snapshot?)",
+                        files[0].display()
+                    ),
+                ));
+            }
+        }
+        parts.push(part);
+    }
+    let mut seen = [0u64; 6];
+    for part in &parts {
+        for t in 0..6 {
+            seen[t] += part.this[t];
+        }
+    }
+    if seen != parts[0].total {
+        return Err(IoError::layout(
+            &files[0],
+            "/Header attribute NumPart_Total",
+            format!(
+                "{:?} particles by type in the set, but its {} files hold {seen:?}",
+                parts[0].total,
+                files.len()
+            ),
+        ));
+    }
+    merge_set(&files[0], parts)
+}
+
+/// One file of a snapshot (set), as read.
+struct OneFile {
+    snap: Hdf5Snapshot,
+    /// `NumPart_ThisFile`.
+    this: [u64; 6],
+    /// `NumPart_Total` with `NumPart_Total_HighWord`.
+    total: [u64; 6],
+    /// `NumFilesPerSnapshot` (1 when absent).
+    n_files: u64,
+}
+
+/// The files of a set in one store as the one-file snapshot of the same
+/// particles holds them: gas, dark, stars, each in id order (the writer's
+/// order, `Simulation::write_snapshot` sorting by id).
+fn merge_set(first: &Path, parts: Vec<OneFile>) -> Result<Hdf5Snapshot, IoError> {
+    let n: usize = parts.iter().map(|f| f.snap.particles.len()).sum();
+    let any_stars = parts.iter().any(|f| f.snap.stars.is_some());
+    let mut p = Particles::with_capacity(n);
+    let mut stars = StarFields {
+        metals: Vec::new(),
+        tform: Vec::new(),
+    };
+    for kind in FILE_ORDER {
+        // (id, file, index in the file), in file order, sorted stably.
+        let mut at: Vec<(u64, usize, usize)> = Vec::new();
+        for (f, part) in parts.iter().enumerate() {
+            let q = &part.snap.particles;
+            at.extend(
+                (0..q.len())
+                    .filter(|&i| q.kind[i] == kind)
+                    .map(|i| (q.id[i], f, i)),
+            );
+        }
+        at.sort_by_key(|&(id, _, _)| id);
+        for (_, f, i) in at {
+            let q = &parts[f].snap;
+            // The fields `read_one` sets, set the same way (a record would
+            // carry the others too, as a store built by `push` does not).
+            let (r, j) = (&q.particles, p.len());
+            p.push(kind, r.id[i], r.pos[i], r.vel[i], r.mass[i], r.eps[i]);
+            p.pot[j] = r.pot[i];
+            if let (Kind::Gas, Some(g), Some(src)) = (kind, p.gas.as_mut(), r.gas.as_ref()) {
+                g.u[j] = src.u[i];
+                g.u_pred[j] = src.u_pred[i];
+                g.vel_pred[j] = src.vel_pred[i];
+                g.rho[j] = src.rho[i];
+                g.h[j] = src.h[i];
+                g.metals[j] = src.metals[i];
+            }
+            if any_stars {
+                let (z, t) = q
+                    .stars
+                    .as_ref()
+                    .map_or((0.0, 0.0), |s| (s.metals[i], s.tform[i]));
+                stars.metals.push(z);
+                stars.tform.push(t);
+            }
+        }
+    }
+    p.validate().map_err(|source| IoError::InvalidParticles {
+        path: first.to_path_buf(),
+        source,
+    })?;
+    let mut parts = parts;
+    let head = parts.swap_remove(0).snap;
+    Ok(Hdf5Snapshot {
+        header: head.header,
+        particles: p,
+        stars: any_stars.then_some(stars),
+        units: head.units,
+        parameters: head.parameters,
+    })
+}
+
+/// Read one file of a benzine snapshot (set) as it is.
+fn read_one(path: &Path) -> Result<OneFile, IoError> {
     let r = Reader::open(path)?;
     let hdr = r.group("/Header")?;
     if !is_benzine(&hdr) {
@@ -815,6 +1069,8 @@ pub(super) fn read_hdf5_snapshot(path: impl AsRef<Path>) -> Result<Hdf5Snapshot,
         ));
     }
     let counts = r.counts(&hdr, "NumPart_ThisFile")?;
+    let total = r.total_counts(&hdr)?;
+    let n_files = r.file_count(&hdr)?;
     for t in [2, 3, 5] {
         if counts[t] != 0 {
             return Err(IoError::layout(
@@ -862,9 +1118,11 @@ pub(super) fn read_hdf5_snapshot(path: impl AsRef<Path>) -> Result<Hdf5Snapshot,
         Vec::new()
     };
 
-    let total: u64 = counts.iter().sum();
-    let n = usize::try_from(total)
-        .map_err(|_| IoError::layout(path, "/Header", format!("{total} particles")))?;
+    let n = counts
+        .iter()
+        .try_fold(0u64, |a, &c| a.checked_add(c))
+        .and_then(|n| usize::try_from(n).ok())
+        .ok_or_else(|| IoError::layout(path, "/Header", format!("{counts:?} particles")))?;
     // No allocation from the header's counts before the datasets confirm
     // them (a corrupted count must not ask for terabytes): the store grows
     // as each kind's datasets, checked against the counts, are read.
@@ -932,12 +1190,17 @@ pub(super) fn read_hdf5_snapshot(path: impl AsRef<Path>) -> Result<Hdf5Snapshot,
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(Hdf5Snapshot {
-        header,
-        particles: p,
-        stars,
-        units,
-        parameters,
+    Ok(OneFile {
+        snap: Hdf5Snapshot {
+            header,
+            particles: p,
+            stars,
+            units,
+            parameters,
+        },
+        this: counts,
+        total,
+        n_files,
     })
 }
 
@@ -989,7 +1252,7 @@ pub(super) fn read_gadget_ic(
     path: impl AsRef<Path>,
     opts: &GadgetIcOptions,
 ) -> Result<GadgetIc, IoError> {
-    let path = path.as_ref();
+    let path = &resolve_hdf5_path(path);
     let positive = |x: f64| x.is_finite() && x > 0.0;
     if !(opts.units.is_valid() && positive(opts.msol_unit) && positive(opts.kpc_unit)) {
         return Err(IoError::BadOption {
@@ -1009,16 +1272,7 @@ pub(super) fn read_gadget_ic(
     }
     let first = Reader::open(path)?;
     let hdr = first.group("/Header")?;
-    let n_files = first
-        .attr_opt_f64(&hdr, "/Header", "NumFilesPerSnapshot")?
-        .unwrap_or(1.0);
-    if !(n_files >= 1.0 && n_files.fract() == 0.0 && n_files <= 65536.0) {
-        return Err(IoError::layout(
-            path,
-            "/Header attribute NumFilesPerSnapshot",
-            format!("{n_files} is not a file count"),
-        ));
-    }
+    let n_files = first.file_count(&hdr)?;
     let a = first.attr_f64(&hdr, "/Header", "Time")?;
     let h = first.attr_f64(&hdr, "/Header", "HubbleParam")?;
     if a.is_nan() || a <= 0.0 {
@@ -1038,16 +1292,7 @@ pub(super) fn read_gadget_ic(
     let box_size = first
         .attr_opt_f64(&hdr, "/Header", "BoxSize")?
         .unwrap_or(0.0);
-    let total_low = first.counts(&hdr, "NumPart_Total")?;
-    let total_high = if hdr.attr("NumPart_Total_HighWord").is_ok() {
-        first.counts(&hdr, "NumPart_Total_HighWord")?
-    } else {
-        [0; 6]
-    };
-    let mut total = [0u64; 6];
-    for t in 0..6 {
-        total[t] = total_low[t] + (total_high[t] << 32);
-    }
+    let total = first.total_counts(&hdr)?;
     drop(first);
 
     let v_unit = opts.units.velocity_cm_s();
@@ -1056,7 +1301,7 @@ pub(super) fn read_gadget_ic(
     // Peculiar velocity sqrt(a) V; the comoving dx/dt is that over a.
     let v_fac = KM_S * a.sqrt() / (a * v_unit);
     let u_fac = KM_S * KM_S / (v_unit * v_unit);
-    let files = file_set(path, n_files as u64)?;
+    let files = file_set(path, n_files)?;
     let mut log = vec![
         format!(
             "GADGET initial conditions {} ({} file{}): a = {a}, h = {h}, box {} kpc/h",
@@ -1100,7 +1345,7 @@ pub(super) fn read_gadget_ic(
             ));
         }
         for t in 0..6 {
-            seen[t] += this[t];
+            seen[t] = seen[t].saturating_add(this[t]);
             let c = usize::try_from(this[t])
                 .map_err(|_| IoError::layout(f, "/Header", "count too large"))?;
             if c == 0 {
@@ -1208,7 +1453,7 @@ pub(super) fn read_hdf5_input(
     path: impl AsRef<Path>,
     opts: Option<&GadgetIcOptions>,
 ) -> Result<Hdf5Input, IoError> {
-    let path = path.as_ref();
+    let path = &resolve_hdf5_path(path);
     let benzine = {
         let r = Reader::open(path)?;
         let hdr = r.group("/Header")?;

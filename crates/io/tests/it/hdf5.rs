@@ -2,8 +2,9 @@
 
 use benzine_io::IoError;
 use benzine_io::gadget_hdf5::{
-    GadgetIcOptions, Hdf5Input, Hdf5WriteOptions, SnapshotHeader, is_hdf5, read_gadget_ic,
-    read_hdf5_input, read_hdf5_snapshot, write_hdf5_snapshot,
+    FilePart, GadgetIcOptions, Hdf5Input, Hdf5WriteOptions, SnapshotHeader, is_hdf5,
+    read_gadget_ic, read_hdf5_input, read_hdf5_snapshot, set_file_name, write_hdf5_snapshot,
+    write_hdf5_snapshot_part,
 };
 use benzine_io::hdf5 as h5;
 use benzine_io::tipsy::{
@@ -541,6 +542,120 @@ fn gadget_ic_multi_file() {
     std::fs::remove_file(dir.path("ic.1.hdf5")).unwrap();
     let e = read_gadget_ic(dir.path("ic.0.hdf5"), &ic_opts(1e10, 1.0)).unwrap_err();
     assert!(e.to_string().contains("ic.1.hdf5"), "{e}");
+}
+
+/// `set_file_name` puts the file index before the extension, as GADGET
+/// names its sets.
+#[test]
+fn set_file_names() {
+    let n = |p: &str, k| set_file_name(p, k).to_string_lossy().into_owned();
+    assert_eq!(n("out/s.000004.hdf5", 1), "out/s.000004.1.hdf5");
+    assert_eq!(n("s.h5", 0), "s.0.h5");
+    assert_eq!(n("snap_004", 2), "snap_004.2.hdf5");
+}
+
+/// A two-file set written by hand (the kinds split unevenly, every star in
+/// file 0, each file's particles in reverse id order) reads, given either
+/// file or the base name with or without `.hdf5`, as the one-file snapshot
+/// of the same store (each kind in id order), bit for bit. A missing
+/// file, inconsistent totals and a file of another snapshot are errors
+/// naming the file.
+#[test]
+fn a_two_file_set_reads_as_the_one_file_snapshot() {
+    let dir = Scratch::new("h5-set");
+    let (p, s) = mixed_store(40, 50, 30);
+    let params = [("run.dt".to_string(), "0.01".to_string())];
+    fn opts<'a>(
+        stars: Option<&'a StarFields>,
+        parameters: &'a [(String, String)],
+    ) -> Hdf5WriteOptions<'a> {
+        Hdf5WriteOptions {
+            stars,
+            units: Some(Units::gasoline(1e10, 1.0)),
+            parameters,
+            ..Default::default()
+        }
+    }
+    let h = header(0.5, true);
+    write_hdf5_snapshot(dir.path("one.hdf5"), &h, &p, &opts(Some(&s), &params)).unwrap();
+    let want = read_hdf5_snapshot(dir.path("one.hdf5")).unwrap();
+    assert_eq!(want.particles.len(), 120);
+    // File 0: the stars and every third other particle; file 1 the rest.
+    let in_file0 = |i: usize| p.kind[i] == Kind::Star || i % 3 == 0;
+    let total = [40, 50, 0, 0, 30, 0];
+    let write_part = |k: usize, files: usize, total: [u64; 6], h: &SnapshotHeader| {
+        let idx: Vec<usize> = (0..p.len())
+            .rev()
+            .filter(|&i| in_file0(i) == (k == 0))
+            .collect();
+        let records: Vec<_> = idx.iter().map(|&i| p.record(i)).collect();
+        let sub = Particles::from_records(&records);
+        let stars = StarFields {
+            metals: idx.iter().map(|&i| s.metals[i]).collect(),
+            tform: idx.iter().map(|&i| s.tform[i]).collect(),
+        };
+        let part = FilePart {
+            index: k,
+            files,
+            total,
+        };
+        let stars = (k == 0).then_some(&stars);
+        write_hdf5_snapshot_part(
+            dir.path(&format!("set.{k}.hdf5")),
+            h,
+            &sub,
+            &opts(stars, &params),
+            &part,
+        )
+    };
+    for k in 0..2 {
+        write_part(k, 2, total, &h).unwrap();
+    }
+    for name in ["set.0.hdf5", "set.1.hdf5", "set.hdf5", "set"] {
+        assert!(is_hdf5(dir.path(name)), "{name}");
+        let got = read_hdf5_snapshot(dir.path(name)).unwrap();
+        assert_eq!(got, want, "{name}");
+        match read_hdf5_input(dir.path(name), None).unwrap() {
+            Hdf5Input::Snapshot(got) => assert_eq!(got, want, "{name}"),
+            other => panic!("{other:?}"),
+        }
+    }
+    let err = |name: &str| read_hdf5_snapshot(dir.path(name)).unwrap_err().to_string();
+
+    // Another snapshot's file 1 (another time).
+    write_part(1, 2, total, &header(0.25, true)).unwrap();
+    let e = err("set.hdf5");
+    assert!(e.contains("set.1.hdf5") && e.contains("header"), "{e}");
+    // File 1 says the set has more gas than file 0 says.
+    write_part(1, 2, [41, 50, 0, 0, 30, 0], &h).unwrap();
+    let e = err("set.0.hdf5");
+    assert!(
+        e.contains("set.1.hdf5") && e.contains("NumPart_Total"),
+        "{e}"
+    );
+    // Both say 41 gas particles; the files hold 40.
+    write_part(0, 2, [41, 50, 0, 0, 30, 0], &h).unwrap();
+    let e = err("set.1.hdf5");
+    assert!(
+        e.contains("set.0.hdf5") && e.contains("hold [40, 50, 0, 0, 30, 0]"),
+        "{e}"
+    );
+    // A set of three of which two files exist.
+    for k in 0..2 {
+        write_part(k, 3, total, &h).unwrap();
+    }
+    let e = err("set");
+    assert!(e.contains("set.2.hdf5") && e.contains("missing"), "{e}");
+    // A single file whose totals exceed what it holds.
+    write_part(0, 1, total, &h).unwrap();
+    let e = err("set.0.hdf5");
+    assert!(
+        e.contains("set.0.hdf5") && e.contains("NumFilesPerSnapshot is 1"),
+        "{e}"
+    );
+    // A writer's part that holds more than the set's total is refused.
+    let e = write_part(0, 2, [0; 6], &h).unwrap_err().to_string();
+    assert!(e.contains("more than the set's total"), "{e}");
 }
 
 // ------------------------------------------------------------ bad files
