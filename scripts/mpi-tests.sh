@@ -247,6 +247,68 @@ if cmp -s "$work/t1/out.chk.state" "$work/t1/out-ulp.chk.state"; then
 else
   passed=$((passed + 1)); echo "ok: one ulp of one velocity makes the state comparison fail"
 fi
+# --- HDF5 snapshots, one file per rank (issue 12) -----------------------
+# Under MPI with run.snapshot_files = "per_rank", rank K writes its own
+# particles to NAME.K.hdf5. The set, read through its base name, must be
+# the one-file snapshot of the same run (the threads backend, same ranks,
+# one file): `benzine convert` of both to Tipsy gives the same bytes, and a
+# run from the set (under MPI) and one from the one file (threads) end in
+# the same float64 state. A missing file is an error naming it. (The
+# library's test crates/cli/tests/hdf5.rs compares the float64 values of
+# the two readings directly, on the threads backend.)
+"$bin" ic plummer --n 3000 --eps 0.02 --seed 5 -o "$work/small.std"
+for np in 2 3; do
+  [ "$np" -le "$max_np" ] || continue
+  d="$work/h5-$np"
+  mkdir -p "$d"
+  cp "$work/small.std" "$d/"
+  for name in s m rs rm; do
+    case $name in
+      s) input=small.std files=single format=hdf5 steps=2 ;;
+      m) input=small.std files=per_rank format=hdf5 steps=2 ;;
+      rs) input=s.000002.hdf5 files=single format=tipsy steps=1 ;;
+      rm) input=m.000002.hdf5 files=single format=tipsy steps=1 ;;
+    esac
+    cat >"$d/$name.toml" <<TOML
+[run]
+input = "$input"
+output = "$name"
+n_steps = $steps
+dt = 0.03125
+max_rung = 3
+eta = 0.1
+checkpoint_interval = $steps
+snapshot_format = "$format"
+snapshot_files = "$files"
+[gravity]
+softening = 0.02
+TOML
+  done
+  (cd "$d" && "$bin" run s.toml --ranks "$np" >/dev/null)
+  (cd "$d" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run m.toml >/dev/null)
+  missing=""
+  for k in $(seq 0 $((np - 1))); do
+    [ -f "$d/m.000002.$k.hdf5" ] || missing="$missing m.000002.$k.hdf5"
+  done
+  if [ -n "$missing" ] || [ -e "$d/m.000002.hdf5" ]; then
+    failed=$((failed + 1)); echo "FAILED: np $np per-rank HDF5: files missing ($missing) or a one-file snapshot written"
+    continue
+  fi
+  passed=$((passed + 1)); echo "ok: np $np per-rank HDF5: m.000002.0..$((np - 1)).hdf5 written"
+  "$bin" convert "$d/m.000002.hdf5" "$d/m.std" 2>/dev/null
+  "$bin" convert "$d/s.000002.hdf5" "$d/s.std" 2>/dev/null
+  check "np $np per-rank HDF5 set = one file (convert to Tipsy)" "$d/s.std" "$d/m.std"
+  (cd "$d" && "$bin" run rs.toml --ranks "$np" >/dev/null)
+  (cd "$d" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run rm.toml >/dev/null)
+  check_state "np $np run from the per-rank set = run from the one file" "$d/rs.chk" "$d/rm.chk"
+  rm "$d/m.000002.$((np - 1)).hdf5"
+  if "$bin" info "$d/m.000002.hdf5" >"$d/info.log" 2>&1 \
+    || ! grep -q "m.000002.$((np - 1)).hdf5.*missing" "$d/info.log"; then
+    failed=$((failed + 1)); echo "FAILED: np $np: a set without its last file"; cat "$d/info.log"
+  else
+    passed=$((passed + 1)); echo "ok: np $np: a set without its last file is an error naming it"
+  fi
+done
 echo "mpi physics parity: $passed passed, $failed failed"
 [ "$failed" = 0 ] || fail "physics under MPI differs from the threads backend"
 

@@ -333,7 +333,11 @@ def read_snapshot(path: str | os.PathLike[str], **tipsy_options: Any) -> Snapsho
     HDF5: a benzine snapshot (GADGET/SWIFT layout, float64 code units),
     read bit for bit as written, in file order (gas, dark, stars) with the
     file's ids; :attr:`Snapshot.header` holds the rest of the header and
-    the unit system. Tipsy: :func:`read_tipsy` with ``tipsy_options``.
+    the unit system. A multi-file set ``NAME.0.hdf5 ... NAME.{N-1}.hdf5``
+    (``run.snapshot_files = "per_rank"``) is read whole, given any of its
+    files or the base name ``NAME.hdf5``, each kind in id order, as the
+    one-file snapshot of the same particles. Tipsy: :func:`read_tipsy`
+    with ``tipsy_options``.
 
     Raises
     ------

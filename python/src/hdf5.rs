@@ -19,8 +19,9 @@ use crate::errors::{Direction, io_error, parameter_error};
 use crate::threads::run_detached;
 use crate::tipsy::{StoreArrays, particles_dict, store_from_arrays, temperature_units};
 
-/// Whether `path` starts with the HDF5 signature (at byte 0 or a user
-/// block offset), as benzine's readers detect it.
+/// Whether `path` (or the first file of the set it is the base name of)
+/// starts with the HDF5 signature (at byte 0 or a user block offset), as
+/// benzine's readers detect it.
 #[pyfunction]
 pub fn is_hdf5(path: PathBuf) -> bool {
     benzine_io::gadget_hdf5::is_hdf5(path)
@@ -45,7 +46,8 @@ pub fn gasoline_units(py: Python<'_>, msol: f64, kpc: f64) -> PyResult<(f64, f64
 
 /// Read a benzine HDF5 snapshot into a dict of arrays, with the header
 /// (`comoving`, `box_size`, `omega0`, `omega_lambda`, `hubble_param`),
-/// `units` (`(mass_g, length_cm, time_s)` or None) and `parameters`.
+/// `units` (`(mass_g, length_cm, time_s)` or None) and `parameters`; a
+/// multi-file set whole (any file of it, or its base name).
 #[pyfunction]
 pub fn read_hdf5<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let snap = run_detached(py, None, || {

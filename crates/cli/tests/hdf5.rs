@@ -71,6 +71,31 @@ fn hdf5_snapshots_work_or_say_how_to_get_them() {
     }
 }
 
+/// One file per rank is for HDF5 snapshots: with Tipsy it is a parameter
+/// error naming `run.snapshot_files`, before anything runs.
+#[test]
+fn per_rank_files_need_hdf5_snapshots() {
+    let dir = scratch("per-rank-tipsy");
+    ok(&benzine(
+        &dir,
+        &["ic", "plummer", "--n", "50", "--eps", "0.05", "-o", "p.std"],
+    ));
+    std::fs::write(
+        dir.join("p.toml"),
+        "[run]\ninput = \"p.std\"\noutput = \"p\"\nn_steps = 1\ndt = 0.01\n\
+         snapshot_files = \"per_rank\"\n",
+    )
+    .unwrap();
+    let run = benzine(&dir, &["run", "p.toml", "--ranks", "2"]);
+    let e = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success());
+    assert!(
+        e.contains("run.snapshot_files") && e.contains("HDF5 snapshots only"),
+        "{e}"
+    );
+    assert!(!dir.join("p.000001").exists());
+}
+
 #[cfg(feature = "hdf5")]
 mod with_hdf5 {
     use super::*;
@@ -184,6 +209,112 @@ mod with_hdf5 {
         for i in 0..400 {
             assert_eq!(f(gc.rho[i]), ga.rho[i], "{i}");
         }
+    }
+
+    /// `run.snapshot_files = "per_rank"` on two ranks of the threads
+    /// backend writes one file per rank (`NAME.K.hdf5`, each with its own
+    /// particles and the set's totals); read through the base name or
+    /// either file, the set equals the one-file snapshot of the same
+    /// two-rank run bit for bit (float64, each kind in id order), for the
+    /// library, `info` and `convert`; a run from the set equals the run
+    /// from the one file byte for byte; a missing file is an error naming
+    /// it.
+    #[test]
+    fn per_rank_files_read_as_the_single_file() {
+        use benzine_io::hdf5 as h5;
+        let dir = scratch("per-rank");
+        gas_and_dark(&dir.join("g.std"), 300, 200);
+        let per_rank =
+            |p: String| p.replace("[gravity]", "snapshot_files = \"per_rank\"\n[gravity]");
+        std::fs::write(dir.join("s.toml"), params("g.std", "s", "hdf5")).unwrap();
+        std::fs::write(dir.join("m.toml"), per_rank(params("g.std", "m", "hdf5"))).unwrap();
+        for f in ["s.toml", "m.toml"] {
+            ok(&benzine(&dir, &["run", f, "--ranks", "2"]));
+        }
+        assert!(dir.join("s.000003.hdf5").exists());
+        assert!(!dir.join("m.000003.hdf5").exists());
+        let mut this = [0u64; 2];
+        for k in 0..2 {
+            let f = h5::File::open(dir.join(format!("m.000003.{k}.hdf5"))).unwrap();
+            let hdr = f.group("Header").unwrap();
+            let files: i32 = hdr
+                .attr("NumFilesPerSnapshot")
+                .unwrap()
+                .read_scalar()
+                .unwrap();
+            assert_eq!(files, 2);
+            let total: Vec<u32> = hdr.attr("NumPart_Total").unwrap().read_raw().unwrap();
+            assert_eq!(total, [300, 200, 0, 0, 0, 0]);
+            let mine: Vec<u64> = hdr.attr("NumPart_ThisFile").unwrap().read_raw().unwrap();
+            this[k] = mine.iter().sum();
+        }
+        assert_eq!(this[0] + this[1], 500);
+        assert!(
+            this[0] > 0 && this[1] > 0,
+            "{this:?}: each rank holds particles"
+        );
+        let want = read_hdf5_snapshot(dir.join("s.000003.hdf5")).unwrap();
+        for name in ["m.000003.hdf5", "m.000003.0.hdf5", "m.000003.1.hdf5"] {
+            let got = read_hdf5_snapshot(dir.join(name)).unwrap();
+            assert_eq!(got.header, want.header, "{name}");
+            assert_eq!(got.units, want.units, "{name}");
+            assert_eq!(got.stars, want.stars, "{name}");
+            // Bit for bit: PartialEq on f64 would let -0 equal 0.
+            let bits = |p: &Particles| {
+                let mut v: Vec<u64> = Vec::new();
+                for i in 0..p.len() {
+                    v.push(p.id[i]);
+                    v.extend(p.pos[i].iter().chain(&p.vel[i]).map(|x| x.to_bits()));
+                    v.extend([p.mass[i], p.eps[i], p.pot[i]].map(f64::to_bits));
+                }
+                let g = p.gas.as_ref().unwrap();
+                for x in [&g.u, &g.rho, &g.h, &g.metals] {
+                    v.extend(x.iter().map(|x| x.to_bits()));
+                }
+                v
+            };
+            assert_eq!(bits(&got.particles), bits(&want.particles), "{name}");
+            assert_eq!(got.particles, want.particles, "{name}");
+            // The parameters differ only in the output's name.
+            let differ: Vec<_> = got
+                .parameters
+                .iter()
+                .zip(&want.parameters)
+                .filter(|(a, b)| a != b)
+                .map(|(a, _)| a.0.as_str())
+                .collect();
+            assert_eq!(differ, ["run.output", "run.snapshot_files"], "{name}");
+        }
+        let out = ok(&benzine(&dir, &["info", "m.000003.hdf5"]));
+        assert!(
+            out.contains("particles: 500 (300 gas, 200 dark, 0 star)"),
+            "{out}"
+        );
+        ok(&benzine(&dir, &["convert", "m.000003.0.hdf5", "m.std"]));
+        ok(&benzine(&dir, &["convert", "s.000003.hdf5", "s.std"]));
+        assert!(
+            std::fs::read(dir.join("m.std")).unwrap() == std::fs::read(dir.join("s.std")).unwrap()
+        );
+        // A run from the set equals the run from the one file.
+        std::fs::write(dir.join("rs.toml"), params("s.000003.hdf5", "rs", "tipsy")).unwrap();
+        std::fs::write(dir.join("rm.toml"), params("m.000003.hdf5", "rm", "tipsy")).unwrap();
+        for f in ["rs.toml", "rm.toml"] {
+            ok(&benzine(&dir, &["run", f]));
+        }
+        assert!(
+            std::fs::read(dir.join("rs.000003")).unwrap()
+                == std::fs::read(dir.join("rm.000003")).unwrap(),
+            "the run from the per-rank set differs from the run from the one file"
+        );
+        std::fs::remove_file(dir.join("m.000003.1.hdf5")).unwrap();
+        let out = benzine(&dir, &["info", "m.000003.hdf5"]);
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            e.contains("m.000003.1.hdf5") && e.contains("missing"),
+            "{e}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// A writer killed (SIGKILL) in the middle of writing a large HDF5

@@ -86,6 +86,11 @@
 //!   float64 code units (velocities dx/dt, header `Time` a or t), all gas
 //!   fields in the one file, the unit attributes from `run.mass_unit_msun`
 //!   and `run.length_unit_kpc` when set, the parameters in `/Parameters`.
+//!   With `run.snapshot_files = "per_rank"` on more than one rank, each
+//!   rank writes its own particles (by id) to `output.%06d.K.hdf5`, K its
+//!   rank, a GADGET multi-file set (`NumFilesPerSnapshot` = ranks); the
+//!   readers take the set whole, given any file or `output.%06d.hdf5`, as
+//!   the one file of the same particles.
 //! - Checkpoints ([`crate::checkpoint`]): `output.chk`, overwritten
 //!   atomically every `run.checkpoint_interval` base steps and when a stop
 //!   is requested ([`crate::stop`]). Restarting from one with the same
@@ -105,8 +110,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use benzine_io::gadget_hdf5::{
-    GadgetIcOptions, Hdf5Input, Hdf5WriteOptions, SnapshotHeader, is_hdf5, read_hdf5_input,
-    write_hdf5_snapshot,
+    FilePart, GadgetIcOptions, Hdf5Input, Hdf5WriteOptions, SnapshotHeader, is_hdf5,
+    read_hdf5_input, set_file_name, write_hdf5_snapshot, write_hdf5_snapshot_part,
 };
 use benzine_io::tipsy::{
     TemperatureUnits, TipsyReadOptions, TipsyWriteOptions, read_tipsy, write_tipsy,
@@ -128,7 +133,7 @@ use crate::error::IntegrateError;
 use crate::hydro::{Hydro, HydroContext};
 use crate::leapfrog::{self, Kdk};
 use crate::logger::{LogRecord, Logger, PhaseTimes};
-use crate::params::{Params, SnapshotFormat};
+use crate::params::{Params, SnapshotFiles, SnapshotFormat};
 use crate::rungs::{self, MAX_RUNG_LIMIT, TICKS_PER_STEP};
 use crate::sph::SphHydro;
 use crate::stop::StopFlag;
@@ -227,6 +232,14 @@ fn check_params(p: &Params) -> Result<(), IntegrateError> {
             "this benzine was built without HDF5 support: rebuild with \
              `--features benzine-io/hdf5` (needs the system HDF5 library, Debian: \
              libhdf5-dev), or set run.snapshot_format = \"tipsy\"",
+        ));
+    }
+    if r.snapshot_files == SnapshotFiles::PerRank && r.snapshot_format != SnapshotFormat::Hdf5 {
+        return Err(param_err(
+            "run.snapshot_files",
+            "\"per_rank\"",
+            "one file per rank is written for HDF5 snapshots only: set run.snapshot_format = \
+             \"hdf5\", or run.snapshot_files = \"single\"",
         ));
     }
     Ok(())
@@ -772,22 +785,67 @@ impl<H: Hydro> Simulation<H> {
 
     /// Write a snapshot of the current state to `path` in
     /// `run.snapshot_format` (rank 0 writes; particles sorted by id; see
-    /// the module docs). Collective.
+    /// the module docs). HDF5 with `run.snapshot_files = "per_rank"` on
+    /// more than one rank: every rank writes its own particles, sorted by
+    /// id, to file `rank` of a set ([`benzine_io::gadget_hdf5::set_file_name`]),
+    /// and a one-file snapshot of the same name left by an earlier run is
+    /// removed (readers given the base name would take it for the set).
+    /// Collective.
     pub fn write_snapshot<M: Mdl>(
         &self,
         mdl: &M,
         path: impl Into<PathBuf>,
     ) -> Result<(), IntegrateError> {
         let path = path.into();
+        if self.params.run.snapshot_format == SnapshotFormat::Hdf5
+            && self.params.run.snapshot_files == SnapshotFiles::PerRank
+            && mdl.size() > 1
+        {
+            return self.write_hdf5_part(mdl, &path);
+        }
         let (records, _) = self.gather(mdl);
         let result = if mdl.rank() != Rank(0) {
             Ok(())
         } else if self.params.run.snapshot_format == SnapshotFormat::Hdf5 {
-            self.write_hdf5_records(&path, records)
+            self.write_hdf5_records(&path, records, None)
         } else {
             self.write_tipsy_records(&path, records)
         };
         agree(mdl, result)
+    }
+
+    /// This rank's file of a per-rank HDF5 snapshot set. Collective.
+    fn write_hdf5_part<M: Mdl>(
+        &self,
+        mdl: &M,
+        path: &std::path::Path,
+    ) -> Result<(), IntegrateError> {
+        let mine = [Kind::Gas, Kind::Dark, Kind::Star].map(|k| self.particles.count(k) as u64);
+        let mut total = [0u64; 6];
+        for counts in mdl.all_gather(&mine) {
+            for (t, c) in [0, 1, 4].into_iter().zip(counts) {
+                total[t] += c;
+            }
+        }
+        let part = FilePart {
+            index: mdl.rank().0,
+            files: mdl.size(),
+            total,
+        };
+        let file = set_file_name(path, part.index);
+        let result = self.write_hdf5_records(&file, self.particles.to_records(), Some(&part));
+        agree(mdl, result)?;
+        let stale = if mdl.rank() == Rank(0) && path.exists() {
+            std::fs::remove_file(path).map_err(|e| {
+                IntegrateError::Io(benzine_io::IoError::Io {
+                    path: path.to_path_buf(),
+                    source: e,
+                })
+            })
+        } else {
+            Ok(())
+        };
+        agree(mdl, stale)
     }
 
     /// The store a snapshot holds (every format): the records by id, with
@@ -864,6 +922,7 @@ impl<H: Hydro> Simulation<H> {
         &self,
         path: &std::path::Path,
         mut records: Vec<ParticleRecord>,
+        part: Option<&FilePart>,
     ) -> Result<(), IntegrateError> {
         let (p, time) = self.snapshot_store(&mut records)?;
         let cooled = self.cooling_state(&p)?;
@@ -896,7 +955,10 @@ impl<H: Hydro> Simulation<H> {
                 .filter(|_| self.params.gas.ion_output)
                 .map(|c| [&c[1][..], &c[2][..], &c[3][..]]),
         };
-        write_hdf5_snapshot(path, &header, &p, &opts)?;
+        match part {
+            Some(part) => write_hdf5_snapshot_part(path, &header, &p, &opts, part)?,
+            None => write_hdf5_snapshot(path, &header, &p, &opts)?,
+        }
         Ok(())
     }
 

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Params, SnapshotFormat};
+use super::{Params, SnapshotFiles, SnapshotFormat};
 use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 
@@ -576,6 +576,32 @@ pub(super) static META: &[ParamMeta] = &[
                 }
             },
             choices: &["tipsy", "hdf5"],
+        },
+    },
+    ParamMeta {
+        table: "run",
+        name: "snapshot_files",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "HDF5 snapshots on several ranks: single (gathered on rank 0, one file) \
+                      or per_rank (each rank writes <output>.%06d.K.hdf5, GADGET's multi-file \
+                      set with NumFilesPerSnapshot; readers take any file or the base name); \
+                      one rank writes one file",
+        kind: Kind::Choice {
+            get: |p| match p.run.snapshot_files {
+                SnapshotFiles::Single => "single",
+                SnapshotFiles::PerRank => "per_rank",
+            },
+            set: |p, v| {
+                p.run.snapshot_files = if v == "per_rank" {
+                    SnapshotFiles::PerRank
+                } else {
+                    SnapshotFiles::Single
+                }
+            },
+            choices: &["single", "per_rank"],
         },
     },
     ParamMeta {

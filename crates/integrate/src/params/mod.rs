@@ -148,6 +148,10 @@ pub struct RunParams {
     /// the GADGET/SWIFT layout `output.%06d.hdf5` (needs benzine built with
     /// the `hdf5` feature). Checkpoints are always benzine's own format.
     pub snapshot_format: SnapshotFormat,
+    /// HDF5 snapshots under more than one rank: one file gathered on rank
+    /// 0, or one file per rank as GADGET writes them (`NAME.K.hdf5` with
+    /// `NumFilesPerSnapshot`). One rank always writes one file.
+    pub snapshot_files: SnapshotFiles,
     /// gzip level of HDF5 snapshot datasets, 0 (contiguous, uncompressed)
     /// to 9 (chunked, compressed with the shuffle filter).
     pub hdf5_compression: u64,
@@ -174,6 +178,18 @@ pub enum SnapshotFormat {
     /// HDF5 in the GADGET/SWIFT layout (see
     /// [`benzine_io::gadget_hdf5`]).
     Hdf5,
+}
+
+/// How many files an HDF5 snapshot is written as (`run.snapshot_files`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SnapshotFiles {
+    /// One file, the particles gathered on rank 0 (as Tipsy snapshots).
+    #[default]
+    Single,
+    /// One file per rank, `output.%06d.K.hdf5`, each rank writing its own
+    /// particles (GADGET's multi-file snapshots); one rank writes one file
+    /// `output.%06d.hdf5`.
+    PerRank,
 }
 
 impl RunParams {
@@ -340,6 +356,7 @@ impl Default for Params {
                 log_interval: 1,
                 checkpoint_interval: 0,
                 snapshot_format: SnapshotFormat::Tipsy,
+                snapshot_files: SnapshotFiles::Single,
                 hdf5_compression: 4,
                 mass_unit_msun: None,
                 length_unit_kpc: None,

@@ -369,6 +369,7 @@ fn everything_changed() -> [Params; 2] {
     a.run.threads = 3;
     a.run.ranks = 4;
     a.run.snapshot_format = super::SnapshotFormat::Hdf5;
+    a.run.snapshot_files = super::SnapshotFiles::PerRank;
     a.run.hdf5_compression = 9;
     a.run.mass_unit_msun = Some(2.325e5);
     a.run.length_unit_kpc = Some(1.0 / 3.0);

@@ -581,7 +581,7 @@ fn a_two_file_set_reads_as_the_one_file_snapshot() {
     let want = read_hdf5_snapshot(dir.path("one.hdf5")).unwrap();
     assert_eq!(want.particles.len(), 120);
     // File 0: the stars and every third other particle; file 1 the rest.
-    let in_file0 = |i: usize| p.kind[i] == Kind::Star || i % 3 == 0;
+    let in_file0 = |i: usize| p.kind[i] == Kind::Star || i.is_multiple_of(3);
     let total = [40, 50, 0, 0, 30, 0];
     let write_part = |k: usize, files: usize, total: [u64; 6], h: &SnapshotHeader| {
         let idx: Vec<usize> = (0..p.len())
