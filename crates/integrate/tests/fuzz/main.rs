@@ -241,11 +241,25 @@ fn fuzz(name: &'static str) {
         return;
     }
 
-    let total = env_u64("BENZINE_FUZZ_CASES", DEFAULT_CASES);
-    // Split over the readers the unattended run fuzzes: `hdf5` is run by
-    // hand (its test is ignored), and keeps the same share when it is.
-    let unattended = all.iter().filter(|r| r.name != "hdf5").count().max(1);
-    let cases = total.div_ceil(unattended as u64);
+    // A child of the `hdf5` test runs the range it is given and announces
+    // each case on stdout, for its parent to time (see `hdf5`).
+    let child = std::env::var(CHILD_RANGE).ok().map(|spec| {
+        let (a, b) = spec
+            .split_once(':')
+            .and_then(|(a, b)| Some((a.parse::<u64>().ok()?, b.parse::<u64>().ok()?)))
+            .unwrap_or_else(|| panic!("{CHILD_RANGE}={spec:?}: expected start:end"));
+        a..b
+    });
+    let range = match child.clone() {
+        Some(r) => r,
+        None => {
+            let total = env_u64("BENZINE_FUZZ_CASES", DEFAULT_CASES);
+            // Split over the pure-Rust readers; `hdf5` has its own count
+            // (it runs in child processes).
+            let in_process = all.iter().filter(|r| r.name != "hdf5").count().max(1);
+            0..total.div_ceil(in_process as u64)
+        }
+    };
     let limit = Duration::from_secs(env_u64("BENZINE_FUZZ_CASE_SECS", 10));
     let verbose = std::env::var_os("BENZINE_FUZZ_VERBOSE").is_some();
     let epoch = Instant::now();
@@ -254,14 +268,28 @@ fn fuzz(name: &'static str) {
         case: AtomicU64::new(0),
         done: AtomicBool::new(false),
     });
-    watchdog(name, Arc::clone(&progress), epoch, limit);
+    if child.is_none() {
+        watchdog(name, Arc::clone(&progress), epoch, limit);
+    }
 
     let mut failures = Vec::new();
     let mut run = 0u64;
     let (mut accepted, mut slowest, mut worst_ratio) = (0u64, (Duration::ZERO, 0u64), 0.0f64);
-    for k in 0..cases {
+    for k in range {
         run += 1;
         let case = make_case(reader, &own, &pool, base, k);
+        if child.is_some() {
+            // One line, flushed at its newline: the parent's clock.
+            println!("{CASE_MARK}{k}");
+            if std::env::var(TEST_HANG).is_ok_and(|v| v == k.to_string()) {
+                loop {
+                    std::thread::sleep(Duration::from_secs(1));
+                }
+            }
+            if std::env::var(TEST_ABORT).is_ok_and(|v| v == k.to_string()) {
+                std::process::abort();
+            }
+        }
         if verbose {
             eprintln!(
                 "fuzz: {name} case {k}: seed {}, {}",
@@ -290,15 +318,22 @@ fn fuzz(name: &'static str) {
                     worst_ratio.max(peak as f64 / allocation_bound(case.bytes.len()) as f64);
             }
             Outcome::Failed(why) => {
-                failures.push(format!(
-                    "{name} case {k} (BENZINE_FUZZ_REPLAY={name}:{k}): {why}\n    seed {}, {}",
+                let line = format!(
+                    "{name} case {k} (BENZINE_FUZZ_REPLAY={name}:{k}): {why}; seed {}, {}",
                     case.seed, case.mutation
-                ));
+                );
+                if child.is_some() {
+                    println!("{FAILED_MARK}{line}");
+                }
+                failures.push(line);
                 if failures.len() >= 20 {
                     break;
                 }
             }
         }
+    }
+    if child.is_some() {
+        println!("{DONE_MARK}");
     }
     progress.done.store(true, Ordering::Relaxed);
     let _ = std::fs::remove_dir_all(&dir);
@@ -332,16 +367,155 @@ fn checkpoint() {
     fuzz("checkpoint");
 }
 
+/// The environment variable that makes this binary a child of the `hdf5`
+/// test: the range of cases `start:end` to run.
+const CHILD_RANGE: &str = "BENZINE_FUZZ_HDF5_CHILD";
+/// A child's line before each case: the mark, then the case number.
+const CASE_MARK: &str = "fuzz-case ";
+/// A child's line for a case that failed an oracle.
+const FAILED_MARK: &str = "fuzz-failed ";
+/// A child's line when its range is done.
+const DONE_MARK: &str = "fuzz-range-done";
+
+/// The default number of `hdf5` cases (`BENZINE_FUZZ_HDF5_CASES`), chosen
+/// for a few seconds of CI time: docs/fuzz.md has the measured cost.
+const DEFAULT_HDF5_CASES: u64 = 500;
+
+/// The default time an `hdf5` case may take before it counts as a hang
+/// (`BENZINE_FUZZ_HDF5_CASE_SECS`): the slowest case that returns took 80 ms
+/// in 10^4 (docs/fuzz.md), and every known hang costs this much CI time.
+const DEFAULT_HDF5_CASE_SECS: u64 = 3;
+
+/// The time a case not in [`KNOWN_HDF5_LIMITS`] gets, alone in a child of
+/// its own, before its hang counts (so that a machine under load does not
+/// make a slow case a failure).
+const CONFIRM_SECS: u64 = 60;
+
+/// Cases of the default seed, among the first 10^4, that libhdf5 1.10.8
+/// (Debian's) does not come back from in 3 s, below anything benzine's
+/// reader checks (docs/fuzz.md, measured 2026-12-23): case 9420 clears a
+/// huge buffer in `H5T__conv_vlen` (a variable-length string attribute
+/// whose stored length is corrupted), seen with gdb. A case that hangs or
+/// crashes and is not listed fails the test.
+const KNOWN_HDF5_LIMITS: &[u64] = &[9420];
+
+/// Makes a child hang at this case (`BENZINE_FUZZ_HDF5_TEST_HANG`) or abort
+/// at that one (`..._TEST_ABORT`): the harness's own test.
+const TEST_HANG: &str = "BENZINE_FUZZ_HDF5_TEST_HANG";
+const TEST_ABORT: &str = "BENZINE_FUZZ_HDF5_TEST_ABORT";
+
+/// What the children of [`run_children`] reported.
+#[derive(Debug, Default)]
+struct ChildRun {
+    /// Cases that failed an oracle (panic, allocation), as reported.
+    failures: Vec<String>,
+    /// Cases that hung or ended their process: (case, what happened).
+    lost: Vec<(u64, String)>,
+    /// Child processes started.
+    children: u32,
+}
+
+/// Runs the `hdf5` cases `range` in child processes (this binary again, as
+/// `hdf5_child`), each case allowed `limit` from its announcement, with
+/// `extra_env` set in the children; a child that hangs is killed and one
+/// that dies is recorded, and a new child goes on from the next case.
+fn run_children(
+    range: std::ops::Range<u64>,
+    limit: Duration,
+    extra_env: &[(&str, String)],
+) -> ChildRun {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    use std::sync::mpsc::{RecvTimeoutError, channel};
+    let exe = std::env::current_exe().expect("the test binary's path");
+    let mut out = ChildRun::default();
+    let mut next = range.start;
+    while next < range.end {
+        out.children += 1;
+        let mut child = Command::new(&exe)
+            .args(["hdf5_child", "--exact", "--ignored", "--nocapture"])
+            .args(["--test-threads", "1"])
+            .env(CHILD_RANGE, format!("{next}:{}", range.end))
+            .env_remove("BENZINE_FUZZ_VERBOSE")
+            .envs(extra_env.iter().map(|(k, v)| (*k, v.as_str())))
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("cannot run {}: {e}", exe.display()));
+        let (tx, rx) = channel();
+        let stdout = child.stdout.take().expect("piped stdout");
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stdout).lines() {
+                let Ok(line) = line else { break };
+                if tx.send(line).is_err() {
+                    break;
+                }
+            }
+        });
+        let stderr = child.stderr.take().expect("piped stderr");
+        let stderr = std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = std::io::Read::read_to_string(&mut std::io::BufReader::new(stderr), &mut s);
+            s
+        });
+        let (mut current, mut done, mut hung) = (None, false, false);
+        loop {
+            match rx.recv_timeout(limit) {
+                Ok(line) => {
+                    if let Some(k) = line.strip_prefix(CASE_MARK) {
+                        current = k.trim().parse::<u64>().ok();
+                    } else if let Some(f) = line.strip_prefix(FAILED_MARK) {
+                        out.failures.push(f.to_string());
+                    } else if line == DONE_MARK {
+                        done = true;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => {
+                    hung = true;
+                    let _ = child.kill();
+                    break;
+                }
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        let status = child.wait().expect("waiting for the child");
+        let stderr = stderr.join().unwrap_or_default();
+        if done && !hung {
+            // The child's summary line, for the record.
+            for line in stderr.lines().filter(|l| l.starts_with("fuzz: hdf5:")) {
+                eprintln!("{line} (child {})", out.children);
+            }
+            break;
+        }
+        let k = current.unwrap_or(next);
+        let what = if hung {
+            format!("no answer within {limit:?} (a hang; the child was killed)")
+        } else {
+            let tail: Vec<&str> = stderr.lines().rev().take(3).collect();
+            format!("the child ended ({status}): {}", tail.join(" | "))
+        };
+        eprintln!(
+            "fuzz: hdf5 case {k} (BENZINE_FUZZ_REPLAY=hdf5:{k}): {what}; going on from case {}",
+            k + 1
+        );
+        out.lost.push((k, what));
+        next = k + 1;
+    }
+    out
+}
+
 /// HDF5 snapshots and GADGET initial conditions, when the build has HDF5.
 ///
-/// Ignored: the HDF5 library itself hangs on some mutated files, where no
-/// Rust reader can bound it. Measured 2026-12-20 with the default seed:
-/// cases 0-1022 survive (no panic, no oversized allocation), case 1023
-/// (`BENZINE_FUZZ_REPLAY=hdf5:1023`) never returns from reading `/Header`'s
-/// attributes, in the system libhdf5 1.10.8 and in h5py's HDF5 2.0.0 alike
-/// (docs/fuzz.md). Run it with `--ignored`.
+/// The HDF5 library can hang or crash on a mutated file, where no Rust
+/// reader can bound it; so the cases run in child processes
+/// ([`run_children`]), each case announced before it is read. A case
+/// silent for `BENZINE_FUZZ_HDF5_CASE_SECS` (3 s) is a hang, a child that
+/// dies (a signal, an abort in the library) a crash. Panics and oversized
+/// allocations fail the test as for the other readers; a hang or crash
+/// fails it unless listed in [`KNOWN_HDF5_LIMITS`] (for the default seed),
+/// a hang only once it is confirmed alone with [`CONFIRM_SECS`].
 #[test]
-#[ignore = "libhdf5 hangs on some mutated files (case 1023): docs/fuzz.md"]
 fn hdf5() {
     if !benzine_io::gadget_hdf5::ENABLED {
         assert!(
@@ -351,7 +525,91 @@ fn hdf5() {
         eprintln!("fuzz: hdf5: not fuzzed, this build has no HDF5 (feature benzine-io/hdf5)");
         return;
     }
-    fuzz("hdf5");
+    if std::env::var_os("BENZINE_FUZZ_REPLAY").is_some() {
+        fuzz("hdf5");
+        return;
+    }
+    let cases = env_u64("BENZINE_FUZZ_HDF5_CASES", DEFAULT_HDF5_CASES);
+    let limit = Duration::from_secs(env_u64(
+        "BENZINE_FUZZ_HDF5_CASE_SECS",
+        DEFAULT_HDF5_CASE_SECS,
+    ));
+    let base = env_u64("BENZINE_FUZZ_SEED", DEFAULT_SEED);
+    let known = if base == DEFAULT_SEED {
+        KNOWN_HDF5_LIMITS
+    } else {
+        &[]
+    };
+    let t0 = Instant::now();
+    let run = run_children(0..cases, limit, &[]);
+    let mut failures = run.failures;
+    let mut unknown = Vec::new();
+    for (k, what) in &run.lost {
+        if known.contains(k) {
+            continue;
+        }
+        // Not known: alone, with time to spare, before it counts.
+        let again = run_children(*k..k + 1, Duration::from_secs(CONFIRM_SECS), &[]);
+        failures.extend(again.failures);
+        match again.lost.first() {
+            Some((_, why)) => unknown.push(format!(
+                "hdf5 case {k} (BENZINE_FUZZ_REPLAY=hdf5:{k}): {what}; alone: {why}"
+            )),
+            None => eprintln!("fuzz: hdf5 case {k}: slow, not hung (it returned alone)"),
+        }
+    }
+    eprintln!(
+        "fuzz: hdf5: {cases} cases in {:.1} s over {} child process(es); known limits met: {:?}",
+        t0.elapsed().as_secs_f64(),
+        run.children,
+        run.lost
+            .iter()
+            .map(|l| l.0)
+            .filter(|k| known.contains(k))
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        failures.is_empty() && unknown.is_empty(),
+        "{} failing case(s), {} unlisted hang(s) or crash(es) (base seed {base:#x}; one inside \
+         libhdf5 that the reader cannot foresee goes in KNOWN_HDF5_LIMITS with a note in \
+         docs/fuzz.md):\n{}",
+        failures.len(),
+        unknown.len(),
+        failures
+            .iter()
+            .chain(&unknown)
+            .cloned()
+            .collect::<Vec<_>>()
+            .join("\n")
+    );
+}
+
+/// The child processes of [`hdf5`] report a hang and a crash as the
+/// cases' outcomes and go on with the next case: a child made to hang at
+/// case 2 and to abort at case 4 of 0..7.
+#[test]
+fn hdf5_children_survive_a_hang_and_a_crash() {
+    if !benzine_io::gadget_hdf5::ENABLED {
+        return;
+    }
+    let env = [(TEST_HANG, "2".to_string()), (TEST_ABORT, "4".to_string())];
+    let run = run_children(0..7, Duration::from_secs(1), &env);
+    let lost: Vec<u64> = run.lost.iter().map(|l| l.0).collect();
+    assert_eq!(lost, [2, 4], "{:?}", run.lost);
+    assert!(run.lost[0].1.contains("a hang"), "{:?}", run.lost);
+    assert!(run.lost[1].1.contains("child ended"), "{:?}", run.lost);
+    assert_eq!(run.children, 3);
+    assert!(run.failures.is_empty(), "{:?}", run.failures);
+}
+
+/// The child side of [`hdf5`]: runs the cases `BENZINE_FUZZ_HDF5_CHILD`
+/// names; nothing without it.
+#[test]
+#[ignore = "run by the hdf5 test, in a child process"]
+fn hdf5_child() {
+    if std::env::var_os(CHILD_RANGE).is_some() {
+        fuzz("hdf5");
+    }
 }
 
 #[test]

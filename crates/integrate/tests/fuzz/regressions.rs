@@ -74,3 +74,55 @@ fn checkpoint_text_length_near_2_64_is_refused() {
     b[body..].copy_from_slice(&sum.to_ne_bytes());
     survives("checkpoint", "text-length", b, LIMIT);
 }
+
+/// hdf5 case 716 (and the other hangs and crashes of docs/fuzz.md): a
+/// global heap collection (the `/Parameters` strings) whose free-space
+/// object claims 0 bytes. libhdf5 1.10.8 walks the collection's objects
+/// without end when a string attribute is read (seen with gdb in
+/// `H5HG_read`, under `H5Aread`); the reader now checks the collection
+/// before the library opens the file. Made here from a seed by setting
+/// that size to 0.
+#[test]
+fn hdf5_global_heap_that_does_not_advance_is_refused() {
+    if !benzine_io::gadget_hdf5::ENABLED {
+        return;
+    }
+    let dir = scratch("regression-gheap");
+    let mut b = crate::seeds::hdf5(&dir)[0].bytes.clone();
+    let at = b
+        .windows(4)
+        .position(|w| w == b"GCOL")
+        .expect("a global heap in the seed");
+    let word = |b: &[u8], p: usize| u64::from_le_bytes(b[p..p + 8].try_into().unwrap());
+    let size = word(&b, at + 8) as usize;
+    let mut p = at + 16;
+    while u16::from_le_bytes([b[p], b[p + 1]]) != 0 {
+        p += 16 + (word(&b, p + 8) as usize).next_multiple_of(8);
+        assert!(
+            p + 16 <= at + size,
+            "no free-space object in the seed's heap"
+        );
+    }
+    b[p + 8..p + 16].fill(0);
+    let file = dir.join("case.hdf5");
+    std::fs::write(&file, &b).unwrap();
+    let read = readers::all()
+        .into_iter()
+        .find(|r| r.name == "hdf5")
+        .expect("the hdf5 reader")
+        .read;
+    let (tx, rx) = mpsc::channel();
+    let path = file.clone();
+    std::thread::spawn(move || {
+        let _ = tx.send(read(&path, &[]));
+    });
+    let result = rx
+        .recv_timeout(LIMIT)
+        .unwrap_or_else(|_| panic!("no answer within {LIMIT:?}: the hang is back"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let e = result.expect_err("a heap that does not advance must be refused");
+    assert!(
+        e.contains("global heap") && e.contains("claims 0 bytes"),
+        "{e}"
+    );
+}

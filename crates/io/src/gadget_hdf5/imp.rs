@@ -700,6 +700,7 @@ impl<'a> Reader<'a> {
                 std::io::Error::from(std::io::ErrorKind::NotFound),
             ));
         }
+        check_global_heaps(path)?;
         let file = File::open(path).map_err(|e| h5err(path, "(file)", e))?;
         Ok(Reader { path, file })
     }
@@ -823,6 +824,17 @@ impl<'a> Reader<'a> {
             .file
             .dataset(&object)
             .map_err(|e| h5err(self.path, &object, e))?;
+        // Every dataset read here holds numbers of at most 8 bytes; a
+        // larger element (a corrupted datatype) would make the library
+        // allocate and clear a conversion buffer of that size per value.
+        let elem = ds.dtype().map_err(|e| h5err(self.path, &object, e))?.size();
+        if elem > 8 {
+            return Err(IoError::layout(
+                self.path,
+                &object,
+                format!("elements of {elem} bytes: not a number of 8 bytes or fewer"),
+            ));
+        }
         let shape = ds.shape();
         let want: Vec<usize> = if width == 1 { vec![n] } else { vec![n, width] };
         if shape != want {
@@ -876,6 +888,91 @@ impl<'a> Reader<'a> {
         }
         Ok(v)
     }
+}
+
+/// Refuse a file with a global heap collection (where HDF5 keeps the
+/// variable-length strings of attributes, as `/Parameters`) whose object
+/// list does not advance or runs past its end: libhdf5 1.10.8 walks such a
+/// list without end, inside the library (the hangs of the fuzz harness,
+/// docs/fuzz.md). The walk is the library's (an object of index 0 is the
+/// free space and counts its header; the others take a 16-byte header and
+/// their size rounded up to 8); every `GCOL` signature of version 1 whose
+/// collection fits in the file is checked, so a stray match in particle
+/// data is checked too, harmlessly unless it also looks like a broken
+/// collection (a random 64-bit size within the file's length).
+fn check_global_heaps(path: &Path) -> Result<(), IoError> {
+    use std::io::{Read, Seek, SeekFrom};
+    const SIG: &[u8; 4] = b"GCOL";
+    const OBJ_HEADER: u64 = 16;
+    let io = |e| IoError::io(path, e);
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let len = f.metadata().map_err(io)?.len();
+    let mut hits = Vec::new();
+    // 1 MiB reads, or the file's length when shorter (no allocation larger
+    // than the input's, which the fuzz harness holds every reader to).
+    let mut buf = vec![0u8; (len.min(1 << 20) as usize).max(64)];
+    let (mut carry, mut base) = (0usize, 0u64);
+    loop {
+        let n = f.read(&mut buf[carry..]).map_err(io)?;
+        if n == 0 {
+            break;
+        }
+        let filled = carry + n;
+        hits.extend(
+            buf[..filled]
+                .windows(4)
+                .enumerate()
+                .filter(|(_, w)| w == SIG)
+                .map(|(i, _)| base + i as u64),
+        );
+        // The last 3 bytes may begin a signature that ends in the next read.
+        let keep = filled.min(3);
+        buf.copy_within(filled - keep..filled, 0);
+        base += (filled - keep) as u64;
+        carry = keep;
+    }
+    for at in hits {
+        let mut head = [0u8; 16];
+        f.seek(SeekFrom::Start(at)).map_err(io)?;
+        if f.read_exact(&mut head).is_err() || head[4] != 1 {
+            continue;
+        }
+        let size = u64::from_le_bytes(head[8..16].try_into().expect("8 bytes"));
+        if size < OBJ_HEADER || size > len - at {
+            continue;
+        }
+        let mut c = vec![0u8; size as usize];
+        f.seek(SeekFrom::Start(at)).map_err(io)?;
+        f.read_exact(&mut c).map_err(io)?;
+        let mut p = OBJ_HEADER;
+        while p + OBJ_HEADER <= size {
+            let q = p as usize;
+            let idx = u16::from_le_bytes([c[q], c[q + 1]]);
+            let obj = u64::from_le_bytes(c[q + 8..q + 16].try_into().expect("8 bytes"));
+            let need = if idx > 0 {
+                obj.checked_next_multiple_of(8)
+                    .and_then(|a| a.checked_add(OBJ_HEADER))
+            } else {
+                Some(obj)
+            };
+            match need {
+                Some(need) if need > 0 && need <= size - p => p += need,
+                _ => {
+                    return Err(IoError::layout(
+                        path,
+                        &format!("global heap at byte offset {at}"),
+                        format!(
+                            "object {idx} at byte offset {} claims {obj} bytes, which the \
+                             {size}-byte heap cannot hold (a corrupted file; the HDF5 library \
+                             would not return from it)",
+                            at + p
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 #[derive(Clone, Copy, PartialEq, Eq)]
