@@ -228,6 +228,9 @@ mod with_hdf5 {
             |p: String| p.replace("[gravity]", "snapshot_files = \"per_rank\"\n[gravity]");
         std::fs::write(dir.join("s.toml"), params("g.std", "s", "hdf5")).unwrap();
         std::fs::write(dir.join("m.toml"), per_rank(params("g.std", "m", "hdf5"))).unwrap();
+        // A one-file snapshot of the set's name left by an earlier run is
+        // removed (a reader given the base name would take it for the set).
+        std::fs::write(dir.join("m.000003.hdf5"), b"an earlier run's").unwrap();
         for f in ["s.toml", "m.toml"] {
             ok(&benzine(&dir, &["run", f, "--ranks", "2"]));
         }
