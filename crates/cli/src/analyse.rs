@@ -49,6 +49,36 @@ pub struct AnalyseOptions {
     pub hubble_h: Option<f64>,
 }
 
+/// What one analysis found (for summaries).
+#[derive(Clone, Debug)]
+pub(crate) struct AnalysisSummary {
+    /// Halos with at least `min_members` particles.
+    pub(crate) n_halos: usize,
+    /// The linking length (in `length_unit`).
+    pub(crate) linking_length: f64,
+    /// The largest halo's particles and mass (code units), if any.
+    pub(crate) largest: Option<(usize, f64)>,
+    /// The power spectrum (k and P in the length unit below), if computed.
+    pub(crate) power: Option<benzine_analysis::power::PowerSpectrum>,
+    /// "Mpc/h" or "code length".
+    pub(crate) length_unit: &'static str,
+    /// The files written.
+    pub(crate) files: Vec<std::path::PathBuf>,
+}
+
+/// What the analysis needs to know about a snapshot beyond its particles.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SnapshotFrame {
+    /// Periodic box side, code length.
+    pub(crate) box_code: f64,
+    /// Whether positions are comoving.
+    pub(crate) comoving: Option<bool>,
+    /// The code length in cm, if known.
+    pub(crate) length_cm: Option<f64>,
+    /// The Hubble parameter h, if known.
+    pub(crate) hubble_h: Option<f64>,
+}
+
 /// Run the analysis of `snapshot` into `out_dir` (created if missing).
 pub fn analyse(
     snapshot: &Path,
@@ -75,8 +105,61 @@ pub fn analyse(
     if !(box_code.is_finite() && box_code > 0.0) {
         bail!("--box must be a positive length, got {box_code}");
     }
-    let hubble = opts.hubble_h.or(s.hubble_h);
-    let (scale, length_unit) = match (s.comoving, s.length_cm, hubble) {
+    let frame = SnapshotFrame {
+        box_code,
+        comoving: s.comoving,
+        length_cm: s.length_cm,
+        hubble_h: opts.hubble_h.or(s.hubble_h),
+    };
+    let name = snapshot
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "snapshot".into());
+    let sum = analyse_particles(p, &frame, out_dir, &name, opts)
+        .with_context(|| snapshot.display().to_string())?;
+    let length_unit = sum.length_unit;
+    println!("{}: {}", snapshot.display(), s.format);
+    println!(
+        "halos: {} with >= {} particles (linking length {:.4e} {length_unit}); largest: {}",
+        sum.n_halos,
+        opts.min_members,
+        sum.linking_length,
+        sum.largest.map_or("none".to_string(), |(n, m)| format!(
+            "{n} particles, mass {m:.4e}"
+        ))
+    );
+    if let Some(ps) = &sum.power {
+        println!(
+            "power spectrum: {} bins on {}^3, k {:.3e} to {:.3e} 1/({length_unit}), shot noise {:.3e}",
+            ps.k.len(),
+            ps.n_grid,
+            ps.k.first().copied().unwrap_or(0.0),
+            ps.k.last().copied().unwrap_or(0.0),
+            ps.shot_noise
+        );
+    }
+    for f in &sum.files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// The analysis of particles `p` (code units) into `out_dir` as
+/// `NAME.halos.csv`, `NAME.pk.csv` (unless `opts.pk_grid` is 0) and
+/// `NAME.png` (unless `opts.image_pixels` is 0): what `benzine analyse`
+/// and `benzine run` with `[analysis]` write.
+pub(crate) fn analyse_particles(
+    p: &benzine_particles::Particles,
+    frame: &SnapshotFrame,
+    out_dir: &Path,
+    name: &str,
+    opts: &AnalyseOptions,
+) -> Result<AnalysisSummary> {
+    if p.is_empty() {
+        bail!("no particles to analyse");
+    }
+    let box_code = frame.box_code;
+    let (scale, length_unit) = match (frame.comoving, frame.length_cm, frame.hubble_h) {
         (Some(true), Some(cm), Some(h)) if cm > 0.0 && h > 0.0 => (cm / MPC_CM * h, "Mpc/h"),
         _ => (1.0, "code length"),
     };
@@ -84,10 +167,7 @@ pub fn analyse(
     let pos: Vec<[f64; 3]> = p.pos.iter().map(|x| x.map(|v| v * scale)).collect();
     std::fs::create_dir_all(out_dir)
         .with_context(|| format!("cannot create {}", out_dir.display()))?;
-    let name = snapshot
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "snapshot".into());
+    let mut files = Vec::new();
 
     // Halos of the dark matter (all particles without any).
     let dark: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == Kind::Dark).collect();
@@ -105,8 +185,7 @@ pub fn analyse(
         periodic: Some(box_size),
         min_members: opts.min_members,
     };
-    let groups = fof(&lpos, &lmass, Some(&lvel), &fof_opts)
-        .with_context(|| format!("{}: friends-of-friends", snapshot.display()))?;
+    let groups = fof(&lpos, &lmass, Some(&lvel), &fof_opts).context("friends-of-friends")?;
     let units = format!(
         "positions in {length_unit} (box {box_size:?}, centres wrapped into [0, box)), mass and \
          velocity in code units; linking length {:?} {length_unit} (b = {:?}); {} particles \
@@ -122,13 +201,31 @@ pub fn analyse(
     );
     let halo_file = out_dir.join(format!("{name}.halos.csv"));
     write_text(&halo_file, &halos_csv(&groups.halos, &units))?;
+    files.push(halo_file);
 
     // The power spectrum of all the mass.
-    let ps = power_spectrum(&pos, &p.mass, box_size, opts.pk_grid)
-        .with_context(|| format!("{}: power spectrum", snapshot.display()))?;
-    let pk_units = format!("k in 1/({length_unit}), P and shot_noise in ({length_unit})^3");
-    let pk_file = out_dir.join(format!("{name}.pk.csv"));
-    write_text(&pk_file, &power_csv(&ps, &pk_units))?;
+    let power = if opts.pk_grid > 0 {
+        let ps = power_spectrum(&pos, &p.mass, box_size, opts.pk_grid).context("power spectrum")?;
+        let pk_units = format!("k in 1/({length_unit}), P and shot_noise in ({length_unit})^3");
+        let pk_file = out_dir.join(format!("{name}.pk.csv"));
+        write_text(&pk_file, &power_csv(&ps, &pk_units))?;
+        files.push(pk_file);
+        Some(ps)
+    } else {
+        None
+    };
+    let summary = AnalysisSummary {
+        n_halos: groups.halos.len(),
+        linking_length: groups.linking_length,
+        largest: groups.halos.first().map(|h| (h.n, h.mass)),
+        power,
+        length_unit,
+        files,
+    };
+    if opts.image_pixels == 0 {
+        return Ok(summary);
+    }
+    let mut summary = summary;
 
     // Gas and dark matter side by side.
     let mut panels = Vec::new();
@@ -161,28 +258,85 @@ pub fn analyse(
     }
     let png_file = out_dir.join(format!("{name}.png"));
     write_png(&png_file, &panels)?;
+    summary.files.push(png_file);
+    Ok(summary)
+}
 
-    println!("{}: {}", snapshot.display(), s.format);
-    println!(
-        "halos: {} with >= {} particles (linking length {:.4e} {length_unit}); largest: {}",
-        groups.halos.len(),
-        opts.min_members,
-        groups.linking_length,
-        groups.halos.first().map_or("none".to_string(), |h| format!(
-            "{} particles, mass {:.4e}",
-            h.n, h.mass
-        ))
-    );
-    println!(
-        "power spectrum: {} bins on {}^3, k {:.3e} to {:.3e} 1/({length_unit}), shot noise {:.3e}",
-        ps.k.len(),
-        ps.n_grid,
-        ps.k.first().copied().unwrap_or(0.0),
-        ps.k.last().copied().unwrap_or(0.0),
-        ps.shot_noise
-    );
-    for f in [&halo_file, &pk_file, &png_file] {
-        println!("wrote {}", f.display());
+/// The frame of a running simulation's snapshots: its periodic box, and
+/// (comoving runs with a unit system) the code length and h, the latter
+/// from `cosmology.hubble0` as the HDF5 writer computes it.
+pub(crate) fn frame_of(params: &benzine_integrate::params::Params) -> Option<SnapshotFrame> {
+    use benzine_io::units::KM_S;
+    let box_code = params.gravity.periodic?;
+    let units = params.run.units();
+    let comoving = params.cosmology.comoving;
+    Some(SnapshotFrame {
+        box_code,
+        comoving: Some(comoving),
+        length_cm: units.map(|u| u.length_cm),
+        hubble_h: units
+            .filter(|_| comoving)
+            .map(|u| params.cosmology.hubble0 / u.time_s * MPC_CM / KM_S / 100.0),
+    })
+}
+
+/// The `[analysis]` options as [`AnalyseOptions`] (projection along z).
+pub(crate) fn options_of(a: &benzine_integrate::params::AnalysisParams) -> AnalyseOptions {
+    AnalyseOptions {
+        fof_b: a.fof_b,
+        min_members: a.min_members,
+        pk_grid: a.pk_grid,
+        image_pixels: a.image_pixels,
+        axis: 2,
+        box_size: None,
+        hubble_h: None,
     }
-    Ok(())
+}
+
+/// `benzine run`'s hook at each snapshot `path` (with `[analysis]`
+/// enabled): every rank sends its particles to rank 0 (the friends-of-
+/// friends code is single-rank), which analyses them beside the snapshot
+/// as `benzine analyse` would the file. Collective; returns rank 0's
+/// summary (`None` on the other ranks and when the analysis is off).
+pub(crate) fn at_snapshot<M: benzine_mdl::Mdl>(
+    mdl: &M,
+    sim: &benzine_integrate::Simulation,
+    path: &Path,
+) -> Result<Option<AnalysisSummary>> {
+    use benzine_mdl::MdlExt;
+    let params = sim.params();
+    if !params.analysis.enabled {
+        return Ok(None);
+    }
+    let mine = sim.particles_dx_dt()?.to_records();
+    let mut send = vec![Vec::new(); mdl.size()];
+    send[0] = mine;
+    let recv = mdl.all_to_all_v(&send);
+    let result = if mdl.rank() == benzine_mdl::Rank(0) {
+        let mut records: Vec<_> = recv.into_iter().flatten().collect();
+        records.sort_by_key(|r| r.id);
+        let p = benzine_particles::Particles::from_records(&records);
+        // Validation guarantees the periodic box when the analysis is on.
+        let frame = frame_of(params).context("analysis.enabled needs gravity.periodic")?;
+        let dir = match path.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        let name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "snapshot".into());
+        analyse_particles(&p, &frame, dir, &name, &options_of(&params.analysis))
+            .with_context(|| format!("analysis of {}", path.display()))
+            .map(Some)
+    } else {
+        Ok(None)
+    };
+    if !mdl.all_ok(result.is_ok()) {
+        return match result {
+            Err(e) => Err(e),
+            Ok(_) => bail!("rank 0's analysis failed (its message says why)"),
+        };
+    }
+    result
 }

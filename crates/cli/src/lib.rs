@@ -2,7 +2,9 @@
 //! into [`run_cli`], so the commands can be tested in-process.
 //!
 //! Commands:
-//! - `benzine` (no arguments): the built-in default problem;
+//! - `benzine` (no arguments) or `benzine demo cosmo`: the default run, a
+//!   small LambdaCDM box with halos, P(k) and pictures ([`cosmo_demo`]);
+//!   `benzine demo plummer`: the Plummer force check and evolution;
 //! - `benzine run PARAMS` (TOML, or a GASOLINE `.param` file): a simulation;
 //!   `benzine run --restart CHECKPOINT` continues one;
 //! - `benzine params --explain`: every parameter with unit and default;
@@ -30,6 +32,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 mod analyse;
+pub mod cosmo_demo;
 mod demo;
 mod files;
 mod run;
@@ -38,7 +41,7 @@ mod run;
 #[derive(Parser, Debug)]
 #[command(name = "benzine", version, about, long_about = None)]
 pub struct Cli {
-    /// What to do; without a command, run the built-in default problem.
+    /// What to do; without a command, the default run (`benzine demo cosmo`).
     #[command(subcommand)]
     pub command: Option<Command>,
 }
@@ -237,7 +240,7 @@ pub enum Command {
         /// Least particles of a reported halo.
         #[arg(long = "min-members", default_value_t = benzine_analysis::fof::DEFAULT_MIN_MEMBERS)]
         min_members: usize,
-        /// Grid cells per axis of the power spectrum (CIC, 2 to 1024).
+        /// Grid cells per axis of the power spectrum (CIC, 2 to 1024; 0: none).
         #[arg(long = "pk-grid", default_value_t = 64)]
         pk_grid: usize,
         /// Side of each image panel in pixels.
@@ -259,8 +262,26 @@ pub enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
-    /// The built-in default problem (what `cargo run --release` runs).
+    /// The built-in problems: `cosmo` (the default run, what `cargo run
+    /// --release` and `benzine` without arguments run) and `plummer`.
     Demo {
+        /// Which problem (default: cosmo with its defaults).
+        #[command(subcommand)]
+        which: Option<DemoKind>,
+    },
+}
+
+/// The built-in problems of `benzine demo`.
+#[derive(Subcommand, Debug)]
+pub enum DemoKind {
+    /// The default run: a LambdaCDM box of dark matter and adiabatic gas
+    /// from z = 49 to 0, with halos, power spectra and pictures at each
+    /// snapshot, written into --out.
+    Cosmo(CosmoDemoArgs),
+    /// A Plummer sphere: ORB over ranks, tree forces against direct
+    /// summation (with remote-read cache traffic), then a short KDK
+    /// evolution with its energy log.
+    Plummer {
         /// Number of particles of the Plummer sphere for the force check.
         #[arg(long, default_value_t = 200_000)]
         n: usize,
@@ -268,6 +289,55 @@ pub enum Command {
         #[arg(long, default_value_t = 2)]
         ranks: usize,
     },
+}
+
+/// Options of `benzine demo cosmo` (the defaults are the default run's).
+#[derive(clap::Args, Debug)]
+pub struct CosmoDemoArgs {
+    /// Particles per side of each lattice (even).
+    #[arg(long = "n-grid", default_value_t = cosmo_demo::CosmoDemo::default().n_grid)]
+    pub n_grid: usize,
+    /// Comoving box side, Mpc/h.
+    #[arg(long = "box", default_value_t = cosmo_demo::CosmoDemo::default().box_mpc_h)]
+    pub box_mpc_h: f64,
+    /// Dark matter only (no gas lattice).
+    #[arg(long = "dark-only")]
+    pub dark_only: bool,
+    /// Final redshift.
+    #[arg(long = "z-final", default_value_t = cosmo_demo::CosmoDemo::default().z_final)]
+    pub z_final: f64,
+    /// Base steps from z = 49 to the final redshift.
+    #[arg(long, default_value_t = cosmo_demo::CosmoDemo::default().n_steps)]
+    pub steps: u64,
+    /// Snapshots (each analysed), evenly spaced; the last at the end.
+    #[arg(long, default_value_t = cosmo_demo::CosmoDemo::default().n_outputs)]
+    pub outputs: u64,
+    /// Output folder (created if missing).
+    #[arg(long, default_value = "benzine-out")]
+    pub out: PathBuf,
+    /// Random seed of the initial field.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Ranks (threads backend).
+    #[arg(long, default_value_t = 1)]
+    pub ranks: usize,
+}
+
+impl From<&CosmoDemoArgs> for cosmo_demo::CosmoDemo {
+    fn from(a: &CosmoDemoArgs) -> Self {
+        cosmo_demo::CosmoDemo {
+            n_grid: a.n_grid,
+            box_mpc_h: a.box_mpc_h,
+            gas: !a.dark_only,
+            z_final: a.z_final,
+            n_steps: a.steps,
+            n_outputs: a.outputs,
+            out: a.out.clone(),
+            seed: a.seed,
+            ranks: a.ranks,
+            ..cosmo_demo::CosmoDemo::default()
+        }
+    }
 }
 
 /// Parse the command line and run it.
@@ -278,8 +348,15 @@ pub fn run_cli() -> Result<()> {
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        None => demo::run(200_000, 2),
-        Some(Command::Demo { n, ranks }) => demo::run(n, ranks),
+        None | Some(Command::Demo { which: None }) => {
+            cosmo_demo::run(&cosmo_demo::CosmoDemo::default()).map(|_| ())
+        }
+        Some(Command::Demo {
+            which: Some(DemoKind::Cosmo(a)),
+        }) => cosmo_demo::run(&(&a).into()).map(|_| ()),
+        Some(Command::Demo {
+            which: Some(DemoKind::Plummer { n, ranks }),
+        }) => demo::run(n, ranks),
         Some(Command::Run {
             params,
             restart,

@@ -89,7 +89,7 @@ fn rank_run<M: Mdl>(
     } else {
         Box::new(NullLogger)
     };
-    let out = sim.run(mdl, logger.as_mut(), Some(stop))?;
+    let out = sim.run_with_outputs(mdl, logger.as_mut(), Some(stop), analysis_hook)?;
     logger.finish();
     if sim.params().run.n_steps == 0 {
         // GASOLINE's force-test mode: no steps, the initial forces written
@@ -158,6 +158,32 @@ fn write_forces<M: Mdl>(mdl: &M, sim: &Simulation) -> Result<()> {
     result?;
     if !ok {
         bail!("rank 0 could not write the force arrays");
+    }
+    Ok(())
+}
+
+/// The `[analysis]` hook of [`Simulation::run_with_outputs`]: halos, P(k)
+/// and the image beside each snapshot, reported through the logger.
+pub(crate) fn analysis_hook<M: Mdl>(
+    mdl: &M,
+    sim: &Simulation,
+    path: &Path,
+    logger: &mut dyn Logger,
+) -> Result<()> {
+    if let Some(s) = crate::analyse::at_snapshot(mdl, sim, path)? {
+        logger.message(&format!(
+            "analysis of {}: {} halos (largest {}), wrote {}",
+            path.display(),
+            s.n_halos,
+            s.largest.map_or("none".to_string(), |(n, m)| format!(
+                "{n} particles, mass {m:.4e}"
+            )),
+            s.files
+                .iter()
+                .map(|f| f.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
     }
     Ok(())
 }

@@ -988,6 +988,26 @@ impl<H: Hydro> Simulation<H> {
         logger: &mut dyn Logger,
         stop: Option<&StopFlag>,
     ) -> Result<RunOutcome, IntegrateError> {
+        self.run_with_outputs(mdl, logger, stop, |_, _, _, _| Ok(()))
+    }
+
+    /// [`Simulation::run`], calling `on_snapshot(mdl, self, path, logger)`
+    /// on every rank after each snapshot is written (collective, like the
+    /// writing): the driver's hook for analysis at outputs (`benzine run`
+    /// with `[analysis]`), which keeps this crate free of the analysis
+    /// code. The hook's error ends the run and is returned.
+    pub fn run_with_outputs<M, E, F>(
+        &mut self,
+        mdl: &M,
+        logger: &mut dyn Logger,
+        stop: Option<&StopFlag>,
+        mut on_snapshot: F,
+    ) -> Result<RunOutcome, E>
+    where
+        M: Mdl,
+        E: From<IntegrateError>,
+        F: FnMut(&M, &Self, &std::path::Path, &mut dyn Logger) -> Result<(), E>,
+    {
         let rank0 = mdl.rank() == Rank(0);
         let mut out = RunOutcome::default();
         self.start(mdl)?;
@@ -1009,6 +1029,7 @@ impl<H: Hydro> Simulation<H> {
                 if rank0 {
                     logger.message(&format!("snapshot {} written", path.display()));
                 }
+                on_snapshot(mdl, self, &path, logger)?;
                 out.snapshots.push(path);
             }
             if every(self.params.run.checkpoint_interval, n) {

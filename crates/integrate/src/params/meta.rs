@@ -10,7 +10,7 @@ use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 
 /// The TOML tables, in the order they are printed.
-pub const TABLES: [&str; 4] = ["run", "gravity", "cosmology", "gas"];
+pub const TABLES: [&str; 5] = ["run", "gravity", "cosmology", "gas", "analysis"];
 
 /// A range of real values; every value must also be finite.
 #[derive(Clone, Copy, Debug)]
@@ -1315,6 +1315,81 @@ pub(super) static META: &[ParamMeta] = &[
             set: |p, v| p.gas.periodic_box = v,
             range: Range::above(0.0),
             none: "the box is gravity.periodic",
+        },
+    },
+    ParamMeta {
+        table: "analysis",
+        name: "enabled",
+        unit: "on/off",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "at each snapshot: friends-of-friends halos <snapshot>.halos.csv, the \
+                      matter power spectrum <snapshot>.pk.csv and a projection image \
+                      <snapshot>.png, as `benzine analyse` writes them (needs gravity.periodic)",
+        kind: Kind::Bool {
+            get: |p| p.analysis.enabled,
+            set: |p, v| p.analysis.enabled = v,
+        },
+    },
+    ParamMeta {
+        table: "analysis",
+        name: "fof_b",
+        unit: "mean dark-matter interparticle spacing",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "friends-of-friends linking length (0.2: Davis et al. 1985)",
+        kind: Kind::Float {
+            get: |p| p.analysis.fof_b,
+            set: |p, v| p.analysis.fof_b = v,
+            range: Range::above(0.0),
+        },
+    },
+    ParamMeta {
+        table: "analysis",
+        name: "min_members",
+        unit: "particles",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "least particles of a reported halo",
+        kind: Kind::Uint {
+            get: |p| p.analysis.min_members as u64,
+            set: |p, v| p.analysis.min_members = v as usize,
+            min: 1,
+            max: u32::MAX as u64,
+        },
+    },
+    ParamMeta {
+        table: "analysis",
+        name: "pk_grid",
+        unit: "cells per axis",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "CIC grid of the power spectrum, window deconvolved (0: no spectrum)",
+        kind: Kind::Uint {
+            get: |p| p.analysis.pk_grid as u64,
+            set: |p, v| p.analysis.pk_grid = v as usize,
+            min: 0,
+            max: 1024,
+        },
+    },
+    ParamMeta {
+        table: "analysis",
+        name: "image_pixels",
+        unit: "pixels",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "side of each panel of the projection image along z, gas and dark \
+                      matter side by side (0: no image)",
+        kind: Kind::Uint {
+            get: |p| p.analysis.image_pixels as u64,
+            set: |p, v| p.analysis.image_pixels = v as usize,
+            min: 0,
+            max: 8192,
         },
     },
 ];

@@ -108,6 +108,26 @@ pub struct Params {
     pub cosmology: CosmologyParams,
     /// `[gas]`: SPH (used by later issues).
     pub gas: GasParams,
+    /// `[analysis]`: halos, power spectra and images at each snapshot.
+    pub analysis: AnalysisParams,
+}
+
+/// `[analysis]` parameters: what `benzine run` computes beside each
+/// snapshot it writes (with benzine-analysis, called by the driver in
+/// benzine-cli; the names are those of `benzine analyse`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalysisParams {
+    /// Run the analysis at each snapshot output (needs a periodic box).
+    pub enabled: bool,
+    /// Friends-of-friends linking length in units of the dark matter's
+    /// mean interparticle spacing.
+    pub fof_b: f64,
+    /// Least particles of a reported halo.
+    pub min_members: usize,
+    /// Cells per axis of the power spectrum's CIC grid (0: no spectrum).
+    pub pk_grid: usize,
+    /// Side of each projection image panel in pixels (0: no image).
+    pub image_pixels: usize,
 }
 
 /// `[run]` parameters.
@@ -395,6 +415,13 @@ impl Default for Params {
                 uv_table: UvBackground::HaardtMadau2012,
                 temperature_floor: 10.0,
                 ion_output: false,
+            },
+            analysis: AnalysisParams {
+                enabled: false,
+                fof_b: 0.2,
+                min_members: 20,
+                pk_grid: 64,
+                image_pixels: 512,
             },
         }
     }

@@ -244,6 +244,8 @@ fn out_of_range_values_name_key_value_and_range() {
         ("gas", "gamma", "1.0", "a finite number > 1"),
         ("gas", "n_smooth", "1", "an integer from 2 to 65536"),
         ("gas", "eta_courant", "0", "a finite number > 0"),
+        ("analysis", "fof_b", "0", "a finite number > 0"),
+        ("analysis", "pk_grid", "1025", "an integer from 0 to 1024"),
         (
             "gas",
             "periodic_box",
@@ -309,6 +311,12 @@ fn rules_between_values_are_checked() {
             "gas.periodic_box",
             Some(5),
             "not both",
+        ),
+        (
+            "[analysis]\nenabled = true\n",
+            "analysis.enabled",
+            Some(2),
+            "periodic box",
         ),
     ];
     for (s, want_key, want_line, want_text) in cases {
@@ -409,6 +417,11 @@ fn everything_changed() -> [Params; 2] {
     a.gas.gamma = 1.4;
     a.gas.gas_const = 0.66667;
     a.gas.mean_molecular_weight = 0.59;
+    a.analysis.enabled = true;
+    a.analysis.fof_b = 0.168;
+    a.analysis.min_members = 32;
+    a.analysis.pk_grid = 0;
+    a.analysis.image_pixels = 8192;
     let mut b = a.clone();
     // Cooling needs the adiabatic model (and the units `a` has).
     b.gas.model = benzine_sph::GasModel::Adiabatic;
@@ -420,6 +433,7 @@ fn everything_changed() -> [Params; 2] {
     b.run.grav_step = false;
     b.gravity.enabled = false;
     b.gravity.periodic = None;
+    b.analysis.enabled = false;
     b.gas.periodic_box = Some([30.0, 2.0, f64::MIN_POSITIVE]);
     [a, b]
 }

@@ -143,6 +143,15 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             ),
         ));
     }
+    if p.analysis.enabled && p.gravity.periodic.is_none() {
+        return Some(rule(
+            "analysis",
+            "enabled",
+            "needs a periodic box (gravity.periodic): halos and the power spectrum wrap \
+             around it"
+                .to_string(),
+        ));
+    }
     if p.cosmology.redshift_final.is_some() && !p.cosmology.comoving {
         return Some(rule(
             "cosmology",

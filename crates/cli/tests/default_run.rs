@@ -1,0 +1,192 @@
+//! The default run (`benzine demo cosmo`, what `benzine` without arguments
+//! runs) at reduced size: 2 x 8^3 dark matter and gas from z = 49 to 9 in a
+//! few base steps. The outputs exist and are sane: the snapshot reads back
+//! with both kinds at the final a, the halo catalogue and P(k) tables
+//! parse with positive finite power, the PNG has the signature and the size
+//! of two panels, the log has a line per step and the summary's numbers
+//! are finite. Also `benzine run` of a parameter file with `[analysis]`
+//! writes the same three files beside each snapshot.
+
+// Only `scratch` of the shared helpers is used here.
+#[allow(dead_code)]
+mod common;
+
+use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
+use benzine_particles::Kind;
+use std::path::Path;
+use std::process::Command;
+
+fn benzine(args: &[&str], dir: &Path) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "benzine {args:?}: {}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The rows of a CSV written by benzine-analysis: a `# ` comment line, the
+/// header `header`, then numbers.
+fn csv_rows(path: &Path, header: &str) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let lines: Vec<&str> = text.lines().collect();
+    assert!(lines[0].starts_with("# "), "{}", path.display());
+    assert!(
+        lines[0].contains("Mpc/h"),
+        "{}: {}",
+        path.display(),
+        lines[0]
+    );
+    assert_eq!(lines[1], header, "{}", path.display());
+    lines[2..]
+        .iter()
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect()
+}
+
+/// The PNG's signature and size.
+fn png_size(path: &Path) -> (u32, u32) {
+    let bytes = std::fs::read(path).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", path.display());
+    let info = png::Decoder::new(std::io::Cursor::new(bytes))
+        .read_info()
+        .unwrap();
+    (info.info().width, info.info().height)
+}
+
+/// The analysis files beside `snapshot`: halos parse, P(k) positive and
+/// finite, the image `2 pixels x pixels` (gas and dark matter panels).
+fn check_analysis(snapshot: &Path, pk_bins: usize, pixels: u32) {
+    let with = |ext: &str| {
+        let mut s = snapshot.as_os_str().to_owned();
+        s.push(ext);
+        std::path::PathBuf::from(s)
+    };
+    let halos = csv_rows(&with(".halos.csv"), "id,n,mass,x,y,z,vx,vy,vz");
+    for h in &halos {
+        assert!(h.len() == 9 && h.iter().all(|x| x.is_finite()) && h[1] >= 20.0 && h[2] > 0.0);
+    }
+    let pk = csv_rows(&with(".pk.csv"), "k,P,n_modes,shot_noise");
+    assert_eq!(pk.len(), pk_bins, "{}", snapshot.display());
+    for row in &pk {
+        assert!(
+            row[0] > 0.0 && row[1].is_finite() && row[1] > 0.0 && row[2] >= 6.0 && row[3] > 0.0,
+            "{row:?}"
+        );
+    }
+    assert_eq!(png_size(&with(".png")), (2 * pixels, pixels));
+}
+
+#[test]
+fn the_default_run_at_reduced_size_writes_sane_outputs() {
+    let dir = common::scratch("default-run", "small");
+    let stdout = benzine(
+        &[
+            "demo",
+            "cosmo",
+            "--n-grid",
+            "8",
+            "--z-final",
+            "9",
+            "--steps",
+            "4",
+            "--outputs",
+            "2",
+            "--out",
+            "out",
+        ],
+        &dir,
+    );
+    let out = dir.join("out");
+    // Snapshots at steps 2 and 4, each analysed.
+    for step in [2, 4] {
+        let snap = out.join(format!("cosmo.{step:06}"));
+        let s = read_tipsy(&snap, &TipsyReadOptions::default()).unwrap();
+        let p = &s.particles;
+        assert_eq!(p.len(), 2 * 512);
+        assert_eq!(p.kind.iter().filter(|&&k| k == Kind::Gas).count(), 512);
+        assert!(p.pos.iter().flatten().all(|x| x.is_finite()));
+        if step == 4 {
+            // The header time is a at z = 9 (Tipsy's f64 time; the step
+            // count is fixed by reaching redshift_final exactly).
+            assert!((s.time - 0.1).abs() < 1e-9, "a = {}", s.time);
+        }
+        // 64^3 is the default P(k) grid: bins 1..=32; 512-pixel panels.
+        check_analysis(&snap, 32, 512);
+    }
+    // The log: a line for the start and each of the 4 steps.
+    let log = std::fs::read_to_string(out.join("cosmo.log")).unwrap();
+    assert_eq!(
+        log.lines().filter(|l| !l.starts_with('#')).count(),
+        5,
+        "{log}"
+    );
+    assert!(out.join("cosmo.ic").exists() && out.join("cosmo.toml").exists());
+    // The summary's numbers are there and finite.
+    let line = |key: &str| {
+        stdout
+            .lines()
+            .find(|l| l.contains(key))
+            .unwrap_or_else(|| panic!("no {key:?} in\n{stdout}"))
+            .to_string()
+    };
+    let numbers = |l: &str| -> Vec<f64> {
+        l.split(|c: char| !(c.is_ascii_digit() || "+-.e".contains(c)))
+            .filter_map(|w| w.parse().ok())
+            .collect()
+    };
+    let energy = numbers(&line("Layzer-Irvine"));
+    assert!(
+        !energy.is_empty() && energy.iter().all(|x| x.is_finite()),
+        "{stdout}"
+    );
+    let growth = numbers(&line("P(k) growth"));
+    assert!(
+        growth.len() >= 4 && growth.iter().all(|x| x.is_finite()),
+        "{stdout}"
+    );
+    line("halos (friends-of-friends");
+
+    // `benzine run` of the written parameter file with the analysis on
+    // (cosmo.toml has it): the same three files beside its snapshot.
+    let toml = std::fs::read_to_string(out.join("cosmo.toml")).unwrap();
+    let toml = toml
+        .replace("output = \"cosmo\"", "output = \"again\"")
+        .replace("pk_grid = 64", "pk_grid = 16")
+        .replace("image_pixels = 512", "image_pixels = 32")
+        .replace("n_steps = 4", "n_steps = 1")
+        .replace("output_interval = 2", "output_interval = 1");
+    std::fs::write(out.join("again.toml"), toml).unwrap();
+    benzine(&["run", "out/again.toml"], &dir);
+    check_analysis(&out.join("again.000001"), 8, 32);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_default_run_rejects_bad_options_naming_them() {
+    let dir = common::scratch("default-run", "bad");
+    for (args, want) in [
+        (&["--n-grid", "7"][..], "--n-grid"),
+        (&["--z-final", "60"][..], "--z-final"),
+        (&["--outputs", "0"][..], "--outputs"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_benzine"))
+            .args(["demo", "cosmo", "--out", "x"])
+            .args(args)
+            .current_dir(&dir)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(want),
+            "{args:?}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
