@@ -113,8 +113,10 @@ fn the_default_run_at_reduced_size_writes_sane_outputs() {
         assert_eq!(p.kind.iter().filter(|&&k| k == Kind::Gas).count(), 512);
         assert!(p.pos.iter().flatten().all(|x| x.is_finite()));
         if step == 4 {
-            // The header time is a at z = 9 (Tipsy's f64 time; the step
-            // count is fixed by reaching redshift_final exactly).
+            // The header time is a at z = 9: the base step is (t(a_final)
+            // - t_start) / n_steps, and a(t) is inverted numerically
+            // (measured 0.10000000000000003; bound 1e-9, far above the
+            // rounding of both and far below a step's change of a, 0.016).
             assert!((s.time - 0.1).abs() < 1e-9, "a = {}", s.time);
         }
         // 64^3 is the default P(k) grid: bins 1..=32; 512-pixel panels.

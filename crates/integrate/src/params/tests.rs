@@ -480,10 +480,13 @@ fn explain_lists_every_parameter_with_unit_and_default_under_its_table() {
     assert_eq!(metadata().len(), META.len());
     for m in META {
         let entry = format!("\n  {} = {}\n", m.name, m.default_text());
-        let at = text
-            .find(&entry)
-            .unwrap_or_else(|| panic!("{} missing: {entry:?}", m.toml_key()));
         let t = TABLES.iter().position(|&t| t == m.table).unwrap();
+        // Searched from its table's header: names repeat across tables
+        // (gas.enabled, analysis.enabled).
+        let at = text[starts[t]..]
+            .find(&entry)
+            .map(|i| i + starts[t])
+            .unwrap_or_else(|| panic!("{} missing: {entry:?}", m.toml_key()));
         assert!(at > starts[t], "{} outside its table", m.toml_key());
         if t + 1 < TABLES.len() {
             assert!(at < starts[t + 1], "{} outside its table", m.toml_key());
