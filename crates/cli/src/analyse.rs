@@ -105,6 +105,11 @@ pub fn analyse(
     if !(box_code.is_finite() && box_code > 0.0) {
         bail!("--box must be a positive length, got {box_code}");
     }
+    if opts.pk_grid == 0 {
+        // `[analysis] pk_grid = 0` turns the spectrum off in runs; here the
+        // spectrum is asked for.
+        bail!("--pk-grid must be from 2 to 1024 (the power spectrum's n_grid), got 0");
+    }
     let frame = SnapshotFrame {
         box_code,
         comoving: s.comoving,

@@ -240,7 +240,7 @@ pub enum Command {
         /// Least particles of a reported halo.
         #[arg(long = "min-members", default_value_t = benzine_analysis::fof::DEFAULT_MIN_MEMBERS)]
         min_members: usize,
-        /// Grid cells per axis of the power spectrum (CIC, 2 to 1024; 0: none).
+        /// Grid cells per axis of the power spectrum (CIC, 2 to 1024).
         #[arg(long = "pk-grid", default_value_t = 64)]
         pk_grid: usize,
         /// Side of each image panel in pixels.
