@@ -55,7 +55,7 @@ pub struct CosmoDemo {
 
 impl Default for CosmoDemo {
     fn default() -> Self {
-        // 2 x 16^3: 2 x 32^3 costs about 4 times as much, beyond the few
+        // 2 x 16^3: 2 x 32^3 costs about 3 times as much, beyond the few
         // minutes the default run may take (docs/analysis.md, "The
         // default run").
         CosmoDemo {
