@@ -160,7 +160,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         periodic: g.periodic,
         n_replicas: g.n_replicas,
         grav_step: params.run.grav_step,
-        rel_tol: g.rel_tol,
+        rel_tol: g.rel_tol_for(params.cosmology.comoving),
         // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })

@@ -730,12 +730,14 @@ pub(super) static META: &[ParamMeta] = &[
         gasoline_default: None,
         description: "GADGET's relative opening criterion (ErrTolForceAcc): a cell is also opened unless \
                       its first neglected term is below rel_tol times the previous |a|; theta becomes \
-                      the loosest opening (e.g. theta 0.7 with 0.01: 4x smaller errors on a uniform box)",
+                      the loosest opening (e.g. theta 0.7 with 0.01: 4x smaller errors on a uniform box); \
+                      0 turns it off",
         kind: Kind::OptFloat {
             get: |p| p.gravity.rel_tol,
             set: |p, v| p.gravity.rel_tol = v,
-            range: Range::above(0.0),
-            none: "theta alone",
+            range: Range::at_least(0.0),
+            none: "0.01 in comoving runs (nearly uniform particles need it: docs/gravity.md, \
+                   \"High redshift\"), theta alone in physical runs",
         },
     },
     ParamMeta {

@@ -202,7 +202,10 @@ pub struct GravityParams {
     /// `theta2`; GASOLINE `daSwitchTheta`.
     pub a_switch_theta: f64,
     /// GADGET's relative opening criterion (`ErrTolForceAcc` with
-    /// `TypeOfOpeningCriterion = 1`) on top of theta's; `None`: theta alone.
+    /// `TypeOfOpeningCriterion = 1`) on top of theta's, dimensionless:
+    /// `Some(x)` with `x > 0` on at `x`, `Some(0.0)` off (theta alone),
+    /// `None` (the default) the run's default: [`COMOVING_REL_TOL`] in
+    /// comoving runs, off in physical ones ([`GravityParams::rel_tol_for`]).
     pub rel_tol: Option<f64>,
     /// Multipole order 1..=6 (4 hexadecapole, the default); GASOLINE
     /// `iOrder` (which stops at 4).
@@ -219,6 +222,38 @@ pub struct GravityParams {
     pub periodic: Option<f64>,
     /// Replica layers of the periodic walk; GASOLINE `nReplicas`.
     pub n_replicas: usize,
+}
+
+/// The relative opening criterion of a comoving run that does not set
+/// `gravity.rel_tol`: nearly uniform particles at high redshift, whose
+/// forces are small residuals of large cancelling pulls, need it (theta
+/// 0.7 alone leaves spurious forces of 0.12 of a neighbour's pull on a
+/// lattice; with this, 2.3e-4; measurements in docs/gravity.md, "High
+/// redshift"). May change when those measurements are redone.
+pub const COMOVING_REL_TOL: f64 = 0.01;
+
+impl GravityParams {
+    /// The relative opening criterion a run uses: `rel_tol` when set (0
+    /// meaning off), else [`COMOVING_REL_TOL`] in comoving runs and none
+    /// in physical ones.
+    ///
+    /// ```
+    /// use benzine_integrate::params::{COMOVING_REL_TOL, Params};
+    /// let mut p = Params::default();
+    /// assert_eq!(p.gravity.rel_tol_for(false), None);
+    /// assert_eq!(p.gravity.rel_tol_for(true), Some(COMOVING_REL_TOL));
+    /// p.gravity.rel_tol = Some(0.0);
+    /// assert_eq!(p.gravity.rel_tol_for(true), None);
+    /// p.gravity.rel_tol = Some(0.002);
+    /// assert_eq!(p.gravity.rel_tol_for(false), Some(0.002));
+    /// ```
+    pub fn rel_tol_for(&self, comoving: bool) -> Option<f64> {
+        match self.rel_tol {
+            Some(x) if x > 0.0 => Some(x),
+            Some(_) => None,
+            None => comoving.then_some(COMOVING_REL_TOL),
+        }
+    }
 }
 
 /// `[cosmology]` parameters.
