@@ -56,9 +56,8 @@ fn lattice(n: usize, m_total: f64, offset: f64, eps: f64) -> Particles {
 /// its first force calculation stay below the issue's 1e-3 of one
 /// neighbour's pull. With theta 0.7 alone (the default before) they were
 /// 0.12 (`periodic_forces.rs`). (The next steps, whose previous
-/// accelerations are these tiny residuals, open nearly every cell: 9.6e-5
-/// and 1.5e-4 for 29,000 and 36,000 interactions per particle,
-/// docs/gravity.md; too dear for CI.)
+/// accelerations are these tiny residuals, open nearly every cell:
+/// docs/gravity.md, "High redshift"; too dear for CI.)
 #[test]
 fn default_comoving_run_keeps_the_lattice_force_free() {
     let params = ic_cosmo_params();
@@ -86,7 +85,8 @@ fn default_comoving_run_keeps_the_lattice_force_free() {
          {work:.0} interactions per particle"
     );
     // Measured 2.332e-4 (the relative criterion at 0.01 on theta 0.7's
-    // first pass); bound 1.2 times that, the issue's 1e-3 beside it.
+    // first pass; 5.6e-4 at 0.02, 8.9e-4 at 0.03, 9.2e-4 at 0.04); bound
+    // 1.2 times that, the issue's 1e-3 beside it.
     assert!(
         worst < 2.8e-4,
         "lattice force {worst:e} of a neighbour's pull"

@@ -145,12 +145,14 @@ fn run_pancake(
 /// lattice gave the same as 16), default opening criterion.
 ///
 /// Measured: positions 2.34e-3 and velocities 4.40e-3 of the wave's
-/// amplitudes. The rest is the lattice's graininess across the wave (the
-/// planes are grids of particles, not sheets): with spacing 1/16 across
-/// 16 planes (16^3) it is 6.4e-3 and 1.74e-2, with 1/32 (16 x 32^2,
+/// amplitudes. Most of it is the lattice's graininess across the wave
+/// (the planes are grids of particles, not sheets): with spacing 1/16
+/// across 16 planes (16^3) it is 6.4e-3 and 1.74e-2 whatever the
+/// criterion or the number of steps, with 1/32 (16 x 32^2,
 /// [`zeldovich_pancake_finer`]) 3.1e-3 and 5.5e-3. Theta 0.7 alone (the
 /// default before, `rel_tol = 0`) gives 8.5e-3 and 1.37e-2: over the
-/// issue's bound. Eight steps give 3.6e-3 and 7.3e-3.
+/// issue's bound; `rel_tol` 0.02 gives 3.5e-3 and 6.3e-3 (16 x 32^2:
+/// 4.3e-3 and 7.9e-3). Eight steps give 3.6e-3 and 7.3e-3.
 #[test]
 fn zeldovich_pancake_follows_the_analytic_solution() {
     let (dx, dv, _) = run_pancake(8, 16, 0.1, 0.5, 16, |p| p.run.max_rung = 0);
