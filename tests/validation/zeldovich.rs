@@ -6,16 +6,17 @@
 //! Along `x`, a particle of Lagrangian coordinate `q` sits at
 //!
 //! ```text
-//! x(q, a) = q - (a / a_cross) sin(k q) / k,   dx/dt = a H(a) (x - q)/a,
+//! x(q, a) = q + a s(q),   s(q) = -sin(k q) / (k a_cross),
+//! dx/dt   = a H(a) s(q),
 //! ```
 //!
 //! with `k = 2 pi / L`, the growing mode `D = a` of EdS and `H = H0
 //! a^(-3/2)`. In one dimension this is the exact solution of the full
-//! equations until the planes cross at `a = a_cross` (the density `1 / (1
-//! - (a / a_cross) cos kq)` diverges at `q = 0`). The ICs are written here
-//! from these formulas, in benzine's comoving code units (docs/ic.md):
-//! unit box `[-1/2, 1/2)`, G = 1, critical density 1 (`H0 = sqrt(8 pi /
-//! 3)`), total mass `Omega_m = 1`, velocities `dx/dt`.
+//! equations until the planes cross at `a = a_cross`, where the density
+//! `1 / (1 - (a / a_cross) cos kq)` diverges at `q = 0`. The ICs are
+//! written here from these formulas, in benzine's comoving code units
+//! (docs/ic.md): unit box `[-1/2, 1/2)`, G = 1, critical density 1 (`H0 =
+//! sqrt(8 pi / 3)`), total mass `Omega_m = 1`, velocities `dx/dt`.
 
 use benzine_integrate::cosmology::BOX_UNITS_HUBBLE0;
 use benzine_integrate::params::Params;
