@@ -139,7 +139,10 @@ fn opening_criteria_at_high_redshift() {
         (1.0, 4, Some(0.005)),
     ];
     let mdl = ThreadsMdl::single();
-    for (name, pos, mass) in &boxes {
+    // (box, candidate, error: max |a| / pull on the lattice, RMS
+    // relative error otherwise; interactions per particle)
+    let mut found = Vec::new();
+    for (bi, (name, pos, mass)) in boxes.iter().enumerate() {
         let n = pos.len();
         let d = 1.0 / (n as f64).cbrt();
         let pull = mass[0] / (d * d);
@@ -151,7 +154,7 @@ fn opening_criteria_at_high_redshift() {
         };
         let eps = vec![0.0; n];
         let mut t_ref = None;
-        for &(theta, order, rel_tol) in &candidates {
+        for (ci, &(theta, order, rel_tol)) in candidates.iter().enumerate() {
             let opts = GravityOptions {
                 theta,
                 order,
@@ -170,10 +173,13 @@ fn opening_criteria_at_high_redshift() {
             let got: Vec<[f64; 3]> = rows.iter().map(|&i| r.acc[i]).collect();
             let per = |x: u64| x as f64 / r.stats.targets as f64;
             let worst = r.acc.iter().map(|a| norm(*a)).fold(0.0, f64::max) / pull;
+            let cost = per(r.stats.pp) + per(r.stats.pc);
             let err = if n == 4096 {
+                found.push((bi, ci, worst, cost));
                 format!("max |a| {worst:.2e} G m/d^2")
             } else {
                 let rel = summary(&relative_errors(&got, &exact));
+                found.push((bi, ci, rel.0, cost));
                 let dmax = got
                     .iter()
                     .zip(&exact)
@@ -192,5 +198,18 @@ fn opening_criteria_at_high_redshift() {
                 t / t_ref
             );
         }
+    }
+    // The claims of docs/gravity.md behind the default (candidate 6,
+    // rel_tol 0.01; 0 theta 0.7, 3 theta 0.3, 4 theta 0.4 at order 6):
+    // theta 0.7 alone fails the lattice's 1e-3 and the relative criterion
+    // meets it (after its own second pass), and on both boxes of real
+    // particles it costs fewer interactions than either theta-only
+    // candidate that meets the lattice bound, for a smaller error than
+    // theta 0.7's.
+    let at = |b: usize, c: usize| found.iter().find(|f| f.0 == b && f.1 == c).unwrap();
+    assert!(at(0, 0).2 > 1e-3 && at(0, 6).2 < 1e-3);
+    for b in [1, 2] {
+        assert!(at(b, 6).3 < at(b, 3).3.min(at(b, 4).3), "box {b}");
+        assert!(at(b, 6).2 < at(b, 0).2, "box {b}");
     }
 }
