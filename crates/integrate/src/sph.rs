@@ -39,7 +39,14 @@
 //! that calculation (compression, viscosity, diffusion) held fixed, as
 //! GASOLINE's `CoolIntegrateEnergyCode` holds its `ExternalHeating`, the
 //! rates at the interval's middle (z from a), never below
-//! `gas.temperature_floor`. After an opening kick the particle's `du_dt`
+//! `gas.temperature_floor`. In comoving runs the Hubble flow's adiabatic
+//! cooling, `-3 (gamma - 1) H u`, is not in that `du/dt` (the force pass
+//! leaves it out, [`SphOptions::hubble_cooling_in_kick`]): the solver
+//! integrates it exactly with the cooling, at the interval's mean H,
+//! `ln(a2 / a1) / (t2 - t1)`, so that `u a^{3 (gamma - 1)}` is constant
+//! when nothing else acts, however long the step (a kick holding `-2 H u`
+//! fixed over `H dt ~ 0.3` left the adiabat 55 percent low by z = 26:
+//! docs/cooling.md). Physical runs are unchanged (the same bits). After an opening kick the particle's `du_dt`
 //! becomes the kick's mean rate, cooling included (GASOLINE's `uDot`), and
 //! the drift predicts `u_pred` with it from the step's start towards the
 //! kicked `u`, no further. The force calculation before the particle's
@@ -80,6 +87,8 @@ pub fn sph_options(params: &Params) -> SphOptions {
         step_limiter: (g.step_limiter > 0.0).then_some(g.step_limiter),
         fast_gas: g.fast_gas,
         analytic_hubble_cooling: g.analytic_hubble_cooling,
+        // The cooling kick integrates the Hubble term itself (module doc).
+        hubble_cooling_in_kick: g.cooling && g.enabled,
         thermal_diffusion: g.thermal_diffusion,
         thermal_diffusion_form: g.thermal_diffusion_form,
         metal_diffusion: g.metal_diffusion,
@@ -164,6 +173,15 @@ fn cool_kick(
         .expect("the caller checked the gas fields");
     let a = ctx.frame.expansion_at(0.5 * (t1 + t2))?;
     let (cooling, units) = run_cooling(ctx.params, a)?;
+    // The Hubble term -3 (gamma - 1) H u, left out of du/dt by the force
+    // pass, with the mean of H over the interval: the solver integrates
+    // it exactly, so u a^{3 (gamma - 1)} is constant without other terms.
+    let decay_rate = if ctx.params.cosmology.comoving && t2 > t1 {
+        let (a1, a2) = (ctx.frame.expansion_at(t1)?, ctx.frame.expansion_at(t2)?);
+        3.0 * (ctx.params.gas.gamma - 1.0) * (a2 / a1).ln() / (t2 - t1)
+    } else {
+        0.0
+    };
     let opts = StiffOptions {
         t_floor: ctx.params.gas.temperature_floor,
         ..StiffOptions::default()
@@ -175,9 +193,18 @@ fn cool_kick(
                 return Ok(g.u[i]);
             }
             let rho = physical_density(ctx.params, g.rho[i], a);
-            cool_particle(&cooling, &units, rho, g.u[i], g.du_dt[i], t2 - t1, &opts)
-                .map(|c| c.u)
-                .map_err(|e| (i, e))
+            cool_particle(
+                &cooling,
+                &units,
+                rho,
+                g.u[i],
+                g.du_dt[i],
+                decay_rate,
+                t2 - t1,
+                &opts,
+            )
+            .map(|c| c.u)
+            .map_err(|e| (i, e))
         })
         .collect();
     out.into_iter()

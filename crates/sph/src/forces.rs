@@ -26,7 +26,9 @@
 //! the pressure term of `du_i/dt`, `P_i/rho_i^2 sum_j m_j H r^2 gbar_ij`
 //! (the kernel estimate of `-P_i/rho_i div(H x)`), is replaced by its
 //! exact value `-3 H P_i / rho_i`; the viscous term keeps the full
-//! `w . dx`.
+//! `w . dx`. With [`SphOptions::hubble_cooling_in_kick`] that share is
+//! left out of `du_i/dt` altogether: the step driver integrates it, with
+//! the radiative cooling, over each kick.
 //!
 //! With [`Viscosity::SignalVelocity`] (GASOLINE's `VSIGVISC` build, after
 //! Monaghan 1997) `|mu_ij| = a |w . dx| / r` and `Pi_ij = f_ij (alpha (c_i +
@@ -114,6 +116,7 @@ pub(crate) fn force_pass<M: Mdl>(
     let viscosity = opts.viscosity;
     let evolves_u = opts.gas_model.evolves_u();
     let analytic_hubble = opts.analytic_hubble_cooling && exp.hubble != 0.0;
+    let hubble_in_kick = opts.hubble_cooling_in_kick && exp.hubble != 0.0;
     let (sums, cache) = pairs.for_each(mdl, tree, &data, Some(targets), |_, me, nb| {
         let mut s = ForceSums {
             dt_nb: f64::INFINITY,
@@ -171,11 +174,15 @@ pub(crate) fn force_pass<M: Mdl>(
             if evolves_u {
                 // The pressure term sees the Hubble flow here unless its
                 // exact divergence is added below.
-                let w_dx = if analytic_hubble { peculiar } else { dvdotdr };
+                let w_dx = if analytic_hubble || hubble_in_kick {
+                    peculiar
+                } else {
+                    dvdotdr
+                };
                 s.du_dt += d.mass * (pdv * w_dx + visc_dv * dvdotdr) * gbar;
             }
         }
-        if evolves_u && analytic_hubble {
+        if evolves_u && analytic_hubble && !hubble_in_kick {
             // -3 H P_i / rho_i: P/rho^2 times rho is P/rho in any frame.
             s.du_dt -= 3.0 * exp.hubble * me.p_over_rho2 * me.rho;
         }

@@ -199,6 +199,12 @@ pub struct SphOptions {
     /// a = 0.01 to 1. Default off (GASOLINE's form); no effect in physical
     /// runs.
     pub analytic_hubble_cooling: bool,
+    /// Comoving runs: the Hubble flow's share of `du/dt`, `-3 H P_i /
+    /// rho_i`, left out of `du/dt` (neither the kernel sum nor the exact
+    /// divergence), because the caller integrates it exactly over its step
+    /// (the driver's cooling kick does, as `u a^{3 (gamma - 1)}` constant).
+    /// Default off; no effect in physical runs.
+    pub hubble_cooling_in_kick: bool,
     /// Thermal diffusion coefficient `C` (`dThermalDiffusionCoeff`,
     /// dimensionless, default 0: none; GASOLINE's runs use 0.03).
     pub thermal_diffusion: f64,
@@ -230,6 +236,7 @@ impl Default for SphOptions {
             step_limiter: Some(4.0),
             fast_gas: 0.1,
             analytic_hubble_cooling: false,
+            hubble_cooling_in_kick: false,
             thermal_diffusion: 0.0,
             thermal_diffusion_form: DiffusionForm::Shear,
             metal_diffusion: 0.0,

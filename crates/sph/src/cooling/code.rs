@@ -76,14 +76,18 @@ pub struct CooledParticle {
 /// Integrate one gas particle's physical specific internal energy `u`
 /// (code units) over `dt` (code time) at the fixed physical code density
 /// `rho`, with the external rate `du_dt_ext` (code energy per code time)
-/// held fixed, radiative cooling and heating from `cooling`, and the floor
+/// held fixed, the linear loss `-decay_rate u` (`decay_rate` per code
+/// time: the Hubble expansion's `3 (gamma - 1) H`, 0 in physical runs),
+/// radiative cooling and heating from `cooling`, and the floor
 /// `opts.t_floor`: [`integrate_energy`] in cgs.
+#[allow(clippy::too_many_arguments)]
 pub fn cool_particle(
     cooling: &Cooling,
     units: &CodeUnits,
     rho: f64,
     u: f64,
     du_dt_ext: f64,
+    decay_rate: f64,
     dt: f64,
     opts: &StiffOptions,
 ) -> Result<CooledParticle, CoolingError> {
@@ -93,6 +97,7 @@ pub fn cool_particle(
         units.n_h(rho),
         u * e,
         du_dt_ext * e / units.time_s,
+        decay_rate / units.time_s,
         dt * units.time_s,
         opts,
     )?;
@@ -141,11 +146,12 @@ mod tests {
         assert!((units.n_h(rho) - 1.0).abs() < 1e-14);
         let u = particle_energy(&c, &units, rho, 1e6).unwrap();
         let opts = StiffOptions::default();
-        let a = cool_particle(&c, &units, rho, u, 0.0, 1e-3, &opts).unwrap();
+        let a = cool_particle(&c, &units, rho, u, 0.0, 0.0, 1e-3, &opts).unwrap();
         let b = integrate_energy(
             &c,
             units.n_h(rho),
             u * units.energy_erg_g,
+            0.0,
             0.0,
             1e-3 * units.time_s,
             &opts,

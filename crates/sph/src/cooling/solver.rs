@@ -1,23 +1,29 @@
 //! The stiff integration of a gas particle's internal energy over one
 //! step, at fixed density and a fixed external du/dt (PdV work and
 //! diffusion), with radiative cooling and photoheating from
-//! [`Cooling`] and a temperature floor.
+//! [`Cooling`], a linear loss -k u (the Hubble expansion's adiabatic
+//! cooling in comoving runs) and a temperature floor.
 //!
 //! # Scheme
 //!
-//! du/dt = Lambda(u) + e, with Lambda the radiative rate at fixed n_H and
-//! e constant over the step. Each substep of length h is backward Euler,
-//! u1 = u0 + h (Lambda(u1) + e), unconditionally stable however short the
-//! cooling time; its root is bracketed between the floor u_f and an upper
-//! bound found by doubling, and found by Illinois false position on ln u.
+//! du/dt = Lambda(u) + e - k u, with Lambda the radiative rate at fixed
+//! n_H, e and k constant over the step. Each substep of length h is
+//! backward Euler with the linear term integrated exactly (an exponential
+//! integrator): u1 = u0 exp(-k h) + h (Lambda(u1) + e), unconditionally
+//! stable however short the cooling time, and exact when only the
+//! expansion acts (Lambda = e = 0), however long the step: in comoving runs
+//! k = 3 (gamma - 1) ln(a2 / a1) / (t2 - t1) makes u a^{3 (gamma - 1)}
+//! constant over the step, so no step limit in H dt is needed. The root is
+//! bracketed between the floor u_f and an upper bound found by doubling,
+//! and found by Illinois false position on ln u.
 //! When the residual is already non-negative at the floor the substep ends
 //! at the floor, so u never falls below it (nor below zero).
 //!
 //! Substeps are chosen by the change of u: each is done once with h and
 //! once as two steps of h/2; the difference of the two is backward
 //! Euler's local error (first order), and the substep is accepted when it
-//! is below `rel_tol` u and the change of u is below `max_change` u,
-//! otherwise h is halved. An accepted substep keeps the Richardson
+//! is below `rel_tol` u and the change of u (beyond the exact exp(-k h))
+//! is below `max_change` u, otherwise h is halved. An accepted substep keeps the Richardson
 //! combination 2 u(h/2) - u(h), second order, clamped at the floor; h
 //! doubles after an easy substep. Near equilibrium both estimates agree
 //! whatever h, so a step 100 times the cooling time costs a few substeps
@@ -71,15 +77,18 @@ fn bad(name: &'static str, value: f64, reason: &'static str) -> CoolingError {
 
 /// Integrate the specific internal energy `u0` (erg/g) of gas at fixed
 /// hydrogen density `n_h` (cm^-3) over `dt` (s), with the external
-/// `du_dt_ext` (erg/g/s, constant over the step) and the radiative rates of
-/// `cooling`, never below the floor `opts.t_floor` (a `u0` below the floor
-/// starts at it). Errors: bad input, a temperature leaving the rate fits'
-/// range (above 1e9 K), more than `opts.max_substeps` substeps.
+/// `du_dt_ext` (erg/g/s, constant over the step), the linear loss
+/// `-decay_rate u` (`decay_rate` in 1/s, >= 0: the Hubble expansion's
+/// `3 (gamma - 1) H`, 0 without) and the radiative rates of `cooling`,
+/// never below the floor `opts.t_floor` (a `u0` below the floor starts at
+/// it). Errors: bad input, a temperature leaving the rate fits' range
+/// (above 1e9 K), more than `opts.max_substeps` substeps.
 pub fn integrate_energy(
     cooling: &Cooling,
     n_h: f64,
     u0: f64,
     du_dt_ext: f64,
+    decay_rate: f64,
     dt: f64,
     opts: &StiffOptions,
 ) -> Result<Integrated, CoolingError> {
@@ -88,6 +97,13 @@ pub fn integrate_energy(
     }
     if !du_dt_ext.is_finite() {
         return Err(bad("external du/dt (erg/g/s)", du_dt_ext, "must be finite"));
+    }
+    if !(decay_rate.is_finite() && decay_rate >= 0.0) {
+        return Err(bad(
+            "decay rate (1/s)",
+            decay_rate,
+            "must be finite and >= 0",
+        ));
     }
     if !(dt.is_finite() && dt >= 0.0) {
         return Err(bad("dt (s)", dt, "must be finite and >= 0"));
@@ -104,6 +120,8 @@ pub fn integrate_energy(
         Ok(cooling.state(n_h, t)?.du_dt + du_dt_ext)
     };
     let backward_euler = |u_start: f64, h: f64| -> Result<f64, CoolingError> {
+        // The expansion's share, exact; the rest backward Euler.
+        let u_start = u_start * (-decay_rate * h).exp();
         let residual = |u: f64| rate(u).map(|r| u - u_start - h * r);
         if residual(u_floor)? >= 0.0 {
             return Ok(u_floor);
@@ -153,7 +171,8 @@ pub fn integrate_energy(
         let full = backward_euler(u, h)?;
         let half = backward_euler(backward_euler(u, 0.5 * h)?, 0.5 * h)?;
         let err = (half - full).abs() / u;
-        let change = (half - u).abs() / u;
+        let decayed = u * (-decay_rate * h).exp();
+        let change = (half - decayed).abs() / decayed;
         if (err > opts.rel_tol || change > opts.max_change) && h > 1e-12 * dt {
             h *= 0.5;
             continue;

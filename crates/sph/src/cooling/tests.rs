@@ -201,7 +201,8 @@ fn compton_cooling() {
 
 // --- the stiff solver --------------------------------------------------
 
-/// The radiative + external du/dt at u, as the solver sees it.
+/// The radiative + external du/dt at u, as the solver sees it (without
+/// the linear decay).
 fn rate(c: &Cooling, n_h: f64, u: f64, ext: f64) -> f64 {
     let t = c.temperature(n_h, u).unwrap();
     c.state(n_h, t).unwrap().du_dt + ext
@@ -211,6 +212,21 @@ fn rate(c: &Cooling, n_h: f64, u: f64, ext: f64) -> f64 {
 /// scale u / |du/dt| (so some 1000 steps per e-folding of u: RK4's error
 /// then is ~1e-12 per step), to each of `times` (s).
 fn reference(c: &Cooling, n_h: f64, u0: f64, ext: f64, times: &[f64]) -> Vec<f64> {
+    reference_decaying(c, n_h, u0, ext, 0.0, 0.0, times)
+}
+
+/// [`reference`] with the linear loss `-k u` added to the rate, and u held
+/// at `u_floor` once it reaches it (where the loss still wins).
+fn reference_decaying(
+    c: &Cooling,
+    n_h: f64,
+    u0: f64,
+    ext: f64,
+    k: f64,
+    u_floor: f64,
+    times: &[f64],
+) -> Vec<f64> {
+    let rate = |c: &Cooling, n_h: f64, u: f64, ext: f64| rate(c, n_h, u, ext) - k * u;
     let mut out = Vec::new();
     let (mut t, mut u) = (0.0, u0);
     for &end in times {
@@ -223,6 +239,11 @@ fn reference(c: &Cooling, n_h: f64, u0: f64, ext: f64, times: &[f64]) -> Vec<f64
             let k4 = rate(c, n_h, u + h * k3, ext);
             u += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
             t += h;
+            if u <= u_floor {
+                // Every rate here is a loss at the floor: u stays there.
+                u = u_floor;
+                t = end;
+            }
         }
         out.push(u);
     }
@@ -255,7 +276,7 @@ fn stiff_solver_matches_a_reference_integration() {
         let times: Vec<f64> = factors.iter().map(|f| f * t_cool).collect();
         let want = reference(&c, n_h, u0, ext, &times);
         for (dt, w) in times.iter().zip(&want) {
-            let got = integrate_energy(&c, n_h, u0, ext, *dt, &opts).unwrap();
+            let got = integrate_energy(&c, n_h, u0, ext, 0.0, *dt, &opts).unwrap();
             let err = (got.u / w - 1.0).abs();
             worst = worst.max(err);
             assert!(err < 0.01, "n_H {n_h}, dt {dt}: {} vs {w} ({err})", got.u);
@@ -263,6 +284,63 @@ fn stiff_solver_matches_a_reference_integration() {
         }
     }
     eprintln!("stiff solver: worst relative deviation from the reference {worst:.2e}");
+}
+
+/// The expansion alone (neutral gas at 30 K, z = 50, no background: no
+/// electrons, so no radiative rate) is integrated exactly, u0 exp(-k dt),
+/// however long the step: the comoving adiabat needs no step limit.
+#[test]
+fn stiff_solver_integrates_the_expansion_exactly() {
+    let c = Cooling::new(50.0, None).unwrap();
+    let n_h = 1e-3;
+    let u0 = c.energy(n_h, 300.0).unwrap();
+    let opts = StiffOptions {
+        t_floor: 1.0,
+        ..StiffOptions::default()
+    };
+    let k = 1e-15; // 1/s, about 3 (gamma - 1) H at z = 50
+    let mut worst: f64 = 0.0;
+    for k_dt in [0.01, 0.3, 0.6, 3.0] {
+        let r = integrate_energy(&c, n_h, u0, 0.0, k, k_dt / k, &opts).unwrap();
+        let want = u0 * (-k_dt).exp();
+        worst = worst.max((r.u / want - 1.0).abs());
+    }
+    eprintln!("expansion alone: worst relative deviation {worst:.2e}");
+    // The backward-Euler roots are solved to 1e-12 in ln u (measured
+    // 9.6e-13; bound 1e-11 for a few substeps' Richardson combinations).
+    assert!(worst < 1e-11, "{worst}");
+}
+
+/// Expansion and cooling together (n_H = 1, 1e6 K, no background, k = 1 /
+/// t_cool and 10 / t_cool), one call for steps of 0.25 to 100 cooling
+/// times: u matches the reference with -k u in its rate to 1 percent (the
+/// issue's bound for the stiff solver).
+#[test]
+fn stiff_solver_with_expansion_matches_a_reference_integration() {
+    let c = Cooling::new(0.0, None).unwrap();
+    let n_h = 1.0;
+    let opts = StiffOptions {
+        t_floor: 1e3,
+        ..StiffOptions::default()
+    };
+    let u0 = c.energy(n_h, 1e6).unwrap();
+    let t_cool = c.state(n_h, 1e6).unwrap().cooling_time;
+    let mut worst: f64 = 0.0;
+    for k in [1.0 / t_cool, 10.0 / t_cool] {
+        let times: Vec<f64> = [0.25, 0.5, 1.0, 2.0, 100.0]
+            .iter()
+            .map(|f| f * t_cool)
+            .collect();
+        let u_floor = c.energy(n_h, opts.t_floor).unwrap();
+        let want = reference_decaying(&c, n_h, u0, 0.0, k, u_floor, &times);
+        for (dt, w) in times.iter().zip(&want) {
+            let got = integrate_energy(&c, n_h, u0, 0.0, k, *dt, &opts).unwrap();
+            let err = (got.u / w - 1.0).abs();
+            worst = worst.max(err);
+            assert!(err < 0.01, "k {k}, dt {dt}: {} vs {w} ({err})", got.u);
+        }
+    }
+    eprintln!("stiff solver with expansion: worst relative deviation {worst:.2e}");
 }
 
 /// With PdV heating the gas settles where heating balances cooling; with
@@ -281,7 +359,7 @@ fn stiff_solver_respects_the_floor() {
     let t_cool = c.state(n_h, 1e6).unwrap().cooling_time;
     for ext in [0.0, -u0 / t_cool, -1e3 * u0 / t_cool] {
         for dt in [0.1 * t_cool, t_cool, 100.0 * t_cool, 1e6 * t_cool] {
-            let r = integrate_energy(&c, n_h, u0, ext, dt, &opts).unwrap();
+            let r = integrate_energy(&c, n_h, u0, ext, 0.0, dt, &opts).unwrap();
             assert!(r.u >= u_floor && r.u > 0.0, "{ext} {dt}: {r:?}");
             if dt >= 100.0 * t_cool {
                 assert_eq!(r.u, u_floor, "{ext} {dt}: {r:?}");
@@ -289,14 +367,23 @@ fn stiff_solver_respects_the_floor() {
         }
     }
     // A u below the floor is raised to it.
-    let r = integrate_energy(&c, n_h, 0.5 * u_floor, 0.0, t_cool, &opts).unwrap();
+    let r = integrate_energy(&c, n_h, 0.5 * u_floor, 0.0, 0.0, t_cool, &opts).unwrap();
     assert_eq!(r.u, u_floor);
     // Heating balancing cooling at 3e7 K, where bremsstrahlung makes the
     // balance stable (cooling rises with T; at the 1e5 K peak it is not,
     // and the gas would rightly run away): the gas is held there.
     let s = c.state(n_h, 3e7).unwrap();
     let u5 = s.u;
-    let r = integrate_energy(&c, n_h, u5, -s.du_dt, 100.0 * s.cooling_time.abs(), &opts).unwrap();
+    let r = integrate_energy(
+        &c,
+        n_h,
+        u5,
+        -s.du_dt,
+        0.0,
+        100.0 * s.cooling_time.abs(),
+        &opts,
+    )
+    .unwrap();
     assert!((r.u / u5 - 1.0).abs() < 1e-3, "{r:?}");
 }
 
@@ -304,11 +391,13 @@ fn stiff_solver_respects_the_floor() {
 fn stiff_solver_rejects_bad_input() {
     let c = Cooling::new(0.0, None).unwrap();
     let o = StiffOptions::default();
-    assert!(integrate_energy(&c, 1.0, -1.0, 0.0, 1.0, &o).is_err());
-    assert!(integrate_energy(&c, 1.0, f64::NAN, 0.0, 1.0, &o).is_err());
-    assert!(integrate_energy(&c, 1.0, 1e12, f64::NAN, 1.0, &o).is_err());
-    assert!(integrate_energy(&c, 1.0, 1e12, 0.0, -1.0, &o).is_err());
-    assert!(integrate_energy(&c, 0.0, 1e12, 0.0, 1.0, &o).is_err());
-    let r = integrate_energy(&c, 1.0, 1e12, 0.0, 0.0, &o).unwrap();
+    assert!(integrate_energy(&c, 1.0, -1.0, 0.0, 0.0, 1.0, &o).is_err());
+    assert!(integrate_energy(&c, 1.0, f64::NAN, 0.0, 0.0, 1.0, &o).is_err());
+    assert!(integrate_energy(&c, 1.0, 1e12, f64::NAN, 0.0, 1.0, &o).is_err());
+    assert!(integrate_energy(&c, 1.0, 1e12, 0.0, 0.0, -1.0, &o).is_err());
+    assert!(integrate_energy(&c, 0.0, 1e12, 0.0, 0.0, 1.0, &o).is_err());
+    assert!(integrate_energy(&c, 1.0, 1e12, 0.0, -1.0, 1.0, &o).is_err());
+    assert!(integrate_energy(&c, 1.0, 1e12, 0.0, f64::NAN, 1.0, &o).is_err());
+    let r = integrate_energy(&c, 1.0, 1e12, 0.0, 0.0, 0.0, &o).unwrap();
     assert_eq!(r.u, 1e12);
 }
