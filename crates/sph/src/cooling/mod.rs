@@ -57,6 +57,7 @@
 //! ```
 
 pub mod code;
+pub mod metals;
 pub mod rates;
 pub mod solver;
 pub mod uvb;
@@ -64,6 +65,7 @@ pub mod uvb;
 pub use code::{
     CodeUnits, CooledParticle, cool_particle, cooling_at, particle_energy, particle_state,
 };
+pub use metals::{MetalTable, SOLAR_METALLICITY};
 pub use solver::{Integrated, StiffOptions, integrate_energy};
 pub use uvb::{PhotoRates, UvBackground, UvbTable};
 
