@@ -96,6 +96,7 @@ def cooling_equilibrium(
     temperature: NDArray[np.float64],
     redshift: float,
     uvb: str | None,
+    metallicity: float,
     threads: int | None,
 ) -> dict[str, NDArray[np.float64]]: ...
 def equilibrium_temperature(

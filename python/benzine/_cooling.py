@@ -32,13 +32,17 @@ def cooling_equilibrium(
     redshift: float = 0.0,
     uvb: Uvb = "hm2012",
     *,
+    metallicity: float = 0.0,
     threads: int | None = None,
 ) -> dict[str, NDArray[np.float64]]:
     """Primordial H/He gas (hydrogen mass fraction 0.76) in ionisation
     equilibrium at hydrogen density ``n_h`` (cm^-3) and ``temperature``
     (K), broadcast together, at ``redshift`` in the UV background ``uvb``
     (``"hm2012"``: Haardt & Madau 2012, the default; ``"fg2011"``:
-    Faucher-Giguere et al. 2009/2011; None: none).
+    Faucher-Giguere et al. 2009/2011; None: none). With ``metallicity``
+    (metal mass fraction Z, default 0) the Cloudy metal lines cool and
+    heat it, scaled with Z / 0.01295 (Grackle's solar value); not with
+    ``"fg2011"``, which has no Cloudy table.
 
     Returns a dict of arrays of the broadcast shape: ``cooling_time``
     (s; u / (-du/dt), positive when the gas cools, negative when heated),
@@ -48,7 +52,8 @@ def cooling_equilibrium(
     ``x_HeII``, ``x_HeIII`` (per n_He), ``x_e`` (n_e / n_H) and ``mu``.
 
     Raises :class:`InputError` for n_H <= 0, T outside 1..1e9 K or NaN,
-    :class:`ParameterError` for a redshift outside the background's table.
+    :class:`ParameterError` for a redshift outside the background's table,
+    :class:`InputError` for a metallicity outside 0..1.
     """
     n, t = np.broadcast_arrays(as_float64("n_h", n_h), as_float64("temperature", temperature))
     shape = n.shape
@@ -57,6 +62,7 @@ def cooling_equilibrium(
         np.ascontiguousarray(t.ravel()),
         real("redshift", redshift),
         _uvb(uvb),
+        real("metallicity", metallicity),
         _threads(threads),
     )
     return {k: v.reshape(shape) for k, v in out.items()}

@@ -1,6 +1,6 @@
 //! `benzine.cooling_equilibrium` and `benzine.equilibrium_temperature`
-//! over [`benzine_sph::cooling`]: primordial gas in ionisation
-//! equilibrium, its rates, fractions and thermal-equilibrium temperature,
+//! over [`benzine_sph::cooling`]: primordial gas (with metal lines at a
+//! given metallicity) in ionisation equilibrium, its rates, fractions and thermal-equilibrium temperature,
 //! cgs throughout (for comparisons with Grackle and plots).
 
 use benzine_sph::cooling::{Cooling, CoolingError, UvBackground};
@@ -36,16 +36,19 @@ fn model(py: Python<'_>, redshift: f64, uvb: Option<&str>) -> PyResult<Cooling> 
 /// The equilibrium state of gas at each (n_h, temperature): a dict of
 /// arrays. The Python wrapper documents the arguments and keys.
 #[pyfunction]
-#[pyo3(signature = (n_h, temperature, redshift, uvb, threads))]
+#[pyo3(signature = (n_h, temperature, redshift, uvb, metallicity, threads))]
 pub fn cooling_equilibrium<'py>(
     py: Python<'py>,
     n_h: PyReadonlyArray1<'py, f64>,
     temperature: PyReadonlyArray1<'py, f64>,
     redshift: f64,
     uvb: Option<&str>,
+    metallicity: f64,
     threads: Option<i64>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let c = model(py, redshift, uvb)?;
+    let c = model(py, redshift, uvb)?
+        .with_metallicity(metallicity)
+        .map_err(|e| cooling_error(py, &e))?;
     let n_h = values(py, "n_h", n_h.as_array().len(), &n_h)?;
     let t = values(py, "temperature", n_h.len(), &temperature)?;
     let states = run_detached(py, threads, || {

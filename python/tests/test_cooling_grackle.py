@@ -32,6 +32,13 @@ bremsstrahlung (1.42e-27 vs 1.43e-27) and Compton's coefficient (from
 the constants vs 5.65e-36: 1 percent). Grackle evaluates its rates from
 log-T tables; benzine evaluates the fits.
 
+With metals: the same equilibrium species, Grackle's ``metal_cooling =
+1`` with ``metal_density`` = Z rho at Grackle's solar Z = 0.01295 (the
+HM2012 Cloudy table with the background, ``CloudyData_noUVB.h5``
+without it, as benzine), against ``benzine.cooling_equilibrium(...,
+metallicity=Z)``: cooling times within 1.2 percent (0.64 at z = 0, 1.17
+and 0.71 at z = 3 without and with the background).
+
 Measured (this file, gracklepy 1.2 / libgrackle 3.4.1): cooling times
 within 1.9 percent with the background (4 and 5 of 153 cells, at z = 0
 and 3, left out as near heating = cooling) and 3.7 percent without it
@@ -50,6 +57,9 @@ from conftest import REFERENCE
 gracklepy = pytest.importorskip("gracklepy", reason="gracklepy is not installed")
 
 CLOUDY = REFERENCE / "grackle" / "CloudyData_UVB=HM2012.h5"
+CLOUDY_NO_UVB = REFERENCE / "grackle" / "CloudyData_noUVB.h5"
+#: Grackle's SolarMetalFractionByMass, the metallicity of the metal tests.
+Z_SUN = 0.01295
 X = 0.76
 #: Grackle's mass_hydrogen_cgs: its density unit here, so code density is
 #: n_H / X for either code.
@@ -57,14 +67,16 @@ M_H_GRACKLE = 1.67262171e-24
 TIME_UNITS = 1e16
 
 
-def _chemistry(z: float, uv: bool, cooling: bool):
+def _chemistry(z: float, uv: bool, cooling: bool, metals: bool = False):
     c = gracklepy.chemistry_data()
     c.use_grackle = 1
     c.with_radiative_cooling = int(cooling)
     c.primordial_chemistry = 1
-    c.metal_cooling = 0
+    c.metal_cooling = int(metals)
     c.UVbackground = int(uv)
-    c.grackle_data_file = str(CLOUDY)
+    # Metals without a background: the Cloudy table without radiation, as
+    # benzine takes (the HM2012 one holds the background's ionisation).
+    c.grackle_data_file = str(CLOUDY if uv or not metals else CLOUDY_NO_UVB)
     c.comoving_coordinates = 0
     c.a_units = 1.0
     c.a_value = 1.0 / (1.0 + z)
@@ -87,9 +99,14 @@ def _fractions(fc, rho):
     )
 
 
-def grackle_equilibrium(n_h: float, t: np.ndarray, z: float, uv: bool) -> dict:
+def grackle_equilibrium(
+    n_h: float, t: np.ndarray, z: float, uv: bool, metallicity: float | None = None
+) -> dict:
     """Grackle's chemical equilibrium at fixed (n_H, T) (module doc):
-    cooling time (s, Grackle's sign: negative when cooling) and x_HI."""
+    cooling time (s, Grackle's sign: negative when cooling) and x_HI; with
+    ``metallicity`` (mass fraction) also the cooling time of the same gas
+    with its metal lines (``metal_cooling = 1``, ``metal_density`` = Z
+    rho), ``cooling_time_metals``."""
     c = _chemistry(z, uv, cooling=False)
     n = t.size
     fc = gracklepy.FluidContainer(c, n)
@@ -159,10 +176,25 @@ def grackle_equilibrium(n_h: float, t: np.ndarray, z: float, uv: bool) -> dict:
     fc2.calculate_cooling_time()
     fc2.calculate_temperature()
     assert np.allclose(fc2["temperature"], t, rtol=1e-6)
-    return {
+    out = {
         "cooling_time": fc2["cooling_time"] * TIME_UNITS,
         "x_HI": fc["HI_density"] / (X * rho),
     }
+    if metallicity is not None:
+        cm = _chemistry(z, uv, cooling=True, metals=True)
+        fc3 = gracklepy.FluidContainer(cm, n)
+        for f in list(fc.density_fields) + [
+            "internal_energy",
+            "x_velocity",
+            "y_velocity",
+            "z_velocity",
+        ]:
+            if f != "metal_density":
+                fc3[f][:] = fc[f]
+        fc3["metal_density"][:] = metallicity * rho
+        fc3.calculate_cooling_time()
+        out["cooling_time_metals"] = fc3["cooling_time"] * TIME_UNITS
+    return out
 
 
 def grackle_equilibrium_temperature(n_h: float, z: float) -> float:
@@ -186,8 +218,9 @@ CASES = [(z, uv) for z in (0.0, 3.0) for uv in (False, True)]
 
 @pytest.fixture(scope="module")
 def cloudy():
-    if not CLOUDY.is_file():
-        pytest.skip(f"Grackle's UVB table not found at {CLOUDY}")
+    for path in (CLOUDY, CLOUDY_NO_UVB):
+        if not path.is_file():
+            pytest.skip(f"Grackle's Cloudy table not found at {path}")
     return CLOUDY
 
 
@@ -196,14 +229,16 @@ def grid(cloudy):
     """Both codes' cooling times and x_HI over the grid, per (z, uv)."""
     out = {}
     for z, uv in CASES:
-        g = [grackle_equilibrium(n, T, z, uv) for n in N_H]
-        b = benzine.cooling_equilibrium(
-            N_H[:, None], T[None, :], z, "hm2012" if uv else None
-        )
+        g = [grackle_equilibrium(n, T, z, uv, metallicity=Z_SUN) for n in N_H]
+        uvb = "hm2012" if uv else None
+        b = benzine.cooling_equilibrium(N_H[:, None], T[None, :], z, uvb)
+        bz = benzine.cooling_equilibrium(N_H[:, None], T[None, :], z, uvb, metallicity=Z_SUN)
         out[z, uv] = (
             np.array([x["cooling_time"] for x in g]),
             np.array([x["x_HI"] for x in g]),
             b,
+            np.array([x["cooling_time_metals"] for x in g]),
+            bz,
         )
     return out
 
@@ -228,7 +263,7 @@ NEAR_BALANCE = 0.25
 def test_cooling_time_matches_grackle(grid, z, uv):
     """Cooling times within 10 percent (issue 14's figure) over n_H
     1e-6..1e2 cm^-3, T 1e4..1e8 K, Z = 0."""
-    t_g, _, b = grid[z, uv]
+    t_g, _, b, _, _ = grid[z, uv]
     balanced = np.abs(b["cooling"] - b["heating"]) < NEAR_BALANCE * (b["cooling"] + b["heating"])
     keep = ~balanced
     # Grackle's sign: negative when cooling; benzine's: positive.
@@ -239,9 +274,23 @@ def test_cooling_time_matches_grackle(grid, z, uv):
 
 
 @pytest.mark.parametrize("z,uv", CASES)
+def test_cooling_time_with_metals_matches_grackle(grid, z, uv):
+    """Solar metallicity (Grackle's Z_sun = 0.01295), the Cloudy metal
+    lines on in both: cooling times within 10 percent (issue 14's figure)
+    on the same grid, the cells near heating = cooling left out as above."""
+    _, _, _, t_g, b = grid[z, uv]
+    balanced = np.abs(b["cooling"] - b["heating"]) < NEAR_BALANCE * (b["cooling"] + b["heating"])
+    keep = ~balanced
+    dev = np.where(keep, np.abs(b["cooling_time"] / -t_g - 1), 0.0)
+    print(f"{balanced.sum()} of {keep.size} cells near heating = cooling left out")
+    worst = _report(f"cooling time with metals z={z} uv={uv}", dev)
+    assert worst < 0.10
+
+
+@pytest.mark.parametrize("z,uv", CASES)
 def test_hi_fraction_matches_grackle(grid, z, uv):
     """x_HI within 10 percent (issue 14's figure) on the same grid."""
-    _, x_g, b = grid[z, uv]
+    _, x_g, b, _, _ = grid[z, uv]
     dev = np.abs(b["x_HI"] / x_g - 1)
     worst = _report(f"x_HI z={z} uv={uv}", dev)
     assert worst < 0.10
@@ -271,3 +320,7 @@ def test_bad_input_is_an_error():
         benzine.cooling_equilibrium(1.0, 1e4, 0.0, "hm2013")  # type: ignore[arg-type]
     with pytest.raises(benzine.BenzineError, match="sign change"):
         benzine.equilibrium_temperature([1e-3], 0.0, None)
+    with pytest.raises(benzine.InputError, match="metallicity"):
+        benzine.cooling_equilibrium(1.0, 1e4, 0.0, None, metallicity=-0.01)
+    with pytest.raises(benzine.InputError, match="FG2011"):
+        benzine.cooling_equilibrium(1.0, 1e4, 0.0, "fg2011", metallicity=Z_SUN)

@@ -46,7 +46,10 @@
 //! `ln(a2 / a1) / (t2 - t1)`, so that `u a^{3 (gamma - 1)}` is constant
 //! when nothing else acts, however long the step (a kick holding `-2 H u`
 //! fixed over `H dt ~ 0.3` left the adiabat 55 percent low by z = 26:
-//! docs/cooling.md). Physical runs are unchanged (the same bits). After an opening kick the particle's `du_dt`
+//! docs/cooling.md). Physical runs are unchanged (the same bits). With
+//! `gas.metal_cooling` each particle's metal mass fraction (`metals`)
+//! scales the Cloudy metal lines; a negative one is an error naming the
+//! particle. After an opening kick the particle's `du_dt`
 //! becomes the kick's mean rate, cooling included (GASOLINE's `uDot`), and
 //! the drift predicts `u_pred` with it from the step's start towards the
 //! kicked `u`, no further. The force calculation before the particle's
@@ -186,6 +189,7 @@ fn cool_kick(
         t_floor: ctx.params.gas.temperature_floor,
         ..StiffOptions::default()
     };
+    let metals = ctx.params.gas.metal_cooling;
     let out: Vec<Result<f64, (usize, CoolingError)>> = (0..particles.len())
         .into_par_iter()
         .map(|i| {
@@ -193,6 +197,11 @@ fn cool_kick(
                 return Ok(g.u[i]);
             }
             let rho = physical_density(ctx.params, g.rho[i], a);
+            let cooling = if metals {
+                cooling.with_metallicity(g.metals[i]).map_err(|e| (i, e))?
+            } else {
+                cooling
+            };
             cool_particle(
                 &cooling,
                 &units,
@@ -212,8 +221,8 @@ fn cool_kick(
             r.map_err(|(i, e)| IntegrateError::Gas {
                 id: particles.id[i],
                 reason: format!(
-                    "{e} (density {} code, u {} code, du/dt {} code)",
-                    g.rho[i], g.u[i], g.du_dt[i]
+                    "{e} (density {} code, u {} code, du/dt {} code, metallicity {})",
+                    g.rho[i], g.u[i], g.du_dt[i], g.metals[i]
                 ),
             })
         })

@@ -1302,6 +1302,20 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gas",
+        name: "metal_cooling",
+        unit: "on/off",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "with cooling: Cloudy metal-line cooling and heating scaled with each \
+                      particle's metallicity (hm2012 or no UV background)",
+        kind: Kind::Bool {
+            get: |p| p.gas.metal_cooling,
+            set: |p, v| p.gas.metal_cooling = v,
+        },
+    },
+    ParamMeta {
+        table: "gas",
         name: "periodic_box",
         unit: "code length (comoving), x y z",
         gasoline: Some("dxPeriod"),

@@ -321,6 +321,11 @@ pub struct GasParams {
     /// snapshots (Tipsy arrays `.HI`, `.HeI`, `.HeII`; HDF5 datasets);
     /// GASOLINE `bDoIonOutput`.
     pub ion_output: bool,
+    /// With cooling: metal-line cooling and heating from the Cloudy
+    /// tables ([`benzine_sph::cooling::metals`]), scaled with each gas
+    /// particle's metal mass fraction (GASOLINE's `fMetals`, the Tipsy
+    /// `metals` field); not with `uv_table = "fg2011"` (no Cloudy table).
+    pub metal_cooling: bool,
 }
 
 impl Default for Params {
@@ -395,6 +400,7 @@ impl Default for Params {
                 uv_table: UvBackground::HaardtMadau2012,
                 temperature_floor: 10.0,
                 ion_output: false,
+                metal_cooling: false,
             },
         }
     }

@@ -417,6 +417,8 @@ fn everything_changed() -> [Params; 2] {
     b.gas.uv_table = benzine_sph::cooling::UvBackground::FaucherGiguere2011;
     b.gas.temperature_floor = 1e4;
     b.gas.ion_output = true;
+    // Metals with FG2011 are refused only with the background on.
+    b.gas.metal_cooling = true;
     b.run.grav_step = false;
     b.gravity.enabled = false;
     b.gravity.periodic = None;

@@ -126,6 +126,25 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             "needs gas.model = \"adiabatic\": isothermal gas keeps its u".to_string(),
         ));
     }
+    if p.gas.metal_cooling && !p.gas.cooling {
+        return Some(rule(
+            "gas",
+            "metal_cooling",
+            "needs gas.cooling = true".to_string(),
+        ));
+    }
+    if p.gas.metal_cooling
+        && p.gas.uv_background
+        && p.gas.uv_table == benzine_sph::cooling::UvBackground::FaucherGiguere2011
+    {
+        return Some(rule(
+            "gas",
+            "metal_cooling",
+            "has no Cloudy metal table for gas.uv_table = \"fg2011\": use \"hm2012\" or \
+             gas.uv_background = false"
+                .to_string(),
+        ));
+    }
     if p.run.grav_step && !p.gravity.enabled {
         return Some(rule(
             "run",

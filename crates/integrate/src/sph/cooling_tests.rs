@@ -332,4 +332,83 @@ fn bad_cooling_parameters_are_errors_naming_the_key() {
     )
     .unwrap();
     assert!(p.gas.cooling && !p.gas.uv_background && p.gas.ion_output);
+    let e = Params::from_toml_str(&format!("{base}metal_cooling = true\n"), "t")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("gas.metal_cooling") && e.contains("gas.cooling"),
+        "{e}"
+    );
+    let e = Params::from_toml_str(
+        &format!("{base}cooling = true\nmetal_cooling = true\nuv_table = \"fg2011\"\n"),
+        "t",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("gas.metal_cooling") && e.contains("fg2011"),
+        "{e}"
+    );
+}
+
+/// Solar-metallicity gas (n_H = 1, no background, 1e6 K) in steps of a
+/// tenth of its cooling time, metal lines on: u after each step within 1 %
+/// of the reference integration with the same metal rates (the solver's
+/// bound), and faster than primordial gas (the metals do act).
+#[test]
+fn metal_rich_box_cools_as_the_reference_integration() {
+    let (n_h, t0, z_metal) = (1.0, 1e6, benzine_sph::cooling::SOLAR_METALLICITY);
+    let (mut params, mut p) = cooling_box(4, n_h, t0, None);
+    params.gas.metal_cooling = true;
+    params.gas.temperature_floor = 2e4;
+    for z in &mut p.gas.as_mut().unwrap().metals {
+        *z = z_metal;
+    }
+    let (primordial, units) = run_cooling(&params, 1.0).unwrap();
+    let cooling = primordial.with_metallicity(z_metal).unwrap();
+    let t_cool = cooling.state(n_h, t0).unwrap().cooling_time;
+    let t_cool_0 = primordial.state(n_h, t0).unwrap().cooling_time;
+    // The metals shorten the cooling time at 1e6 K several times over.
+    assert!(t_cool < 0.5 * t_cool_0, "{t_cool} vs {t_cool_0}");
+    params.run.dt = 0.1 * t_cool / units.time_s;
+    params.run.n_steps = 5;
+    let mdl = ThreadsMdl::single();
+    let mut sim = Simulation::new(params, p).unwrap();
+    sim.start(&mdl).unwrap();
+    let q = sim.particles();
+    let g = q.gas.as_ref().unwrap();
+    let (n_h_0, u0) = (units.n_h(g.rho[0]), g.u[0] * units.energy_erg_g);
+    let u_floor = cooling.energy(n_h_0, 2e4).unwrap();
+    for k in 1..=5 {
+        sim.step(&mdl).unwrap();
+        let q = sim.particles();
+        let g = q.gas.as_ref().unwrap();
+        let i = q.id.iter().position(|&id| id == 0).unwrap();
+        let want = reference(&cooling, n_h_0, u0, u_floor, k as f64 * 0.1 * t_cool);
+        let dev = (g.u[i] * units.energy_erg_g / want - 1.0).abs();
+        eprintln!("metals, step {k}: deviation {dev:.2e}");
+        assert!(dev < 0.01, "step {k}: {dev}");
+    }
+}
+
+/// A negative metallicity is an error naming the particle: the particle
+/// store refuses it when the run is set up, and the cooling refuses it in
+/// the kick (where diffusion could have made one).
+#[test]
+fn negative_metallicity_is_an_error_naming_the_particle() {
+    let (mut params, mut p) = cooling_box(4, 1.0, 1e6, None);
+    params.gas.metal_cooling = true;
+    p.gas.as_mut().unwrap().metals[5] = -0.01;
+    let id = p.id[5];
+    let e = Simulation::new(params, p)
+        .err()
+        .expect("a negative metallicity must fail")
+        .to_string();
+    assert!(
+        e.contains(&format!("id {id})")) && e.contains("metallicity") && e.contains("-0.01"),
+        "{e}"
+    );
+    let c = Cooling::new(0.0, None).unwrap();
+    let e = c.with_metallicity(-0.01).unwrap_err().to_string();
+    assert!(e.contains("metallicity") && e.contains("-0.01"), "{e}");
 }

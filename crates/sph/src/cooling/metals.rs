@@ -34,12 +34,13 @@
 //!
 //! # Metallicity
 //!
-//! The net rate per volume is `(Lambda - Gamma) (Z / Z_sun) n_H (rho / m_H)`,
-//! with Z the metal mass fraction, Z_sun = [`SOLAR_METALLICITY`] (Grackle's
-//! `SolarMetalFractionByMass`), and Grackle's product of hydrogen and total
-//! densities (`rhoH * d` in `cool1d_cloudy_g`), which `rho / m_H = n_H /
-//! X` makes `Lambda n_H^2 / X`. This is what the comparison with
-//! gracklepy (python/tests/test_cooling_grackle.py) checks.
+//! The net rate per volume is `(Lambda - Gamma) n_H^2 (Z / Z_sun)`, with Z
+//! the metal mass fraction and Z_sun = [`SOLAR_METALLICITY`] (Grackle's
+//! `SolarMetalFractionByMass`). Grackle's cooling times agree with this
+//! normalisation: the metals' share of 1 / t_cool is the same in both codes
+//! to 0.4 percent over n_H 1e-4..1 and T 1e4..1e8 K, where `n_H rho /
+//! m_H` (`rhoH * d` read literally) would make it 1.31 times Grackle's
+//! (python/tests/test_cooling_grackle.py).
 
 use std::sync::OnceLock;
 
@@ -52,7 +53,7 @@ pub const SOLAR_METALLICITY: f64 = 0.01295;
 const SMALL_LOG: f64 = -99.0;
 
 /// A Cloudy metal table: log10 rates on (log10 n_H, z, log10 T).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub struct MetalTable {
     /// The table's name (the source file).
     pub name: &'static str,
@@ -71,6 +72,21 @@ pub struct MetalTable {
     pub heating: Option<Vec<f64>>,
     log_cool: Vec<f64>,
     log_heat: Option<Vec<f64>>,
+}
+
+impl std::fmt::Debug for MetalTable {
+    /// The name and the grid, not the 250 000 values.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "MetalTable({}: {} n_H x {} z x {} T, heating {})",
+            self.name,
+            self.log_nh.len(),
+            self.z.len(),
+            self.log_t.len(),
+            self.heating.is_some()
+        )
+    }
 }
 
 fn malformed(name: &'static str, reason: impl Into<String>) -> CoolingError {
@@ -147,7 +163,7 @@ impl MetalTable {
         if !increasing(&log_nh) || !increasing(&t) || !z.windows(2).all(|w| w[1] >= w[0]) {
             return Err(malformed(name, "an axis does not increase"));
         }
-        if !(t[0] > 0.0) {
+        if !t.iter().all(|&v| v > 0.0) {
             return Err(malformed(name, "temperatures must be positive"));
         }
         let log_t = t.iter().map(|v| v.log10()).collect();

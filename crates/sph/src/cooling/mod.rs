@@ -37,8 +37,13 @@
 //! 1981). Compton cooling off the CMB at T_CMB = 2.725 (1 + z) K is
 //! `4 sigma_T a T_CMB^4 k_B (T - T_CMB) n_e / (m_e c)` (Peebles 1971;
 //! Ikeuchi & Ostriker 1986 write 5.65e-36 (1+z)^4 (T - T_CMB) n_e). The
-//! UV background's rates come from [`uvb`]. Metal lines, and fractions out
-//! of equilibrium, are not here yet.
+//! UV background's rates come from [`uvb`]. Metal-line cooling and
+//! heating come from the Cloudy tables of [`metals`], scaled with the metal
+//! mass fraction ([`Cooling::with_metallicity`]): the HM2012 table with the
+//! HM2012 background, the table without radiation when no background is
+//! on (also above the background's last redshift); with the FG2011
+//! background there is no Cloudy table, and a metallicity above zero is
+//! an error. Fractions out of equilibrium are not here yet.
 //!
 //! # u and T
 //!
@@ -188,6 +193,11 @@ pub struct Cooling {
     pub photo: Option<PhotoRates>,
     /// CMB temperature (K).
     pub t_cmb: f64,
+    /// Metal mass fraction Z (0: primordial; [`Cooling::with_metallicity`]).
+    pub metallicity: f64,
+    /// The Cloudy metal table for this background (`None`: FG2011, which
+    /// has none).
+    pub metal_table: Option<&'static metals::MetalTable>,
 }
 
 /// n_He / n_H.
@@ -257,10 +267,43 @@ impl Cooling {
             Some(b) => Some(b.table()?.at(z)?),
             None => None,
         };
+        let metal_table = match uvb {
+            None => Some(metals::MetalTable::no_uvb()?),
+            Some(UvBackground::HaardtMadau2012) => Some(metals::MetalTable::hm2012()?),
+            Some(UvBackground::FaucherGiguere2011) => None,
+        };
         Ok(Cooling {
             redshift: z,
             photo,
             t_cmb: T_CMB0 * (1.0 + z),
+            metallicity: 0.0,
+            metal_table,
+        })
+    }
+
+    /// The same cooling for gas of metal mass fraction `z_metal`
+    /// (GASOLINE's `fMetals`), whose metal lines then cool and heat it
+    /// ([`metals`]). Errors: `z_metal` negative, above 1 or not finite; a
+    /// metallicity above zero with the FG2011 background (no Cloudy table).
+    pub fn with_metallicity(self, z_metal: f64) -> Result<Cooling, CoolingError> {
+        if !(z_metal.is_finite() && (0.0..=1.0).contains(&z_metal)) {
+            return Err(CoolingError::BadInput {
+                name: "metallicity (metal mass fraction)",
+                value: z_metal,
+                reason: "must be finite and within 0..1",
+            });
+        }
+        if z_metal > 0.0 && self.metal_table.is_none() {
+            return Err(CoolingError::BadInput {
+                name: "metallicity (metal mass fraction)",
+                value: z_metal,
+                reason: "metal cooling has no Cloudy table for the FG2011 background \
+                         (use hm2012 or no background)",
+            });
+        }
+        Ok(Cooling {
+            metallicity: z_metal,
+            ..self
         })
     }
 
@@ -408,8 +451,17 @@ impl Cooling {
                 + k.brems * (n_hii + n_heii + 4.0 * n_heiii))
             + compton;
         let p = self.photo.unwrap_or_default();
-        let heating = p.heat_hi * n_hi + p.heat_hei * n_hei + p.heat_heii * n_heii;
+        let mut heating = p.heat_hi * n_hi + p.heat_hei * n_hei + p.heat_heii * n_heii;
+        let mut cooling = cooling;
         let n_h2 = n_h * n_h;
+        if let Some(table) = self.metal_table.filter(|_| self.metallicity > 0.0) {
+            // Lambda n_H^2 (Z / Z_sun), as Grackle (module doc of
+            // [`metals`]).
+            let (c, h) = table.rates(n_h, t, self.redshift, self.t_cmb);
+            let f = self.metallicity / metals::SOLAR_METALLICITY * n_h2;
+            cooling += c * f;
+            heating += h * f;
+        }
         let net_rate = (cooling - heating) / n_h2;
         let rho = n_h * M_H / HYDROGEN_FRACTION;
         let u = 1.5 * K_B * t / (ion.mu * M_H);
