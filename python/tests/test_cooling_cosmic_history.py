@@ -14,39 +14,45 @@ and DensityStep subdivides them while the Hubble time is short (see
 
 Grackle's side: ``primordial_chemistry = 1``, which is non-equilibrium
 ionisation, with HM2012 from ``CloudyData_UVB=HM2012.h5`` and
-``metal_cooling = 0``. It works in physical units with the density
-n_H = X Omega_b rho_crit / m_H a^-3. The adiabatic expansion is applied
-as u a^2 = const between calls (operator split, in steps of 1e-3 in
-ln a), and ``a_value`` sets the background's redshift. benzine's
-ionisation is equilibrium at every (rho, T). The comparison is therefore
-equilibrium against non-equilibrium. Both share the rates of
-test_cooling_grackle.py, so what differs here is the non-equilibrium
-ionisation after the background turns on. Grackle has no equilibrium
-mode with species: ``primordial_chemistry = 0`` carries no HI.
+``metal_cooling = 0``. It works in physical units with the density of
+benzine's gas: its SPH density (the lattice's kernel estimate, 1.17 times
+the mean baryon density, constant in comoving units) in place of
+X Omega_b rho_crit / m_H a^-3. The adiabatic expansion is applied as
+u a^2 = const between calls (operator split, in steps of 1e-3 in ln a),
+and ``a_value`` sets the background's redshift. benzine's ionisation is
+equilibrium at every (rho, T). Grackle has no equilibrium mode with
+species (``primordial_chemistry = 0`` carries no HI), so a second parcel
+is the like-with-like reference: the same, with its species taken to
+ionisation equilibrium at fixed T after every step from z = 15.2 on
+(``equilibrate``), so that the heat of ionising the gas is never
+deposited.
 
 Checks:
 
 - before the background turns on (z > 15.1, the last redshift of
-  HM2012's table), benzine's T falls as a^-2 from 30 K until it reaches
-  the floor of 1 K;
+  HM2012's table), benzine's T falls as a^-2 from 30 K;
 - after the background turns on, T rises past 1e4 K;
 - at z = 3, 2 and 0 (the snapshots nearest to them, with Grackle at the
-  same a), T and x_HI agree within 10 percent (issue 14's bound).
+  same a), T and x_HI against Grackle's equilibrium parcel, and against
+  its non-equilibrium parcel within 10 percent (issue 14's bound).
 
-Measured (2026-12-20, 4^3 box, 400 base steps, a 95 s test): the
-adiabatic phase and the comparison with Grackle both miss their bounds,
-and both are marked xfail with the figures. Before reionisation, T is
-0.63, 0.51 and 0.45 of 30 K (a0/a)^2 at z = 47, 33 and 26. The Hubble
-cooling is over-integrated there: DensityStep's eta / sqrt(G rho_b) is
-0.36 / H at eta 0.05 (rungs 2-3 of the 1.3 / H base step at z = 99), and
-each kick holds du/dt = -2 H u fixed over H dt ~ 0.3, a first-order
-error (docs/cooling.md says what would fix it). This was not resolved in
-the time. Against Grackle's non-equilibrium parcel: T is
-within 10 percent at z = 2 and 0 but 13.2 percent low at z = 3, and x_HI
-is 18.5 and 14.5 percent high at z = 2 and 0 (x_HI at z = 3 was not
-reached, because the assertion on T stops first). That is the size expected from equilibrium against non-equilibrium
-photoheating at reionisation: a 13 percent lower T raises the
-recombination rate and x_HI by some 9 percent through alpha ~ T^-0.7.
+Measured (2026-12-23, 4^3 box, 400 base steps, the benzine run 156 s on
+a loaded machine):
+
+- T / (30 K (a0/a)^2) = 1.0017 at z = 47, 33, 26, 22 and 19: the kick
+  integrates the Hubble term exactly (u a^2 constant; the 0.17 percent is
+  the initial T -> u, GASOLINE's m_H and k_B against the cooling's). It was
+  0.63, 0.51 and 0.45 at z = 47, 33, 26 when each kick held -2 H u fixed.
+- Against the equilibrium parcel: T -1.5, -0.7, +0.2 percent and x_HI
+  +1.1, +0.5, +2.7 percent at z = 3, 2, 0.
+- Against the non-equilibrium parcel: T -18.2, -8.1, -0.4 percent and x_HI
+  +15.6, +6.3, +3.1 percent at z = 3, 2, 0; z = 3 is xfail. The two
+  Grackle parcels themselves differ by as much: the non-equilibrium one is
+  heated by HeII reionisation (T 7600 K at z = 6 to 12300 K at z = 3 at
+  the mean density), whose heat equilibrium ionisation never deposits; it
+  fades by z = 0. The gap is equilibrium against non-equilibrium, not an
+  error of benzine's rates (a non-equilibrium option, issue 14, would
+  close it).
 """
 
 from __future__ import annotations
@@ -110,9 +116,20 @@ def read_tipsy_gas(path: Path):
     return float(a), gas[:, 8].astype(float)
 
 
+def read_tipsy_density(path: Path) -> float:
+    """The mean gas density (code units) of a standard Tipsy gas-only
+    snapshot."""
+    raw = path.read_bytes()
+    nsph = np.frombuffer(raw[16:20], ">i4")[0]
+    gas = np.frombuffer(raw[32:32 + 48 * nsph], ">f4").reshape(nsph, 12)
+    return float(gas[:, 7].astype(float).mean())
+
+
 def benzine_history(tmp: Path, n_steps: int):
-    """Run the box; (a, T, x_HI) of every snapshot, T and x_HI the means
-    over the particles (which agree to round-off)."""
+    """Run the box; (a, T, x_HI, spread of T) of every snapshot, T and
+    x_HI the means over the particles (which agree to round-off), and the
+    ratio of the gas's SPH density to the mean baryon density (constant
+    in comoving units: the lattice's kernel estimate, 1.17 here)."""
     kpc = 1000.0  # the box: 1 comoving Mpc
     msol = 1e12
     time_s = np.sqrt((kpc * KPCCM) ** 3 / (GCGS * msol * MSOLG))
@@ -166,7 +183,7 @@ ion_output = true
         a, t = read_tipsy_gas(snap)
         _, hi = read_array(Path(f"{snap}.HI"))
         out.append((a, t.mean(), hi.mean(), np.ptp(t) / t.mean()))
-    return np.array(out)
+    return np.array(out), read_tipsy_density(tmp / "cosmo.000001") / rho_b_code
 
 
 def cosmic_time(a):
@@ -175,8 +192,11 @@ def cosmic_time(a):
     return 2 / (3 * H0_S * np.sqrt(OMEGA_L)) * np.arcsinh(np.sqrt(x))
 
 
-def grackle_history(a_out):
-    """Grackle's parcel (module doc): (T, x_HI) at each a of ``a_out``."""
+def grackle_history(a_out, density_factor: float, equilibrium: bool = False):
+    """Grackle's parcel (module doc) at ``density_factor`` times the mean
+    baryon density: (T, x_HI) at each a of ``a_out``. With
+    ``equilibrium``, after every step from z = 15.2 on the species are
+    taken to ionisation equilibrium at the step's T (module doc)."""
     c = gracklepy.chemistry_data()
     c.use_grackle = 1
     c.with_radiative_cooling = 1
@@ -196,7 +216,7 @@ def grackle_history(a_out):
     fc = gracklepy.FluidContainer(c, 1)
 
     def density(a):
-        return OMEGA_B * RHO_CRIT0 / a**3 / M_H
+        return density_factor * OMEGA_B * RHO_CRIT0 / a**3 / M_H
 
     rho = density(A0)
     fc["density"][:] = rho
@@ -224,9 +244,28 @@ def grackle_history(a_out):
             c.a_value = 0.5 * (a + a_new)
             fc.solve_chemistry((cosmic_time(a_new) - cosmic_time(a)) / c.time_units)
             a = a_new
+            if equilibrium and 1 / a - 1 < 15.2:
+                equilibrate(c, fc)
         fc.calculate_temperature()
         out.append((fc["temperature"][0], fc["HI_density"][0] / (X * fc["density"][0])))
     return np.array(out)
+
+
+def equilibrate(c, fc):
+    """The species to ionisation equilibrium at the parcel's T: chemistry
+    alone (cooling off) for three calls of 1e15 s, long against the
+    photoionisation times after reionisation (1/Gamma_HI ~ 1e12-1e13 s,
+    1/Gamma_HeII ~ 1e14 s), u reset to the same T after each (the new mu).
+    The heat of ionising the gas at reionisation is therefore never
+    deposited, as in benzine's equilibrium."""
+    fc.calculate_temperature()
+    t = fc["temperature"].copy()
+    c.with_radiative_cooling = 0
+    for _ in range(3):
+        fc.solve_chemistry(1e15 / c.time_units)
+        fc.calculate_mean_molecular_weight()
+        fc["internal_energy"][:] = t / c.temperature_units / fc["mean_molecular_weight"] / (c.Gamma - 1)
+    c.with_radiative_cooling = 1
 
 
 @pytest.fixture(scope="module")
@@ -234,51 +273,77 @@ def histories(tmp_path_factory):
     if not CLOUDY.is_file():
         pytest.skip(f"Grackle's UVB table not found at {CLOUDY}")
     tmp = tmp_path_factory.mktemp("cosmo")
-    b = benzine_history(tmp, N_STEPS)
-    g = grackle_history(b[:, 0])
-    return b, g
+    b, f = benzine_history(tmp, N_STEPS)
+    g = grackle_history(b[:, 0], f)
+    ge = grackle_history(b[:, 0], f, equilibrium=True)
+    return b, g, ge
 
 
 def test_uniform_box_stays_uniform(histories):
-    b, _ = histories
+    b, _, _ = histories
     # Every particle has the same history: T spread at round-off level.
     assert np.max(b[:, 3]) < 1e-6, np.max(b[:, 3])
 
 
-@pytest.mark.xfail(strict=True, reason="measured T / T_adiabatic 0.63, 0.51, 0.45 at z = 47, "
-                   "33, 26: DensityStep's rungs too shallow early on (module doc)")
 def test_adiabatic_before_reionisation(histories):
-    b, _ = histories
+    b, _, _ = histories
     a, t = b[:, 0], b[:, 1]
     pre = (1 / a - 1 > 16.0) & (t > 1.05)
     assert pre.sum() >= 3, "too few snapshots before the background turns on"
     adiabatic = T0 * (A0 / a[pre]) ** 2
     # The equilibrium gas is neutral below 1e3 K (no Compton coupling), so
-    # only the Hubble expansion acts: the exact a^-2, up to the kicks'
-    # first-order integration of du/dt = -2 H u over each step
-    # (measured: see the docs).
+    # only the Hubble expansion acts, which the kick integrates exactly:
+    # u a^2 constant. Measured 1.7e-3 at every snapshot, a constant offset
+    # from the initial T -> u (GASOLINE's m_H and k_B in the Tipsy reader's
+    # gas_const, the cooling's own in T(u)); bound 1e-2 (the issue's is 10
+    # percent).
     dev = np.max(np.abs(t[pre] / adiabatic - 1))
     print(f"adiabatic phase: {pre.sum()} snapshots, largest deviation {dev:.3e}")
-    assert dev < 0.02, dev
+    assert dev < 1e-2, dev
 
 
 def test_photoheated_past_1e4_kelvin(histories):
-    b, _ = histories
+    b, _, _ = histories
     post = 1 / b[:, 0] - 1 < 6
     assert np.max(b[post, 1]) > 1e4, np.max(b[post, 1])
 
 
-@pytest.mark.xfail(strict=True, reason="measured: T -13.2 % at z = 3, x_HI +18.5 % at z = 2 "
-                   "and +14.5 % at z = 0 against Grackle's non-equilibrium parcel (module doc)")
-@pytest.mark.parametrize("z", [3.0, 2.0, 0.0])
-def test_temperature_and_hi_against_grackle(histories, z):
-    b, g = histories
+def compare(b, g, z):
+    """(z of the snapshot nearest z, T and x_HI of benzine over Grackle's - 1)."""
     k = int(np.argmin(np.abs(1 / b[:, 0] - 1 - z)))
     zk = 1 / b[k, 0] - 1
-    dt = b[k, 1] / g[k, 0] - 1
-    dhi = b[k, 2] / g[k, 1] - 1
-    print(f"z = {zk:.3f}: T {b[k, 1]:.1f} K vs Grackle {g[k, 0]:.1f} K ({dt:+.3f}); "
-          f"x_HI {b[k, 2]:.3e} vs {g[k, 1]:.3e} ({dhi:+.3f})")
     assert abs(zk - z) < 0.1
+    return zk, b[k, 1] / g[k, 0] - 1, b[k, 2] / g[k, 1] - 1
+
+
+@pytest.mark.parametrize("z", [3.0, 2.0, 0.0])
+def test_temperature_and_hi_against_grackle_in_equilibrium(histories, z):
+    """Like with like: Grackle's parcel with its species taken to
+    ionisation equilibrium after every step (``equilibrate``)."""
+    b, _, ge = histories
+    zk, dt, dhi = compare(b, ge, z)
+    print(f"z = {zk:.3f}, against Grackle in equilibrium: T {dt:+.4f}, x_HI {dhi:+.4f}")
+    # Measured (module doc): T -1.5, -0.7, +0.2 percent, x_HI +1.1, +0.5,
+    # +2.7 percent at z = 3, 2, 0; bounds 2 and 3.5 percent (1.3 times the
+    # largest; the issue's bound is 10 percent).
+    assert abs(dt) < 0.02, dt
+    assert abs(dhi) < 0.035, dhi
+
+
+@pytest.mark.parametrize("z", [
+    pytest.param(3.0, marks=pytest.mark.xfail(
+        strict=True, reason="measured T -18.2 %, x_HI +15.6 % at z = 3 against Grackle's "
+        "non-equilibrium parcel: the HeII reionisation heat that equilibrium ionisation never "
+        "deposits (module doc)")),
+    2.0,
+    0.0,
+])
+def test_temperature_and_hi_against_grackle(histories, z):
+    """Against Grackle's non-equilibrium parcel, the issue's comparison."""
+    b, g, _ = histories
+    zk, dt, dhi = compare(b, g, z)
+    print(f"z = {zk:.3f}, against Grackle out of equilibrium: T {dt:+.4f}, x_HI {dhi:+.4f}")
+    # The issue's bound, 10 percent. Measured (module doc): T -8.1 and
+    # -0.4 percent, x_HI +6.3 and +3.1 percent at z = 2 and 0.
     assert abs(dt) < 0.10, dt
     assert abs(dhi) < 0.10, dhi
