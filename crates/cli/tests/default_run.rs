@@ -192,3 +192,57 @@ fn the_default_run_rejects_bad_options_naming_them() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 13: "a dark-matter box of 32^3 run to z = 0: large-scale P(k)
+/// grows as D(a)^2 within 5 percent". The box is 256 Mpc/h, so that its
+/// largest modes (k = 0.025-0.08 h/Mpc, Delta^2 < 0.03 at z = 0) are still
+/// linear; in the default run's 64 Mpc/h box the fundamental is mildly
+/// non-linear at z = 0 (Delta^2 = 0.4): measured 0.81 x D(a)^2 there, of
+/// the sign and order of the one-loop damping by the small scales'
+/// displacements (about -11 %; docs/analysis.md, "The default run"). The
+/// summary compares the same modes at the start and the end, so cosmic
+/// variance cancels. Ignored: about 4 minutes on 2 cores.
+#[test]
+#[ignore]
+fn large_scale_power_grows_as_the_linear_growth_factor_squared() {
+    let dir = common::scratch("default-run", "growth");
+    let stdout = benzine(
+        &[
+            "demo",
+            "cosmo",
+            "--dark-only",
+            "--n-grid",
+            "32",
+            "--box",
+            "256",
+            "--steps",
+            "64",
+            "--outputs",
+            "1",
+            "--out",
+            "out",
+        ],
+        &dir,
+    );
+    let ratios: Vec<f64> = stdout
+        .lines()
+        .filter(|l| l.contains("P(k) growth at k"))
+        .map(|l| {
+            let r = l.split("P_end / P_start = ").nth(1).expect("ratio");
+            r.split(' ').next().unwrap().parse().unwrap()
+        })
+        .collect();
+    assert_eq!(ratios.len(), 3, "{stdout}");
+    // Measured 0.977, 0.980 and 0.996 x D(a)^2 at k = 0.031, 0.055 and
+    // 0.077 h/Mpc (18, 62 and 98 modes; theta 0.7 alone, 2026-12-23); the
+    // one-loop damping by small-scale displacements, (61/105) k^2
+    // sigma_d^2 with sigma_d ~ 6 Mpc/h, predicts -2 % at the fundamental.
+    // Bound: 3.5 % (1.5x the largest measured shortfall); the issue's is 5 %.
+    for r in &ratios {
+        assert!(
+            (r - 1.0).abs() < 0.035,
+            "P_end / P_start / D^2 = {r}\n{stdout}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

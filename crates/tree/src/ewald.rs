@@ -195,6 +195,17 @@ impl EwaldParams {
         }
     }
 
+    /// The index `(c_x G + c_y) G + c_z` of the expansion cube that holds
+    /// `x` (code length; wrapped into the box frame first), the cube whose
+    /// coefficients [`Ewald::correction`] evaluates at `x`.
+    #[must_use]
+    pub fn cube_index(&self, x: [f64; 3]) -> usize {
+        let xi: [f64; 3] =
+            std::array::from_fn(|k| wrap_unit((x[k] - self.origin[k]) / self.box_size));
+        let (c, _) = cube_of(xi, self.grid);
+        (c[0] * self.grid + c[1]) * self.grid + c[2]
+    }
+
     /// Check every field's range.
     pub fn validate(&self) -> Result<(), TreeError> {
         check_box_side("box_size", self.box_size)?;
@@ -911,8 +922,11 @@ pub struct Ewald {
     /// Per cube, the coefficients of the potential's polynomial `sum_b c_b
     /// u^b` (units of L = 1), `c_b = L^b / b!`, and of its gradient:
     /// `[c, d_x, d_y, d_z]` for each `b` of degree below `P`, then `c` for
-    /// degree `P` (see [`Ewald::from_moments`]).
+    /// degree `P` (see [`Ewald::from_moments`]). NaN in the cubes left out
+    /// by [`Ewald::from_moments_for`].
     coef: Vec<f64>,
+    /// Which cubes have coefficients (all, from [`Ewald::from_moments`]).
+    computed: Option<Vec<bool>>,
 }
 
 impl Ewald {
@@ -1014,7 +1028,31 @@ impl Ewald {
     /// Steps 2 and 3 of the module docs: the correction from the summed
     /// moments of every rank's particles ([`Ewald::source_moments`]).
     pub fn from_moments(params: &EwaldParams, moments: &[f64]) -> Result<Ewald, TreeError> {
+        Ewald::from_moments_for(params, moments, None)
+    }
+
+    /// [`Ewald::from_moments`] for the cubes with `needed[c]` alone (all
+    /// with `None`): the cube-to-cube sum costs `G^3` source cubes per
+    /// target cube whatever the particles, so a force calculation for a few
+    /// active particles, or one rank's share, computes only the cubes where
+    /// its targets are ([`EwaldParams::cube_index`]). The coefficients of
+    /// a computed cube are the same bits either way; [`Ewald::correction`]
+    /// must not be asked for a cube left out (its coefficients are NaN).
+    pub fn from_moments_for(
+        params: &EwaldParams,
+        moments: &[f64],
+        needed: Option<&[bool]>,
+    ) -> Result<Ewald, TreeError> {
         let table = EwaldTable::shared(params)?;
+        if let Some(nd) = needed
+            && nd.len() != params.grid.pow(3)
+        {
+            return Err(TreeError::LengthMismatch {
+                field: "Ewald needed cubes",
+                expected: params.grid.pow(3),
+                found: nd.len(),
+            });
+        }
         if moments.len() != Ewald::moments_len(params) {
             return Err(TreeError::LengthMismatch {
                 field: "Ewald moments",
@@ -1030,6 +1068,10 @@ impl Ewald {
         let per = n + 3 * n1;
         let mut coef = vec![0.0; g * g * g * per];
         coef.par_chunks_mut(per).enumerate().for_each(|(t, out)| {
+            if needed.is_some_and(|nd| !nd[t]) {
+                out.fill(f64::NAN);
+                return;
+            }
             let ti = [t / (g * g), (t / g) % g, t % g];
             let mut loc = vec![0.0; n];
             for s in 0..g * g * g {
@@ -1060,6 +1102,7 @@ impl Ewald {
             box_size: params.box_size,
             origin: params.origin,
             coef,
+            computed: needed.map(<[bool]>::to_vec),
         })
     }
 
@@ -1086,6 +1129,10 @@ impl Ewald {
         let xi: [f64; 3] = std::array::from_fn(|k| wrap_unit((x[k] - self.origin[k]) / l));
         let (c, u) = cube_of(xi, g);
         let t = (c[0] * g + c[1]) * g + c[2];
+        debug_assert!(
+            self.computed.as_ref().is_none_or(|c| c[t]),
+            "Ewald correction asked for cube {t}, which was left out"
+        );
         let cf = &self.coef[t * per..(t + 1) * per];
         let pw = powers(u, p);
         let mono = |e: &[u8; 3]| pw[0][e[0] as usize] * pw[1][e[1] as usize] * pw[2][e[2] as usize];
@@ -1371,6 +1418,42 @@ mod tests {
 
     fn norm(a: [f64; 3]) -> f64 {
         (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+    }
+
+    /// The cubes a calculation asks for get the same bits as from the full
+    /// grid; the others are left out (NaN), and a mask of the wrong length
+    /// is an error.
+    #[test]
+    fn needed_cubes_have_the_full_grids_bits() {
+        let l = 2.0;
+        let (pos, mass) = random_box(7, 300, l);
+        let params = EwaldParams {
+            order: 6,
+            ..EwaldParams::new(l)
+        };
+        let m = Ewald::source_moments(&params, &pos, &mass).unwrap();
+        let full = Ewald::from_moments(&params, &m).unwrap();
+        let targets = &pos[..5];
+        let mut needed = vec![false; params.grid.pow(3)];
+        for &x in targets {
+            needed[params.cube_index(x)] = true;
+        }
+        let part = Ewald::from_moments_for(&params, &m, Some(&needed)).unwrap();
+        for &x in targets {
+            let (a, b) = (full.correction(x), part.correction(x));
+            assert_eq!(a.0.to_bits(), b.0.to_bits());
+            for k in 0..3 {
+                assert_eq!(a.1[k].to_bits(), b.1[k].to_bits());
+            }
+        }
+        let left_out = needed.iter().filter(|&&n| !n).count();
+        assert!(left_out > 0);
+        let per = part.coef.len() / needed.len();
+        for (t, &n) in needed.iter().enumerate() {
+            let c = &part.coef[t * per..(t + 1) * per];
+            assert_eq!(c.iter().all(|v| v.is_nan()), !n, "cube {t}");
+        }
+        assert!(Ewald::from_moments_for(&params, &m, Some(&needed[1..])).is_err());
     }
 
     #[test]

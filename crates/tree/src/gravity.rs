@@ -438,7 +438,16 @@ fn forces_on_tree<M: Mdl>(
         Some(p) => {
             let mut moments = Ewald::source_moments(&p, pos, mass)?;
             mdl.all_reduce(&mut moments, ReduceOp::Sum);
-            Some(Ewald::from_moments(&p, &moments)?)
+            // Only the cubes where this rank's targets are: the cube-to-cube
+            // sum is the fixed cost of every periodic force calculation
+            // (docs/gravity.md, "Ewald: the cubes a calculation needs").
+            let mut needed = vec![false; p.grid.pow(3)];
+            for (k, s) in global.tree.sources.iter().enumerate() {
+                if active.is_none_or(|a| a[global.tree.order[k] as usize]) {
+                    needed[p.cube_index(s.pos)] = true;
+                }
+            }
+            Some(Ewald::from_moments_for(&p, &moments, Some(&needed))?)
         }
         None => None,
     };
