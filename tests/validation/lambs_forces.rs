@@ -155,3 +155,80 @@ fn lambs_relative_criterion_beats_theta_at_equal_cost() {
         "{e2:?} {n2} vs {e05:?} {n05}"
     );
 }
+
+/// Issue 15's worst particle. At theta 0.7 alone the largest error on
+/// lambs (GASOLINE's is 4.2e-2) is one particle's, number 11544 of the
+/// file, by a factor of 2 over the next: it sits in a tight clump whose
+/// pulls cancel. Within 1e-3 of it 4 particles pull it by |a| ~ 112, the
+/// 146 between 1e-3 and 1e-2 by ~111 the other way; the net is 10.2. Its
+/// error, 0.75, is 0.7 percent of that gross pull, a typical theta-0.7
+/// error of the cells accepted in the clump, but 7.4 percent of the
+/// residual. The relative criterion opens exactly such cells: on top of
+/// theta 0.7, at 0.01 of the first walk's |a| (only the buckets that
+/// change are walked again, `walk::walk_refined`), the worst particle's
+/// error falls 11 times and the RMS halves, for 2 percent more
+/// interactions (docs/gravity.md, "The worst particle of lambs").
+#[test]
+fn lambs_worst_particle_and_the_relative_criterion() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let eval = |theta: f64, rel_tol: Option<f64>| {
+        let opts = GravityOptions {
+            theta,
+            rel_tol,
+            ..GravityOptions::default()
+        };
+        let t = std::time::Instant::now();
+        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+        let seconds = t.elapsed().as_secs_f64();
+        let e = relative_errors(&r.acc, &l.acc);
+        let worst = (0..e.len()).max_by(|&i, &j| e[i].total_cmp(&e[j])).unwrap();
+        let n = (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64;
+        let (rms, p99, max) = summary(&e);
+        // Net momentum change of the calculation, |sum m a| / sum m |a|.
+        let mut sum = [0.0; 3];
+        let mut gross = 0.0;
+        for (a, m) in r.acc.iter().zip(&l.mass) {
+            for d in 0..3 {
+                sum[d] += m * a[d];
+            }
+            gross += m * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        }
+        let net = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / gross;
+        eprintln!(
+            "lambs np theta {theta}, rel_tol {rel_tol:?}: rms {rms:.3e} p99 {p99:.3e} max {max:.3e} (particle {worst}); net momentum {net:.2e}; {n:.1} interactions/particle; {} of {} buckets walked again; {:.3} s",
+            r.stats.refined_buckets, r.stats.buckets, seconds
+        );
+        (rms, max, worst, n, net)
+    };
+    let (rms0, max0, worst0, n0, net0) = eval(0.7, None);
+    // Measured 7.365e-2 on particle 11544 (the next, 7353, 3.2e-2).
+    assert_eq!(worst0, 11544, "the worst particle moved: max {max0}");
+    assert!(max0 <= 8.8e-2, "theta 0.7 max {max0}");
+    // Issue 15 asks the net momentum of one calculation for each walk: the
+    // particle-cell walk is not antisymmetric (a pair's two forces come
+    // from different expansions), measured 4.17e-6 here and 3.33e-6 with
+    // the relative criterion (bound 1.2 times); direct sums give 1e-16.
+    assert!(net0 <= 5.0e-6, "net momentum {net0}");
+    let (rms1, max1, worst1, n1, net1) = eval(0.7, Some(0.01));
+    // Measured (Python prototype, two full walks): rms 4.351e-4, max
+    // 6.570e-3 (particle 28133), interactions +1.7 percent. Bounds: the
+    // issue's, GASOLINE's maximum 4.2e-2; and 1.2 times the measurements,
+    // 1.03 times the interactions.
+    assert!(
+        max1 <= 4.2e-2,
+        "max {max1} (particle {worst1}) above GASOLINE's"
+    );
+    assert!(max1 <= 7.9e-3, "max {max1} (particle {worst1})");
+    assert!(
+        rms1 <= 5.2e-4 && rms1 < 0.6 * rms0,
+        "rms {rms1} against {rms0}"
+    );
+    assert!(n1 <= 1.03 * n0, "interactions {n1} against {n0}");
+    assert!(net1 <= 4.0e-6, "net momentum {net1}");
+    // GADGET's way, a loose theta under a tight relative criterion
+    // (`lambs_relative_criterion_beats_theta_at_equal_cost` has its RMS):
+    // measured max 3.451e-3.
+    let (_, max2, worst2, _, _) = eval(1.0, Some(0.001));
+    assert!(max2 <= 4.1e-3, "max {max2} (particle {worst2})");
+}

@@ -32,7 +32,9 @@ use crate::ewald::{Ewald, EwaldParams, own_images_potential};
 use crate::global::{FrameOrigin, GlobalTree, TreeOptions};
 use crate::kdtree::check_n_bucket;
 use crate::moments::{HighMoments, MAX_HIGH_ORDER};
-use crate::walk::{HighSources, Interaction, WalkParams, WalkSources, WalkStats, walk};
+use crate::walk::{
+    HighSources, Interaction, WalkParams, WalkSources, WalkStats, walk, walk_refined,
+};
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, ReadCache, ReduceOp};
 use rayon::prelude::*;
@@ -402,17 +404,12 @@ pub fn gravity_on_tree<M: Mdl>(
         check?;
         return Err(TreeError::OtherRank);
     }
+    // Without previous accelerations the relative criterion takes a first
+    // walk's, and walks again only the buckets they change
+    // ([`crate::walk::walk_refined`]).
     let a_old: Option<Vec<f64>> = match (opts.rel_tol, acc_old) {
-        (None, _) => None,
         (Some(_), Some(a)) => Some(a.iter().map(|v| norm(*v)).collect()),
-        (Some(_), None) => {
-            let first = GravityOptions {
-                rel_tol: None,
-                ..*opts
-            };
-            let r = forces_on_tree(mdl, tree, pos, mass, active, None, &first)?;
-            Some(r.acc.iter().map(|v| norm(*v)).collect())
-        }
+        _ => None,
     };
     forces_on_tree(mdl, tree, pos, mass, active, a_old.as_deref(), opts)
 }
@@ -476,6 +473,48 @@ fn forces_on_tree<M: Mdl>(
         .map(|a| tree.order.iter().map(|&i| a[i as usize] / opts.g).collect());
     let active_tree: Option<Vec<bool>> =
         active.map(|a| tree.order.iter().map(|&i| a[i as usize]).collect());
+    // Periodic: every target adds the images beyond the replicas (in tree
+    // order), less its own images' potential (excluded by convention).
+    let correction: Option<Vec<(f64, [f64; 3])>> = ewald.as_ref().map(|ew| {
+        let own = own_images_potential(ew.box_size());
+        tree.sources
+            .par_iter()
+            .enumerate()
+            .map(|(k, s)| match &active_tree {
+                Some(a) if !a[k] => (0.0, [0.0; 3]),
+                _ => {
+                    let (p, a) = ew.correction(s.pos);
+                    (p - s.mass * own, a)
+                }
+            })
+            .collect()
+    });
+
+    // The relative criterion without previous accelerations: the first
+    // walk's |a| / G, as the result below would give it.
+    let refine = opts.rel_tol.is_some() && a_old.is_none();
+    let a_first = |inter: &[Interaction]| -> Vec<f64> {
+        inter
+            .iter()
+            .enumerate()
+            .map(|(k, it)| {
+                let mut a = it.acc;
+                if let Some(c) = &correction {
+                    for d in 0..3 {
+                        a[d] += c[k].1[d];
+                    }
+                }
+                norm([opts.g * a[0], opts.g * a[1], opts.g * a[2]]) / opts.g
+            })
+            .collect()
+    };
+    let run_walk = |src: &WalkSources<'_>| {
+        if refine {
+            walk_refined(src, &params, active_tree.as_deref(), &a_first)
+        } else {
+            walk(src, &params, active_tree.as_deref())
+        }
+    };
     let me = mdl.rank();
     let (inter, stats, cache) = if mdl.size() == 1 {
         let src = WalkSources {
@@ -489,7 +528,7 @@ fn forces_on_tree<M: Mdl>(
             high: high_sources(opts.order, &high_local, &high_top, None),
             a_old: a_old_tree.as_deref(),
         };
-        let (i, s) = walk(&src, &params, active_tree.as_deref());
+        let (i, s) = run_walk(&src);
         (i, s, CacheStats::default())
     } else {
         // Lines of 8 cells (about 3 KB) and 32 particles (1.3 KB): siblings
@@ -511,7 +550,7 @@ fn forces_on_tree<M: Mdl>(
                         high: high_sources(opts.order, &high_local, &high_top, Some(highs)),
                         a_old: a_old_tree.as_deref(),
                     };
-                    walk(&src, &params, active_tree.as_deref())
+                    run_walk(&src)
                 })
             })
         });
@@ -520,23 +559,6 @@ fn forces_on_tree<M: Mdl>(
         c.merge(&hc);
         (i, s, c)
     };
-
-    // Periodic: every target adds the images beyond the replicas (in tree
-    // order), less its own images' potential (excluded by convention).
-    let correction: Option<Vec<(f64, [f64; 3])>> = ewald.as_ref().map(|ew| {
-        let own = own_images_potential(ew.box_size());
-        tree.sources
-            .par_iter()
-            .enumerate()
-            .map(|(k, s)| match &active_tree {
-                Some(a) if !a[k] => (0.0, [0.0; 3]),
-                _ => {
-                    let (p, a) = ew.correction(s.pos);
-                    (p - s.mass * own, a)
-                }
-            })
-            .collect()
-    });
 
     let n = pos.len();
     let mut acc = vec![[0.0; 3]; n];
@@ -747,6 +769,68 @@ mod tests {
                 differ, 0,
                 "periodic {periodic:?}: {differ} particles differ"
             );
+        }
+    }
+
+    /// The relative criterion without previous accelerations walks again
+    /// only the buckets a first walk's |a| changes: the same bits as two
+    /// full walks (the second with the first's accelerations), open and
+    /// periodic, all active or some, on 1 and 3 threads.
+    #[test]
+    fn relative_criterion_without_previous_accelerations_is_two_full_walks() {
+        let mut p = plummer(3000, 1.0, 1.0, 0.0, 21);
+        // A clump whose pulls nearly cancel on some particles: where the
+        // relative criterion opens most.
+        let clump = plummer(300, 0.3, 0.02, 0.0, 22);
+        for x in &clump.pos {
+            p.pos.push([x[0] + 0.3, x[1], x[2]]);
+            p.mass.push(clump.mass[0]);
+            p.eps.push(0.0);
+        }
+        let n = p.pos.len();
+        let some: Vec<bool> = (0..n).map(|i| i % 3 == 0).collect();
+        for periodic in [None, Some(8.0)] {
+            for active in [None, Some(&some[..])] {
+                let theta = GravityOptions {
+                    periodic,
+                    grav_step: true,
+                    ..GravityOptions::default()
+                };
+                let rel = GravityOptions {
+                    rel_tol: Some(0.005),
+                    ..theta
+                };
+                let mdl = ThreadsMdl::single();
+                let run = |threads: usize, acc_old: Option<&[[f64; 3]]>, o: &GravityOptions| {
+                    rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap()
+                        .install(|| {
+                            gravity_collective_from(
+                                &mdl, &p.pos, &p.mass, &p.eps, active, acc_old, o,
+                            )
+                            .unwrap()
+                        })
+                };
+                let first = run(2, None, &theta);
+                let full = run(2, Some(&first.acc), &rel);
+                for threads in [1, 3] {
+                    let refined = run(threads, None, &rel);
+                    assert_eq!(refined.acc, full.acc, "{periodic:?} {}", active.is_some());
+                    assert_eq!(refined.pot, full.pot);
+                    assert_eq!(refined.min_r3_over_m, full.min_r3_over_m);
+                    assert_eq!(refined.interactions, full.interactions);
+                    assert_eq!(refined.stats.pp, full.stats.pp);
+                    assert_eq!(refined.stats.pc, full.stats.pc);
+                    assert_eq!(refined.stats.cells_opened, full.stats.cells_opened);
+                    // It did refine some buckets, not all.
+                    let r = refined.stats.refined_buckets;
+                    assert!(r > 0 && r < (n / 4) as u64, "{r} buckets walked again");
+                }
+                // And the criterion changed something.
+                assert_ne!(full.acc, first.acc);
+            }
         }
     }
 

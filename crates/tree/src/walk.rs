@@ -305,6 +305,11 @@ pub struct WalkStats {
     pub pc: u64,
     /// Cells examined by the opening test.
     pub cells_opened: u64,
+    /// Target buckets walked.
+    pub buckets: u64,
+    /// Of those, the buckets walked a second time by [`walk_refined`] (0
+    /// otherwise).
+    pub refined_buckets: u64,
 }
 
 impl WalkStats {
@@ -314,10 +319,13 @@ impl WalkStats {
         self.pp += o.pp;
         self.pc += o.pc;
         self.cells_opened += o.cells_opened;
+        self.buckets += o.buckets;
+        self.refined_buckets += o.refined_buckets;
     }
 }
 
 /// Where the walk reads cells and particles.
+#[derive(Clone, Copy)]
 pub struct WalkSources<'a> {
     /// This rank.
     pub me: Rank,
@@ -357,14 +365,20 @@ pub struct WalkSources<'a> {
 /// directly).
 #[inline]
 pub fn relative_ok(m: f64, b: f64, d2: f64, order: u8, alpha: f64, a_old: f64) -> bool {
+    m * neglected_ratio(b, d2, order) <= alpha * a_old * d2
+}
+
+/// `(b/d)^(p+1)` at order `p`, from `d2 = d^2`: the relative criterion's
+/// factor.
+#[inline]
+fn neglected_ratio(b: f64, d2: f64, order: u8) -> f64 {
     let q = b * b / d2;
     let k = i32::from(order) + 1;
-    let ratio = if k % 2 == 0 {
+    if k % 2 == 0 {
         q.powi(k / 2)
     } else {
         q.powi(k / 2) * q.sqrt()
-    };
-    m * ratio <= alpha * a_old * d2
+    }
 }
 
 /// A small direct-mapped memo of remote elements in front of the MDL read
@@ -462,8 +476,97 @@ pub fn walk(
     params: &WalkParams,
     active: Option<&[bool]>,
 ) -> (Vec<Interaction>, WalkStats) {
+    let buckets = target_buckets(src.local, active);
+    let per_bucket = walk_list::<false>(src, params, active, &buckets);
+    assemble(src.local, per_bucket)
+}
+
+/// The relative criterion ([`WalkParams::rel_tol`], `alpha`) without
+/// previous accelerations, as GADGET starts a run: a first walk at theta
+/// alone gives each target's `|a|` (over G) through `a_first`, which the
+/// caller computes from the first walk's interactions (adding, say, the
+/// Ewald correction); then only the buckets where some cell theta accepted
+/// fails the relative criterion at those `|a|` are walked again with it.
+/// Every other bucket's lists would come out the same, so the result is
+/// the same bits as a second walk of every bucket with
+/// `WalkSources::a_old` = the first walk's `|a|`, for a fraction of its
+/// cost (docs/gravity.md, "The worst particle of lambs"). The statistics
+/// are those of that full second walk, plus [`WalkStats::refined_buckets`].
+pub fn walk_refined(
+    src: &WalkSources<'_>,
+    params: &WalkParams,
+    active: Option<&[bool]>,
+    a_first: &dyn Fn(&[Interaction]) -> Vec<f64>,
+) -> (Vec<Interaction>, WalkStats) {
+    let Some(alpha) = params.rel_tol else {
+        return walk(src, params, active);
+    };
     let tree = src.local;
-    let buckets: Vec<u32> = (0..tree.cells.len() as u32)
+    let buckets = target_buckets(tree, active);
+    let theta_only = WalkParams {
+        rel_tol: None,
+        ..*params
+    };
+    let mut per_bucket = walk_list::<true>(src, &theta_only, active, &buckets);
+    let first: Vec<Interaction> = {
+        let mut all = vec![Interaction::default(); tree.sources.len()];
+        for w in &per_bucket {
+            let c = &tree.cells[w.bucket as usize];
+            all[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&w.out);
+        }
+        all
+    };
+    let a_old = a_first(&first);
+    assert_eq!(a_old.len(), tree.sources.len(), "one |a| per tree particle");
+    // A bucket whose largest accepted term passes at its smallest |a| keeps
+    // its first walk. The margin (far above the few ulps by which the
+    // quotient can differ from `relative_ok`'s product form) only ever
+    // walks a bucket again that would not change: the flag is never missed.
+    let again: Vec<usize> = per_bucket
+        .iter()
+        .enumerate()
+        .filter(|(_, w)| {
+            let c = &tree.cells[w.bucket as usize];
+            let a_min = (c.first as usize..(c.first + c.count) as usize)
+                .filter(|&k| active.is_none_or(|act| act[k]))
+                .map(|k| a_old[k])
+                .fold(f64::INFINITY, f64::min);
+            w.term_max > alpha * a_min * (1.0 - 1e-12)
+        })
+        .map(|(i, _)| i)
+        .collect();
+    let src2 = WalkSources {
+        a_old: Some(&a_old),
+        ..*src
+    };
+    let redo: Vec<u32> = again.iter().map(|&i| per_bucket[i].bucket).collect();
+    let second = walk_list::<false>(&src2, params, active, &redo);
+    for (i, w) in again.into_iter().zip(second) {
+        per_bucket[i] = BucketWalk {
+            stats: WalkStats {
+                refined_buckets: 1,
+                ..w.stats
+            },
+            ..w
+        };
+    }
+    assemble(tree, per_bucket)
+}
+
+/// One bucket's walk.
+struct BucketWalk {
+    bucket: u32,
+    /// Its particles' interactions.
+    out: Vec<Interaction>,
+    stats: WalkStats,
+    /// With tracking: the largest `m (b/d)^(p+1) / d^2` over the cells
+    /// theta accepted (0 otherwise).
+    term_max: f64,
+}
+
+/// The leaves of `tree` holding at least one target.
+fn target_buckets(tree: &Tree, active: Option<&[bool]>) -> Vec<u32> {
+    (0..tree.cells.len() as u32)
         .filter(|&i| {
             let c = &tree.cells[i as usize];
             c.is_leaf()
@@ -474,8 +577,19 @@ pub fn walk(
                         .any(|&x| x),
                 }
         })
-        .collect();
-    let per_bucket: Vec<(u32, Vec<Interaction>, WalkStats)> = buckets
+        .collect()
+}
+
+/// Walk `buckets` in parallel (`TRACK`: also find each one's largest
+/// accepted term, for [`walk_refined`]; only without the relative
+/// criterion).
+fn walk_list<const TRACK: bool>(
+    src: &WalkSources<'_>,
+    params: &WalkParams,
+    active: Option<&[bool]>,
+    buckets: &[u32],
+) -> Vec<BucketWalk> {
+    buckets
         .par_iter()
         .map_init(
             || Workspace::new(src.remote_cells.is_some() || src.remote_sources.is_some()),
@@ -483,32 +597,42 @@ pub fn walk(
                 // Monomorphised on the relative criterion, so that a walk
                 // without it pays nothing for it (measured: 10 percent of the
                 // 65,536-particle step when it was a run-time test).
-                let (out, st) = if params.rel_tol.is_some() {
-                    walk_bucket::<true>(src, params, active, b, ws)
+                let (out, stats, term_max) = if params.rel_tol.is_some() {
+                    walk_bucket::<true, false>(src, params, active, b, ws)
                 } else {
-                    walk_bucket::<false>(src, params, active, b, ws)
+                    walk_bucket::<false, TRACK>(src, params, active, b, ws)
                 };
-                (b, out, st)
+                BucketWalk {
+                    bucket: b,
+                    out,
+                    stats,
+                    term_max,
+                }
             },
         )
-        .collect();
+        .collect()
+}
+
+/// Every tree particle's interactions (zero for non-targets) and the
+/// summed statistics, in bucket order.
+fn assemble(tree: &Tree, per_bucket: Vec<BucketWalk>) -> (Vec<Interaction>, WalkStats) {
     let mut result = vec![Interaction::default(); tree.sources.len()];
     let mut stats = WalkStats::default();
-    for (b, out, st) in per_bucket {
-        let c = &tree.cells[b as usize];
-        result[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&out);
-        stats.merge(&st);
+    for w in per_bucket {
+        let c = &tree.cells[w.bucket as usize];
+        result[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&w.out);
+        stats.merge(&w.stats);
     }
     (result, stats)
 }
 
-fn walk_bucket<const REL: bool>(
+fn walk_bucket<const REL: bool, const TRACK: bool>(
     src: &WalkSources<'_>,
     params: &WalkParams,
     active: Option<&[bool]>,
     bucket: u32,
     ws: &mut Workspace,
-) -> (Vec<Interaction>, WalkStats) {
+) -> (Vec<Interaction>, WalkStats, f64) {
     let me = src.me.0 as u32;
     let tree = src.local;
     let b = tree.cells[bucket as usize];
@@ -544,7 +668,11 @@ fn walk_bucket<const REL: bool>(
     } else {
         None
     };
-    let mut stats = WalkStats::default();
+    let mut stats = WalkStats {
+        buckets: 1,
+        ..WalkStats::default()
+    };
+    let mut term_max = 0.0_f64;
     // Where the bucket's own particles start in the pp list (self-pairs are
     // skipped there).
     let mut own_start = usize::MAX;
@@ -596,6 +724,9 @@ fn walk_bucket<const REL: bool>(
         let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
         let theta_accepts = d2 >= r_open * r_open && d2 > c.b_max * c.b_max;
         let as_pairs = matches!(node, Node::Local(..)) && c.count <= small_cell(params.order);
+        if TRACK && theta_accepts {
+            term_max = term_max.max(c.moments.m * neglected_ratio(c.b_max, d2, params.order) / d2);
+        }
         if theta_accepts
             && (!REL
                 || rel.is_none_or(|(alpha, a_min)| {
@@ -740,7 +871,7 @@ fn walk_bucket<const REL: bool>(
             stats.pc += u64::from(n_pc);
         }
     }
-    (out, stats)
+    (out, stats, term_max)
 }
 
 /// Accepted cells with at most this many particles are evaluated particle
