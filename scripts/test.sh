@@ -14,7 +14,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$(pwd)
 
-step() { printf '\n==> %s\n' "$*"; }
+# Each step's header carries the seconds since the start, so a CI log
+# shows where the time goes (docs/ci.md).
+t0=$(date +%s)
+step() { printf '\n==> [%4d s] %s\n' "$(($(date +%s) - t0))" "$*"; }
 
 # --- system packages: a C compiler, Python's venv, OpenMPI and libclang
 # (for the MPI backend's bindings), HDF5 ----------------------------------
@@ -105,11 +108,13 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # The wheel with HDF5 (the python crate's feature hdf5; HDF5_DIR above
   # picks the serial library), so the HDF5 tests run; the default
   # `pip install ./python` stays without it.
+  step "Python: build and install the wheel (with HDF5)"
   MATURIN_PEP517_ARGS="--features hdf5" .venv/bin/python -m pip install -q "$root/python"
   # The CLI-equality tests use the release binary (built by the MPI step,
   # with MPI; outside mpirun it runs on threads).
   export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/benzine"
   [ -x "$BENZINE_BIN" ] || cargo build --release -p benzine-cli --quiet
+  step "Python: pytest"
   (cd python && "$root/.venv/bin/python" -m pytest -q tests)
 fi
 
