@@ -285,7 +285,14 @@ softening = 0.02
 TOML
   done
   (cd "$d" && "$bin" run s.toml --ranks "$np" >/dev/null)
-  (cd "$d" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run m.toml >/dev/null)
+  (cd "$d" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run m.toml >/dev/null 2>"$d/m.err")
+  # The run names the set's files, not its base name.
+  want="wrote m.000002.0.hdf5 to m.000002.$((np - 1)).hdf5 (one file per rank)"
+  if grep -qxF "$want" "$d/m.err"; then
+    passed=$((passed + 1)); echo "ok: np $np per-rank HDF5: the run names the files"
+  else
+    failed=$((failed + 1)); echo "FAILED: np $np per-rank HDF5: no line '$want' in the run's messages:"; cat "$d/m.err"
+  fi
   missing=""
   for k in $(seq 0 $((np - 1))); do
     [ -f "$d/m.000002.$k.hdf5" ] || missing="$missing m.000002.$k.hdf5"

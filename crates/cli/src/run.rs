@@ -3,8 +3,9 @@
 use anyhow::{Context, Result, bail};
 use benzine_integrate::Simulation;
 use benzine_integrate::logger::{Logger, NullLogger, auto_logger};
-use benzine_integrate::params::Params;
+use benzine_integrate::params::{Params, SnapshotFiles, SnapshotFormat};
 use benzine_integrate::stop::StopFlag;
+use benzine_io::gadget_hdf5::set_file_name;
 use benzine_mdl::{Mdl, MdlExt, Rank};
 use std::path::Path;
 
@@ -107,8 +108,21 @@ fn rank_run<M: Mdl>(
                     .unwrap_or_default()
             );
         }
+        // A per-rank HDF5 set is named by its files, not its base name.
+        let run = &sim.params().run;
+        let per_rank = run.snapshot_format == SnapshotFormat::Hdf5
+            && run.snapshot_files == SnapshotFiles::PerRank
+            && mdl.size() > 1;
         for s in &out.snapshots {
-            eprintln!("wrote {}", s.display());
+            if per_rank {
+                eprintln!(
+                    "wrote {} to {} (one file per rank)",
+                    set_file_name(s, 0).display(),
+                    set_file_name(s, mdl.size() - 1).display()
+                );
+            } else {
+                eprintln!("wrote {}", s.display());
+            }
         }
     }
     Ok(())

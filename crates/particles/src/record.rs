@@ -105,7 +105,36 @@ impl ParticleRecord {
             g.metals[i] = self.metals;
             g.dmetals_dt[i] = self.dmetals_dt;
             g.u_pred[i] = self.u_pred;
-            g.dt[i] = self.dt_gas;
+            // A non-gas particle's gas step is infinite, as `push` makes
+            // it, also when its record came from a store without gas
+            // (whose records hold zero there).
+            g.dt[i] = if kind == Kind::Gas {
+                self.dt_gas
+            } else {
+                f64::INFINITY
+            };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A record round trip gives what `push` gives, whether or not the
+    /// record's store had gas.
+    #[test]
+    fn round_trip_keeps_the_gas_step_of_non_gas_particles_infinite() {
+        let mut dm = Particles::default();
+        dm.push(Kind::Dark, 1, [0.0; 3], [0.0; 3], 1.0, 0.1);
+        let mut mixed = Particles::default();
+        mixed.push(Kind::Gas, 2, [1.0; 3], [0.0; 3], 1.0, 0.1);
+        mixed.gas.as_mut().unwrap().dt[0] = 0.25;
+        mixed.push_record(&dm.record(0));
+        mixed.push(Kind::Dark, 3, [2.0; 3], [0.0; 3], 1.0, 0.1);
+        let again = Particles::from_records(&mixed.to_records());
+        let g = again.gas.as_ref().unwrap();
+        assert_eq!(g.dt, vec![0.25, f64::INFINITY, f64::INFINITY]);
+        assert_eq!(again, mixed);
     }
 }
