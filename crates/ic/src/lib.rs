@@ -26,9 +26,12 @@
 pub mod cosmo;
 mod error;
 pub mod field;
+pub mod glass;
+pub mod hernquist;
 pub mod growth;
 pub mod linear;
 pub mod lpt;
 mod quad;
+mod rng;
 
 pub use error::IcError;
