@@ -62,7 +62,7 @@ pub struct GlassOptions {
     /// Seed of the random start.
     pub seed: u64,
     /// Neighbours within 2h at the mean density (the kernel's size, 32 as
-    /// GASOLINE's glass16 runs; 8 to n / 8).
+    /// GASOLINE's glass16 runs; 8 to n / 4).
     pub n_smooth: usize,
     /// Most relaxation steps.
     pub max_steps: usize,
@@ -212,13 +212,19 @@ fn rms_over_mean(v: &[f64]) -> f64 {
 
 fn check_smoothing(n: usize, n_smooth: usize) -> Result<f64, IcError> {
     if n < 64 {
-        return Err(IcError::param("n", n, "a glass needs at least 64 particles"));
+        return Err(IcError::param(
+            "n",
+            n,
+            "a glass needs at least 64 particles",
+        ));
     }
-    if n_smooth < 8 || n_smooth > n / 8 {
+    // n / 4 keeps the kernel's support 2h below 0.39 of the box, inside
+    // the half box where the nearest periodic image is the only one.
+    if n_smooth < 8 || n_smooth > n / 4 {
         return Err(IcError::param(
             "n_smooth",
             n_smooth,
-            format!("must be from 8 to n / 8 = {}", n / 8),
+            format!("must be from 8 to n / 4 = {}", n / 4),
         ));
     }
     Ok(h_for_neighbours(n_smooth, n as f64))
@@ -257,8 +263,8 @@ pub fn make_glass(opts: &GlassOptions) -> Result<Glass, IcError> {
     // errors away and die within a few crossings of the kernel. (Measured
     // on 4096 particles: dt 0.2 h with half the velocity kept needs 1000
     // steps to reach what this reaches in 100.)
-    let dt = std::env::var("GL_DT").map(|v| v.parse::<f64>().unwrap()).unwrap_or(0.5) * h;
-    let keep = std::env::var("GL_KEEP").map(|v| v.parse::<f64>().unwrap()).unwrap_or(0.8);
+    let dt = 0.5 * h;
+    let keep = 0.8;
     let support2 = 4.0 * h * h;
     let mut scatter = Vec::new();
     let mut best = f64::INFINITY;
@@ -268,7 +274,6 @@ pub fn make_glass(opts: &GlassOptions) -> Result<Glass, IcError> {
         let rho = densities(&pos, &cells, h, m);
         let s = rms_over_mean(&rho);
         scatter.push(s);
-        if step % 25 == 0 && std::env::var("GL_DT").is_ok() { eprintln!("step {step} {s:.5}"); }
         if s < 0.99 * best {
             best = s;
             since_best = 0;
@@ -353,34 +358,140 @@ pub fn tile_glass_box(
 mod tests {
     use super::*;
 
+    /// Periodic nearest-neighbour distance of every point (brute force).
+    fn nearest(pos: &[[f64; 3]]) -> Vec<f64> {
+        (0..pos.len())
+            .into_par_iter()
+            .map(|i| {
+                (0..pos.len())
+                    .filter(|&j| j != i)
+                    .map(|j| {
+                        let d = separation(&pos[i], &pos[j]);
+                        d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+                    })
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt()
+            })
+            .collect()
+    }
+
     #[test]
-    fn glass_relaxes_and_repeats() {
+    fn glass_4096_is_quiet_and_periodic() {
         let t = std::time::Instant::now();
-        let opts = GlassOptions {
-            n: 4096,
-            ..GlassOptions::default()
-        };
-        let g = make_glass(&opts).unwrap();
+        let g = make_glass(&GlassOptions::default()).unwrap();
+        let s = g.final_scatter();
         eprintln!(
-            "glass 4096: {} steps, scatter {:.5} -> {:.5}, {:.2} s",
+            "glass 4096: {} steps, scatter {:.5} -> {s:.5}, {:.2} s wall",
             g.scatter.len() - 1,
             g.scatter[0],
-            g.final_scatter(),
             t.elapsed().as_secs_f64()
         );
+        assert_eq!(g.pos.len(), 4096);
         assert!(g.pos.iter().flatten().all(|v| (-0.5..0.5).contains(v)));
-        assert!(g.final_scatter() < 0.01);
-    }
-}
-#[cfg(test)]
-mod tmp_probe {
-    #[test]
-    fn probe_glass16() {
-        let s = benzine_io::tipsy::read_tipsy("/work/wt/shared/reference/flatiron-tests/glass16/glass16.std", &Default::default()).unwrap();
-        for ns in [32, 64] {
-            eprintln!("glass16 ns {ns}: {:.5}", super::density_scatter(&s.particles.pos, ns).unwrap());
+        // The random start: about 1 / sqrt(n_smooth) = 0.18 (measured
+        // 0.272: the fixed-h kernel weights the nearest more). Relaxed:
+        // measured 0.00604; bound 1.2 times that. GASOLINE's glass16 by
+        // the same measure: 0.0097 (tests/validation/glass.rs).
+        assert!(g.scatter[0] > 0.15);
+        assert!(s < 1.2 * 0.00604, "{s}");
+        assert_eq!(density_scatter(&g.pos, 32).unwrap(), s);
+        // Periodic: the nearest-neighbour distances of particles within a
+        // spacing (1/16) of a face look like those inside (a seam would
+        // show as close pairs or gaps across the faces), and a glass, not
+        // random points: the least distance a large fraction of the mean
+        // (random points: ~0.1). Bounds as for glass16 in
+        // tests/validation/glass.rs (2 and 20 percent).
+        let d = nearest(&g.pos);
+        let (mut face, mut inner) = (Vec::new(), Vec::new());
+        for (x, &di) in g.pos.iter().zip(&d) {
+            if x.iter().any(|v| v.abs() > 0.5 - 0.0625) {
+                face.push(di)
+            } else {
+                inner.push(di)
+            }
         }
-        let rho = &s.particles.gas.as_ref().unwrap().rho;
-        eprintln!("file rho scatter {:.5}", super::rms_over_mean(rho));
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let min = |v: &[f64]| v.iter().cloned().fold(f64::INFINITY, f64::min);
+        eprintln!(
+            "nearest neighbours: near faces mean {:.4} min {:.4}, inside mean {:.4} min {:.4}",
+            mean(&face),
+            min(&face),
+            mean(&inner),
+            min(&inner)
+        );
+        assert!((mean(&face) / mean(&inner) - 1.0).abs() < 0.02);
+        assert!(min(&face) > 0.8 * min(&inner));
+        assert!(min(&inner) > 0.5 * mean(&inner));
+    }
+
+    #[test]
+    fn glass_same_bits_on_any_thread_count() {
+        let opts = GlassOptions {
+            n: 512,
+            ..GlassOptions::default()
+        };
+        let on = |t: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(t)
+                .build()
+                .unwrap()
+                .install(|| make_glass(&opts).unwrap())
+        };
+        assert_eq!(on(1), on(2));
+        assert_ne!(
+            on(1).pos,
+            make_glass(&GlassOptions { seed: 2, ..opts }).unwrap().pos
+        );
+    }
+
+    #[test]
+    fn glass_bad_options_are_named() {
+        for (o, name) in [
+            (
+                GlassOptions {
+                    n: 10,
+                    ..GlassOptions::default()
+                },
+                "n",
+            ),
+            (
+                GlassOptions {
+                    n_smooth: 4,
+                    ..GlassOptions::default()
+                },
+                "n_smooth",
+            ),
+            (
+                GlassOptions {
+                    n: 100,
+                    ..GlassOptions::default()
+                },
+                "n_smooth",
+            ),
+            (
+                GlassOptions {
+                    patience: 0,
+                    ..GlassOptions::default()
+                },
+                "patience",
+            ),
+        ] {
+            let e = make_glass(&o).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("parameter {name} =")), "{e}");
+        }
+    }
+
+    #[test]
+    fn tiles_fill_the_box() {
+        let g = [[-0.25, 0.0, 0.25], [0.4999999999999999, -0.5, 0.0]];
+        let t = tile_glass_box(&g, [3, 1, 2], 2.0, [-3.0, 0.0, 1.0]);
+        assert_eq!(t.len(), 12);
+        // Copy (i, j, k) is the glass shifted by tile * (i, j, k).
+        assert_eq!(t[0], [-2.5, 1.0, 2.5]);
+        assert_eq!(t[2], [-0.5, 1.0, 2.5]);
+        assert_eq!(t[6], [-2.5, 1.0, 4.5]);
+        assert!(t.iter().all(|x| (-3.0..3.0).contains(&x[0])
+            && (0.0..2.0).contains(&x[1])
+            && (1.0..5.0).contains(&x[2])));
     }
 }

@@ -87,10 +87,12 @@ pub fn sigma_r2(r: f64) -> f64 {
         // are ~r^3, the result ~1/r); its series in 1/r instead, to the
         // fifth order (the next term is ~1e-10 relative at r = 100).
         let x = 1.0 / r;
-        return x / 5.0 - 7.0 * x.powi(2) / 30.0 + 17.0 * x.powi(3) / 70.0 - 69.0 * x.powi(4) / 280.0
+        return x / 5.0 - 7.0 * x.powi(2) / 30.0 + 17.0 * x.powi(3) / 70.0
+            - 69.0 * x.powi(4) / 280.0
             + 125.0 * x.powi(5) / 504.0;
     }
-    (12.0 * r * a.powi(3) * (a / r).ln() - r / a * (25.0 + 52.0 * r + 42.0 * r * r + 12.0 * r.powi(3)))
+    (12.0 * r * a.powi(3) * (a / r).ln()
+        - r / a * (25.0 + 52.0 * r + 42.0 * r * r + 12.0 * r.powi(3)))
         / 12.0
 }
 
@@ -268,7 +270,10 @@ mod tests {
             let c = sigma_r2(r);
             // Simpson's error on 20000 panels plus the tail beyond
             // t = 1 - 1e-9 (r 1e9): measured below 1e-6 relative.
-            assert!((c / q - 1.0).abs() < 1e-5, "r {r}: closed form {c}, quadrature {q}");
+            assert!(
+                (c / q - 1.0).abs() < 1e-5,
+                "r {r}: closed form {c}, quadrature {q}"
+            );
         }
     }
 
@@ -287,18 +292,37 @@ mod tests {
             let got = 4.0 * PI * s;
             // Midpoint rule on a 1 / sqrt integrable end (f ~ E^(5/2) at
             // the escape end, smooth at 0): measured 1e-6 relative.
-            assert!((got / rho(r) - 1.0).abs() < 1e-4, "r {r}: {got} vs {}", rho(r));
+            assert!(
+                (got / rho(r) - 1.0).abs() < 1e-4,
+                "r {r}: {got} vs {}",
+                rho(r)
+            );
         }
     }
 
     #[test]
     fn hernquist_bad_parameters_are_named() {
         let bad = [
-            Hernquist { n: 0, ..Hernquist::default() },
-            Hernquist { mass: -1.0, ..Hernquist::default() },
-            Hernquist { a: 0.0, ..Hernquist::default() },
-            Hernquist { mass_fraction: 1.0, ..Hernquist::default() },
-            Hernquist { eps: f64::NAN, ..Hernquist::default() },
+            Hernquist {
+                n: 0,
+                ..Hernquist::default()
+            },
+            Hernquist {
+                mass: -1.0,
+                ..Hernquist::default()
+            },
+            Hernquist {
+                a: 0.0,
+                ..Hernquist::default()
+            },
+            Hernquist {
+                mass_fraction: 1.0,
+                ..Hernquist::default()
+            },
+            Hernquist {
+                eps: f64::NAN,
+                ..Hernquist::default()
+            },
         ];
         for (h, name) in bad.iter().zip(["n", "mass", "a", "mass_fraction", "eps"]) {
             let e = h.generate().unwrap_err().to_string();
@@ -331,10 +355,15 @@ mod tests {
             .enumerate()
             .map(|(i, &ri)| {
                 let c = mass(ri) / 0.99;
-                (c - i as f64 / n as f64).abs().max((c - (i + 1) as f64 / n as f64).abs())
+                (c - i as f64 / n as f64)
+                    .abs()
+                    .max((c - (i + 1) as f64 / n as f64).abs())
             })
             .fold(0.0, f64::max);
-        eprintln!("Hernquist KS distance {ks:.5} (1% critical {:.5})", 1.63 / (n as f64).sqrt());
+        eprintln!(
+            "Hernquist KS distance {ks:.5} (1% critical {:.5})",
+            1.63 / (n as f64).sqrt()
+        );
         assert!(ks < 1.63 / (n as f64).sqrt());
         // Virial ratio by direct summation of W (eps 0) against the
         // truncated model's expectation by quadrature: 2T = 3 int rho
@@ -342,7 +371,12 @@ mod tests {
         // units G = M = a = 1; the ratio is scale-free).
         let rt = h.truncation_radius() / h.a;
         let tt = rt / (1.0 + rt);
-        let two_t = simpson(|x| 3.0 * rho(x) * sigma_r2(x) * 4.0 * PI * x * x, 1e-12, tt, 20_000);
+        let two_t = simpson(
+            |x| 3.0 * rho(x) * sigma_r2(x) * 4.0 * PI * x * x,
+            1e-12,
+            tt,
+            20_000,
+        );
         let w = simpson(|x| mass(x) * rho(x) * 4.0 * PI * x, 1e-12, tt, 20_000);
         let expected = two_t / w;
         let pot: Vec<f64> = (0..n)

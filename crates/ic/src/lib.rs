@@ -27,11 +27,12 @@ pub mod cosmo;
 mod error;
 pub mod field;
 pub mod glass;
-pub mod hernquist;
 pub mod growth;
+pub mod hernquist;
 pub mod linear;
 pub mod lpt;
 mod quad;
 mod rng;
+pub mod setups;
 
 pub use error::IcError;
