@@ -275,7 +275,7 @@ pub fn info(path: &Path, params: Option<&Path>) -> Result<()> {
 }
 
 /// Whether `path` names an HDF5 output (`.hdf5` or `.h5`).
-fn hdf5_name(path: &Path) -> bool {
+pub(crate) fn hdf5_name(path: &Path) -> bool {
     path.extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("hdf5") || e.eq_ignore_ascii_case("h5"))

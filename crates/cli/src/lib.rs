@@ -35,6 +35,7 @@ mod analyse;
 pub mod cosmo_demo;
 mod demo;
 mod files;
+mod ic;
 mod run;
 
 /// benzine: parallel tree gravity and SPH.
@@ -172,20 +173,30 @@ pub enum Command {
         /// Check this parameter file and print the parameters in effect.
         file: Option<PathBuf>,
     },
-    /// Write seeded initial conditions as a Tipsy standard file.
+    /// Write seeded initial conditions: a Tipsy standard file, or HDF5
+    /// when OUT ends in `.hdf5`/`.h5` (hernquist, glass, evrard, sod,
+    /// sedov).
     Ic {
         /// The distribution: `plummer` (G = M = a = 1, virial equilibrium),
-        /// `uniform` (the unit cube [-0.5, 0.5)^3, at rest), or `cosmo` (a
-        /// periodic cosmological box in code units for a comoving run; a
-        /// parameter file OUT.toml for `benzine run` is written beside it).
-        #[arg(value_parser = ["plummer", "uniform", "cosmo"])]
+        /// `uniform` (the unit cube [-0.5, 0.5)^3, at rest), `hernquist`
+        /// (G = 1, M and a given, virial equilibrium), `glass` (gas relaxed
+        /// in the periodic unit box), `evrard` (the cold collapse sphere, G
+        /// = M = R = 1, u = 0.05), `sod` (GASOLINE's 30 x 2 x 2 shock
+        /// tube), `sedov` (a blast in a periodic unit box on a glass), or
+        /// `cosmo` (a periodic cosmological box in code units for a
+        /// comoving run). All but plummer and uniform also write OUT.toml,
+        /// a parameter file for `benzine run`.
+        #[arg(value_parser = ["plummer", "uniform", "hernquist", "glass", "evrard", "sod", "sedov", "cosmo"])]
         kind: String,
-        /// Number of particles (plummer, uniform).
-        #[arg(long, default_value_t = 10_000)]
-        n: usize,
-        /// Softening eps of every particle, code length (default 0.01;
-        /// cosmo: 1/30 of the mean lattice spacing).
+        /// Number of particles (plummer, uniform, hernquist: 10000), or of
+        /// the glass that is relaxed and tiled (glass, evrard, sedov: 4096;
+        /// sod: 344 for the left half's unit tile, GASOLINE's resolution).
         #[arg(long)]
+        n: Option<usize>,
+        /// Softening eps of every particle, code length (default 0.01;
+        /// glass: 0; sod, sedov: 0 (no gravity); cosmo: 1/30 of the mean
+        /// lattice spacing).
+        #[arg(long, allow_negative_numbers = true)]
         eps: Option<f64>,
         /// Random seed.
         #[arg(long, default_value_t = 1)]
@@ -196,6 +207,9 @@ pub enum Command {
         /// The cosmological box's options (kind `cosmo`).
         #[command(flatten)]
         cosmo: CosmoArgs,
+        /// The options of hernquist, glass, evrard, sod and sedov.
+        #[command(flatten)]
+        shape: ic::ShapeArgs,
     },
     /// Header, particle counts and field ranges of a snapshot: Tipsy, HDF5
     /// (benzine's, or GADGET initial conditions) or a checkpoint, told
@@ -407,10 +421,15 @@ pub fn run(cli: Cli) -> Result<()> {
             seed,
             output,
             cosmo,
+            shape,
         }) => {
             if kind == "cosmo" {
                 return cosmo_ic(&cosmo, eps, seed, &output);
             }
+            if !matches!(kind.as_str(), "plummer" | "uniform") {
+                return ic::write_ic(&kind, n, eps, seed, &output, &shape);
+            }
+            let n = n.unwrap_or(10_000);
             let eps = eps.unwrap_or(0.01);
             if n == 0 || !(eps.is_finite() && eps >= 0.0) {
                 bail!("--n must be positive and --eps a non-negative number");
