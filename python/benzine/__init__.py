@@ -20,6 +20,8 @@ parameter, 1 by default):
   layout, with the cargo feature ``hdf5``) snapshots; :func:`yt_unit_base`
   for ``yt.load`` of benzine's HDF5 files;
 - :func:`plummer`: a seeded Plummer sphere, for tests and examples;
+  :func:`hernquist`, a Hernquist sphere; :func:`glass`, a relaxed glass,
+  and on it :func:`evrard`, :func:`sod` and :func:`sedov`;
 - :func:`cosmological_ic`: a cosmological box (EH98 power spectrum,
   Zel'dovich or 2LPT, dark matter and gas), with :func:`linear_power`
   and :func:`growth_factor`;
@@ -77,6 +79,7 @@ from ._snapshot import (
     HDF5_ENABLED,
 )
 from ._simulation import LogRecord, Simulation, params_toml
+from ._shapes import evrard, glass, hernquist, sedov, sod
 from ._cosmo import CosmologicalBox, cosmological_ic, growth_factor, linear_power
 
 __version__: str = _benzine.__version__
@@ -105,6 +108,11 @@ __all__ = [
     "yt_unit_base",
     "HDF5_ENABLED",
     "plummer",
+    "hernquist",
+    "glass",
+    "evrard",
+    "sod",
+    "sedov",
     "DARK",
     "GAS",
     "STAR",

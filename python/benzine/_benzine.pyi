@@ -31,6 +31,11 @@ __all__ = [
     "read_hdf5",
     "write_hdf5",
     "plummer",
+    "hernquist",
+    "glass",
+    "evrard",
+    "sod",
+    "sedov",
     "cosmological_ic",
     "linear_power",
     "growth_factor",
@@ -167,6 +172,31 @@ def write_hdf5(
     parameters: list[tuple[str, str]],
 ) -> None: ...
 def plummer(n: int, mass: float, a: float, eps: float, seed: int) -> dict[str, Any]: ...
+def hernquist(
+    n: int, mass: float, a: float, mass_fraction: float, eps: float, seed: int
+) -> dict[str, Any]: ...
+def glass(
+    n: int, tiles: int, seed: int, n_smooth: int
+) -> tuple[dict[str, Any], list[float]]: ...
+def evrard(
+    n: int,
+    tiles: int,
+    mass: float,
+    radius: float,
+    u: float,
+    eps: float,
+    seed: int,
+    glass: NDArray[np.float64] | None,
+) -> dict[str, Any]: ...
+def sod(n: int, seed: int) -> dict[str, Any]: ...
+def sedov(
+    n: int,
+    tiles: int,
+    energy: float,
+    n_heated: int,
+    seed: int,
+    glass: NDArray[np.float64] | None,
+) -> dict[str, Any]: ...
 def cosmological_ic(
     n_grid: int,
     box_mpc_h: float,

@@ -13,7 +13,7 @@ use crate::arrays::{rows3_out, values_out};
 use crate::errors::{Class, error};
 use crate::tipsy::particles_dict;
 
-fn ic_error(py: Python<'_>, e: IcError) -> PyErr {
+pub(crate) fn ic_error(py: Python<'_>, e: IcError) -> PyErr {
     let class = match &e {
         IcError::Parameter { .. } => Class::Parameter,
         IcError::Table { message, .. } if message.starts_with("cannot read") => Class::File,

@@ -3,6 +3,9 @@
 //! a Sedov-Taylor blast in it, and a uniform gas box for an
 //! Einstein-de Sitter expansion.
 //!
+//! The tiling and the Sedov set-up are `benzine_ic`'s (`glass`,
+//! `setups`); this module reads the file and checks them on it.
+//!
 //! The glass, as read from the file: 4,096 gas particles of mass 1/4,096
 //! in the periodic unit box [-0.5, 0.5)^3 (extent measured: -0.49999 to
 //! 0.49994), SPH densities 0.95 to 1.02 (mean 1.0015), T = 1, residual
@@ -25,82 +28,13 @@ pub fn read_glass(path: &std::path::Path) -> Vec<[f64; 3]> {
         .pos
 }
 
-/// `n^3` copies of the unit-box `glass` filling the box [-L/2, L/2)^3 of
-/// side `box_size` (each copy scaled to side L/n), in tile order (x
-/// fastest), each position wrapped into the box.
-pub fn tile_glass(glass: &[[f64; 3]], n: usize, box_size: f64) -> Vec<[f64; 3]> {
-    assert!(n >= 1 && box_size > 0.0);
-    let cell = box_size / n as f64;
-    let half = 0.5 * box_size;
-    let mut out = Vec::with_capacity(glass.len() * n * n * n);
-    for k in 0..n {
-        for j in 0..n {
-            for i in 0..n {
-                let o = [i, j, k].map(|t| t as f64);
-                for g in glass {
-                    out.push([0, 1, 2].map(|c| {
-                        let x = (g[c] + 0.5 + o[c]) * cell - half;
-                        // Wrap (the glass's own [-0.5, 0.5) may round to 0.5).
-                        x - box_size * ((x + half) / box_size).floor()
-                    }));
-                }
-            }
-        }
-    }
-    out
-}
-
-/// The M4 cubic-spline kernel of support `2h` (Monaghan & Lattanzio 1985),
-/// normalised in 3-D: `(1/(pi h^3)) (1 - 3/2 q^2 + 3/4 q^3)` for `q < 1`,
-/// `(1/(4 pi h^3)) (2 - q)^3` for `1 <= q < 2`.
-pub fn m4(r: f64, h: f64) -> f64 {
-    let q = r / h;
-    let w = if q < 1.0 {
-        1.0 - 1.5 * q * q + 0.75 * q * q * q
-    } else if q < 2.0 {
-        0.25 * (2.0 - q).powi(3)
-    } else {
-        0.0
-    };
-    w / (std::f64::consts::PI * h * h * h)
-}
-
-/// A Sedov-Taylor blast set up on a tiled glass.
-#[derive(Clone, Debug)]
-pub struct SedovSetup {
-    /// The gas particles (`Kind::Gas`, ids 0..N), positions in
-    /// [-L/2, L/2)^3, at rest; `u` the ambient value plus the blast's share;
-    /// `h` a first guess for the density pass; `rho` the ambient density;
-    /// `eps` zero (the test runs without gravity).
-    pub particles: Particles,
-    /// Side of the periodic box (code length).
-    pub box_size: f64,
-    /// The blast's centre: the box centre, the origin.
-    pub centre: [f64; 3],
-    /// Indices of the particles that received the blast energy.
-    pub heated: Vec<usize>,
-    /// The energy added above the ambient thermal energy (code energy):
-    /// sum over `heated` of `m (u - u_ambient)`.
-    pub energy: f64,
-    /// Ambient specific internal energy (code velocity^2).
-    pub u_ambient: f64,
-}
-
-/// Smoothing length holding `n_smooth` neighbours within `2h` at number
-/// density `n_per_volume`: `(4/3) pi (2h)^3 n = n_smooth`.
-pub fn h_for_neighbours(n_smooth: usize, n_per_volume: f64) -> f64 {
-    0.5 * (3.0 * n_smooth as f64 / (4.0 * std::f64::consts::PI * n_per_volume)).cbrt()
-}
+pub use benzine_ic::glass::{h_for_neighbours, m4, tile_glass};
+pub use benzine_ic::setups::SedovSetup;
 
 /// A Sedov-Taylor blast on `n^3` tiles of `glass` in the periodic box of
-/// side `box_size`: ambient density `rho0` and pressure `p0` (so
-/// `u = p0 / ((gamma - 1) rho0)`), energy `e` added to the `n_heated`
-/// particles nearest the centre with weights `W(r_i, h_dep)` of the M4
-/// kernel, `h_dep` half the distance to the `n_heated`-th nearest (the
-/// kernel falls to zero there, as an SPH smoothing length of `n_heated`
-/// neighbours would), so the deposit is as smooth as the SPH itself sees
-/// it. `h` is set to [`h_for_neighbours`] of `n_smooth` at the ambient
-/// density.
+/// side `box_size`: [`benzine_ic::setups::Sedov`] (the set-up these tests
+/// built themselves before it moved into the library, unchanged: same
+/// particles, same bits).
 #[allow(clippy::too_many_arguments)]
 pub fn sedov_blast(
     glass: &[[f64; 3]],
@@ -113,51 +47,18 @@ pub fn sedov_blast(
     n_heated: usize,
     n_smooth: usize,
 ) -> SedovSetup {
-    let pos = tile_glass(glass, n, box_size);
-    let count = pos.len();
-    assert!(n_heated >= 1 && n_heated < count);
-    let m = rho0 * box_size.powi(3) / count as f64;
-    let u_ambient = p0 / ((gamma - 1.0) * rho0);
-    let h = h_for_neighbours(n_smooth, count as f64 / box_size.powi(3));
-    let mut by_r: Vec<(f64, usize)> = pos
-        .iter()
-        .enumerate()
-        .map(|(i, x)| ((x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt(), i))
-        .collect();
-    // Ties broken by index: a deterministic choice of the heated set.
-    by_r.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let h_dep = 0.5 * by_r[n_heated].0;
-    let heated: Vec<usize> = by_r[..n_heated].iter().map(|&(_, i)| i).collect();
-    let w: Vec<f64> = by_r[..n_heated]
-        .iter()
-        .map(|&(r, _)| m4(r, h_dep))
-        .collect();
-    let w_sum: f64 = w.iter().sum();
-    let mut p = Particles::with_capacity(count);
-    for (i, x) in pos.iter().enumerate() {
-        p.push(Kind::Gas, i as u64, *x, [0.0; 3], m, 0.0);
-    }
-    let g = p.gas.as_mut().unwrap();
-    for i in 0..count {
-        g.u[i] = u_ambient;
-        g.u_pred[i] = u_ambient;
-        g.rho[i] = rho0;
-        g.h[i] = h;
-    }
-    for (&i, &wi) in heated.iter().zip(&w) {
-        let du = e * wi / (m * w_sum);
-        g.u[i] += du;
-        g.u_pred[i] += du;
-    }
-    let energy = heated.iter().map(|&i| m * (g.u[i] - u_ambient)).sum();
-    SedovSetup {
-        particles: p,
+    benzine_ic::setups::Sedov {
+        tiles: n,
         box_size,
-        centre: [0.0; 3],
-        heated,
-        energy,
-        u_ambient,
+        rho0,
+        p0,
+        gamma,
+        energy: e,
+        n_heated,
+        n_smooth,
     }
+    .generate(glass)
+    .unwrap()
 }
 
 /// A uniform adiabatic gas at rest in the comoving periodic unit box
@@ -297,6 +198,25 @@ mod tests {
         // And a glass, not a lattice or random: the smallest distance is a
         // large fraction of the mean (random points give ~0.1 of it).
         assert!(min(&inner) > 0.5 * mean(&inner));
+    }
+
+    #[test]
+    fn glass_maker_against_glass16() {
+        // The density scatter (SPH rho rms / mean, fixed h of 32
+        // neighbours, benzine_ic::glass::density_scatter) of GASOLINE's
+        // glass16 and of benzine's glass maker at the same size: measured
+        // 0.0097 and 0.0060 (docs/ic.md). The maker's must not be worse.
+        let Some(g) = glass() else { return };
+        let theirs = benzine_ic::glass::density_scatter(&g, 32).unwrap();
+        let ours = benzine_ic::glass::make_glass(&Default::default()).unwrap();
+        eprintln!(
+            "density scatter: glass16 {theirs:.5}, benzine's glass {:.5} ({} steps)",
+            ours.final_scatter(),
+            ours.scatter.len() - 1
+        );
+        // glass16 measured 0.00974 (bound 1.2 times that, either way).
+        assert!((theirs / 0.00974 - 1.0).abs() < 0.2, "{theirs}");
+        assert!(ours.final_scatter() < theirs);
     }
 
     #[test]

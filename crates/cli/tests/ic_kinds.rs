@@ -110,3 +110,82 @@ fn bad_arguments_name_themselves() {
     assert!(e.contains("invalid value 'blob'"), "{e}");
     assert!(!dir.join("a.std").exists());
 }
+
+/// Radii holding the mass fractions `fractions` about the centre of mass
+/// of the particles within 2 of the origin (the cusp; a shrinking sphere of
+/// one step is enough here, the centre moves by ~0.01).
+fn lagrangian_radii(p: &benzine_particles::Particles, fractions: &[f64]) -> Vec<f64> {
+    let r = |x: &[f64; 3], c: &[f64; 3]| {
+        ((x[0] - c[0]).powi(2) + (x[1] - c[1]).powi(2) + (x[2] - c[2]).powi(2)).sqrt()
+    };
+    let mut c = [0.0; 3];
+    let mut m = 0.0;
+    for i in 0..p.len() {
+        if r(&p.pos[i], &[0.0; 3]) < 2.0 {
+            for k in 0..3 {
+                c[k] += p.mass[i] * p.pos[i][k];
+            }
+            m += p.mass[i];
+        }
+    }
+    let c = c.map(|v| v / m);
+    let mut rs: Vec<f64> = p.pos.iter().map(|x| r(x, &c)).collect();
+    rs.sort_by(f64::total_cmp);
+    fractions
+        .iter()
+        .map(|f| rs[((f * rs.len() as f64) as usize).min(rs.len() - 1)])
+        .collect()
+}
+
+/// A Hernquist sphere (10^4 particles, G = M = a = 1, eps 0.01) run for
+/// t = 16, three dynamical times at the half-mass radius (t_dyn =
+/// sqrt(r_h^3 / (G M / 2)) = 5.3 with r_h = 2.41 a): the Lagrangian radii
+/// of 10 to 90 percent of the mass stay within the "few percent"
+/// (5 %). Measured figures: docs/ic.md.
+#[test]
+#[ignore = "a 160-step run (minutes on a loaded machine); figures in docs/ic.md"]
+fn hernquist_stays_in_equilibrium() {
+    use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
+    let dir = scratch("equilibrium");
+    ok(&benzine(
+        &dir,
+        &[
+            "ic",
+            "hernquist",
+            "--n",
+            "10000",
+            "--eps",
+            "0.01",
+            "-o",
+            "h.std",
+        ],
+    ));
+    let toml = std::fs::read_to_string(dir.join("h.std.toml")).unwrap();
+    let toml = toml
+        .replace("n_steps = 100", "n_steps = 160")
+        .replace("output_interval = 50", "output_interval = 40");
+    std::fs::write(dir.join("h.std.toml"), toml).unwrap();
+    let fractions = [0.1, 0.3, 0.5, 0.7, 0.9];
+    let read = |name: &str| {
+        read_tipsy(dir.join(name), &TipsyReadOptions::default())
+            .unwrap()
+            .particles
+    };
+    let start = lagrangian_radii(&read("h.std"), &fractions);
+    let t0 = std::time::Instant::now();
+    ok(&benzine(&dir, &["run", "h.std.toml"]));
+    eprintln!("run: {:.0} s wall", t0.elapsed().as_secs_f64());
+    eprintln!("t 0: radii {start:.4?}");
+    let mut worst: f64 = 0.0;
+    for step in [40, 80, 120, 160] {
+        let now = lagrangian_radii(&read(&format!("h.std.out.{step:06}")), &fractions);
+        let change: Vec<f64> = now.iter().zip(&start).map(|(a, b)| a / b - 1.0).collect();
+        eprintln!(
+            "t {}: radii {now:.4?}, change {change:+.4?}",
+            step as f64 * 0.1
+        );
+        worst = change.iter().fold(worst, |w, c| w.max(c.abs()));
+    }
+    eprintln!("largest change of a Lagrangian radius: {worst:.4}");
+    assert!(worst < 0.05, "{worst}");
+}

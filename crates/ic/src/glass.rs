@@ -323,7 +323,26 @@ pub fn make_glass(opts: &GlassOptions) -> Result<Glass, IcError> {
 /// side `box_size` (each copy scaled to side L/n), in tile order (x
 /// fastest), each position wrapped into the box.
 pub fn tile_glass(glass: &[[f64; 3]], n: usize, box_size: f64) -> Vec<[f64; 3]> {
-    tile_glass_box(glass, [n; 3], box_size / n as f64, [-0.5 * box_size; 3])
+    // As tile_glass_box with the box's side exactly `box_size` (n times
+    // L/n may round differently); the validation tests' Sedov blast was
+    // built with this arithmetic before it moved here.
+    let cell = box_size / n as f64;
+    let half = 0.5 * box_size;
+    let mut out = Vec::with_capacity(glass.len() * n * n * n);
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let o = [i, j, k].map(|t| t as f64);
+                for g in glass {
+                    out.push([0, 1, 2].map(|c| {
+                        let x = (g[c] + 0.5 + o[c]) * cell - half;
+                        x - box_size * ((x + half) / box_size).floor()
+                    }));
+                }
+            }
+        }
+    }
+    out
 }
 
 /// Copies of the unit-box `glass`, each scaled to side `tile`, `counts[c]`
