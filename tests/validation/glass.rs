@@ -28,7 +28,7 @@ pub fn read_glass(path: &std::path::Path) -> Vec<[f64; 3]> {
         .pos
 }
 
-pub use benzine_ic::glass::{h_for_neighbours, m4, tile_glass};
+pub use benzine_ic::glass::{h_for_neighbours, tile_glass};
 pub use benzine_ic::setups::SedovSetup;
 
 /// A Sedov-Taylor blast on `n^3` tiles of `glass` in the periodic box of
