@@ -141,7 +141,8 @@ fn lagrangian_radii(p: &benzine_particles::Particles, fractions: &[f64]) -> Vec<
 /// t = 16, three dynamical times at the half-mass radius (t_dyn =
 /// sqrt(r_h^3 / (G M / 2)) = 5.3 with r_h = 2.41 a): the Lagrangian radii
 /// of 10 to 90 percent of the mass stay within the "few percent"
-/// (5 %). Measured figures: docs/ic.md.
+/// (5 %). Measured: largest change 3.6 % (the 10 % radius at t = 12);
+/// the table is in docs/ic.md.
 #[test]
 #[ignore = "a 160-step run (minutes on a loaded machine); figures in docs/ic.md"]
 fn hernquist_stays_in_equilibrium() {
