@@ -26,9 +26,13 @@
 pub mod cosmo;
 mod error;
 pub mod field;
+pub mod glass;
 pub mod growth;
+pub mod hernquist;
 pub mod linear;
 pub mod lpt;
 mod quad;
+mod rng;
+pub mod setups;
 
 pub use error::IcError;
