@@ -1,7 +1,7 @@
 //! benzine's native checkpoint: everything a run needs to continue bit for
 //! bit as if it had never stopped.
 //!
-//! # Layout (version 3)
+//! # Layout (version 4)
 //!
 //! All numbers are in the writing machine's byte order, which the marker
 //! records; a reader of the other order refuses the file rather than guess.
@@ -9,7 +9,7 @@
 //! | offset | bytes | field |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `BNZCHKPT` |
-//! | 8 | 4 | version, `u32` = 3 (2 had no `dZ/dt` in the records, 1 no gas time step) |
+//! | 8 | 4 | version, `u32` = 4 (3 had no non-equilibrium ionisation fractions in the records, 2 no `dZ/dt`, 1 no gas time step) |
 //! | 12 | 4 | byte-order marker, `u32` `0x01020304` |
 //! | 16 | 4 | size of one [`ParticleRecord`], `u32` |
 //! | 20 | 4 | reserved, 0 |
@@ -61,7 +61,7 @@ use crate::params::Params;
 /// The first eight bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"BNZCHKPT";
 /// The layout version this build writes and reads.
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 const ORDER_MARK: u32 = 0x0102_0304;
 const FIXED_HEADER: usize = 104;
 
@@ -561,6 +561,7 @@ pub fn state_difference(a: &Checkpoint, b: &Checkpoint) -> Option<String> {
                 ("u_pred", r.u_pred.to_bits()),
                 ("dt_gas", r.dt_gas.to_bits()),
             ]);
+            f.extend(r.ions.iter().map(|c| ("ions", c.to_bits())));
             f
         };
         let (fx, fy) = (fields(x), fields(y));
@@ -568,9 +569,10 @@ pub fn state_difference(a: &Checkpoint, b: &Checkpoint) -> Option<String> {
             Some(k) => {
                 let (name, bx) = fx[k];
                 let by = fy[k].1;
-                // Vector fields are three in a row: name the component.
+                // Vector fields are three (ions five) in a row: name the
+                // component.
                 let comp = fx[..k].iter().filter(|f| f.0 == name).count();
-                let field = if fx.iter().filter(|f| f.0 == name).count() == 3 {
+                let field = if fx.iter().filter(|f| f.0 == name).count() > 1 {
                     format!("{name}[{comp}]")
                 } else {
                     name.to_string()

@@ -962,9 +962,10 @@ impl<H: Hydro> Simulation<H> {
         Ok(())
     }
 
-    /// In a cooling run, the temperature (K) and the equilibrium HI, HeI
-    /// and HeII fractions of every gas particle of the store `p` (zero for
-    /// other kinds), from its density and `u` at the current time.
+    /// In a cooling run, the temperature (K) and the HI, HeI and HeII
+    /// fractions of every gas particle of the store `p` (zero for other
+    /// kinds): the carried ones out of equilibrium, else the equilibrium at
+    /// its density and `u` at the current time.
     fn cooling_state(&self, p: &Particles) -> Result<Option<[Vec<f64>; 4]>, IntegrateError> {
         let Some(g) = p.gas.as_ref() else {
             return Ok(None);
@@ -982,11 +983,19 @@ impl<H: Hydro> Simulation<H> {
         ];
         for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Gas) {
             let rho = crate::sph::physical_density(&self.params, g.rho[i], a);
-            let (t, ion) = benzine_sph::cooling::particle_state(&cooling, &units, rho, g.u[i])
-                .map_err(|e| IntegrateError::Gas {
-                    id: p.id[i],
-                    reason: format!("its temperature for the snapshot: {e}"),
-                })?;
+            // Out of equilibrium, the carried species (once set) give mu
+            // and the fractions; otherwise the equilibrium at (rho, u).
+            let (t, ion) = if self.params.gas.non_equilibrium && g.ions[i] != [0.0; 5] {
+                let sp = benzine_sph::cooling::Species::from_array(g.ions[i]);
+                (sp.temperature(g.u[i] * units.energy_erg_g), sp.ionisation())
+            } else {
+                benzine_sph::cooling::particle_state(&cooling, &units, rho, g.u[i]).map_err(
+                    |e| IntegrateError::Gas {
+                        id: p.id[i],
+                        reason: format!("its temperature for the snapshot: {e}"),
+                    },
+                )?
+            };
             out[0][i] = t;
             out[1][i] = ion.x_hi;
             out[2][i] = ion.x_hei;

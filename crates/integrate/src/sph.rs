@@ -61,7 +61,8 @@
 use benzine_mdl::{Mdl, MdlExt};
 use benzine_particles::{GasFields, Kind, Particles};
 use benzine_sph::cooling::{
-    CodeUnits, Cooling, CoolingError, StiffOptions, cool_particle, cooling_at,
+    CodeUnits, Cooling, CoolingError, NonEqOptions, Species, StiffOptions, cool_particle,
+    cool_particle_species, cooling_at, initial_species,
 };
 use benzine_sph::{Expansion, GasInput, SphOptions, sph_forces};
 use benzine_tree::global::GlobalTree;
@@ -157,19 +158,22 @@ pub fn physical_density(params: &Params, rho: f64, a: f64) -> f64 {
     }
 }
 
-/// The internal energies at the end of a kick over `[t1, t2]` of the gas
-/// particles in `mask` (others: their `u`), integrated with the stiff
-/// solver at the density of their last force calculation, with their
-/// `du/dt` (compression, viscosity, diffusion) held fixed, the rates at
-/// the interval's middle. Each particle independently, on rayon's
-/// threads: the same bits on any number of them.
+/// The internal energies and ionisation fractions at the end of a kick
+/// over `[t1, t2]` of the gas particles in `mask` (others: their `u` and
+/// `ions`), integrated with the stiff solver at the density of their last
+/// force calculation, with their `du/dt` (compression, viscosity,
+/// diffusion) held fixed, the rates at the interval's middle. With
+/// `gas.cooling_ionisation = "non_equilibrium"` the species are integrated
+/// with u (a particle without them starts from the equilibrium at its
+/// density and u); otherwise they stay as they are. Each particle
+/// independently, on rayon's threads: the same bits on any number of them.
 fn cool_kick(
     particles: &Particles,
     mask: &[bool],
     t1: f64,
     t2: f64,
     ctx: &HydroContext<'_>,
-) -> Result<Vec<f64>, IntegrateError> {
+) -> Result<Vec<(f64, [f64; 5])>, IntegrateError> {
     let g = particles
         .gas
         .as_ref()
@@ -185,16 +189,22 @@ fn cool_kick(
     } else {
         0.0
     };
+    let t_floor = ctx.params.gas.temperature_floor;
     let opts = StiffOptions {
-        t_floor: ctx.params.gas.temperature_floor,
+        t_floor,
         ..StiffOptions::default()
     };
+    let noneq_opts = NonEqOptions {
+        t_floor,
+        ..NonEqOptions::default()
+    };
+    let non_equilibrium = ctx.params.gas.non_equilibrium;
     let metals = ctx.params.gas.metal_cooling;
-    let out: Vec<Result<f64, (usize, CoolingError)>> = (0..particles.len())
+    let out: Vec<Result<(f64, [f64; 5]), (usize, CoolingError)>> = (0..particles.len())
         .into_par_iter()
         .map(|i| {
             if !mask[i] || particles.kind[i] != Kind::Gas {
-                return Ok(g.u[i]);
+                return Ok((g.u[i], g.ions[i]));
             }
             let rho = physical_density(ctx.params, g.rho[i], a);
             let cooling = if metals {
@@ -202,6 +212,26 @@ fn cool_kick(
             } else {
                 cooling
             };
+            if non_equilibrium {
+                let ions = if g.ions[i] == [0.0; 5] {
+                    initial_species(&cooling, &units, rho, g.u[i], t_floor).map_err(|e| (i, e))?
+                } else {
+                    Species::from_array(g.ions[i])
+                };
+                return cool_particle_species(
+                    &cooling,
+                    &units,
+                    rho,
+                    g.u[i],
+                    &ions,
+                    g.du_dt[i],
+                    decay_rate,
+                    t2 - t1,
+                    &noneq_opts,
+                )
+                .map(|(c, s)| (c.u, s.to_array()))
+                .map_err(|e| (i, e));
+            }
             cool_particle(
                 &cooling,
                 &units,
@@ -212,7 +242,7 @@ fn cool_kick(
                 t2 - t1,
                 &opts,
             )
-            .map(|c| c.u)
+            .map(|c| (c.u, g.ions[i]))
             .map_err(|e| (i, e))
         })
         .collect();
@@ -221,8 +251,9 @@ fn cool_kick(
             r.map_err(|(i, e)| IntegrateError::Gas {
                 id: particles.id[i],
                 reason: format!(
-                    "{e} (density {} code, u {} code, du/dt {} code, metallicity {})",
-                    g.rho[i], g.u[i], g.du_dt[i], g.metals[i]
+                    "{e} (density {} code, u {} code, du/dt {} code, metallicity {}, \
+                     ionisation {:?})",
+                    g.rho[i], g.u[i], g.du_dt[i], g.metals[i], g.ions[i]
                 ),
             })
         })
@@ -347,7 +378,8 @@ impl Hydro for SphHydro {
                 g.metals[i] = z;
             }
             if let Some(cooled) = &cooled {
-                let u = cooled[i];
+                let (u, ions) = cooled[i];
+                g.ions[i] = ions;
                 // After an opening kick the drift predicts u for the
                 // neighbours with the kick's mean rate, cooling included
                 // (GASOLINE's uDot); a closing kick's particle gets new

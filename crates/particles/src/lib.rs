@@ -105,6 +105,12 @@ pub struct GasFields {
     /// The gas time step (Courant and limiter) from the particle's last
     /// force calculation, code time; infinite where none limits it.
     pub dt: Vec<f64>,
+    /// Ionisation fractions carried out of equilibrium (`gas.cooling_ionisation
+    /// = "non_equilibrium"`): n_HI / n_H, n_HII / n_H, n_HeI / n_He,
+    /// n_HeII / n_He, n_HeIII / n_He. All zero: not yet set (the first
+    /// cooling kick starts them from the equilibrium at the particle's
+    /// density and u); unused in equilibrium runs.
+    pub ions: Vec<[f64; 5]>,
 }
 
 impl GasFields {
@@ -119,6 +125,7 @@ impl GasFields {
             du_dt: vec![0.0; n],
             metals: vec![0.0; n],
             dmetals_dt: vec![0.0; n],
+            ions: vec![[0.0; 5]; n],
             vel_pred: vec![[0.0; 3]; n],
             u_pred: vec![0.0; n],
             dt: vec![f64::INFINITY; n],
@@ -300,6 +307,7 @@ impl Particles {
             g.du_dt.push(0.0);
             g.metals.push(0.0);
             g.dmetals_dt.push(0.0);
+            g.ions.push([0.0; 5]);
             g.vel_pred.push([0.0; 3]);
             g.u_pred.push(0.0);
             g.dt.push(f64::INFINITY);
@@ -385,6 +393,7 @@ impl Particles {
                 ("du/dt", g.du_dt.len()),
                 ("metallicity", g.metals.len()),
                 ("dZ/dt", g.dmetals_dt.len()),
+                ("ionisation fractions", g.ions.len()),
                 ("predicted velocity", g.vel_pred.len()),
                 ("predicted internal energy", g.u_pred.len()),
                 ("gas time step", g.dt.len()),
@@ -405,6 +414,10 @@ impl Particles {
                 finite(i, "metallicity", g.metals[i])?;
                 non_negative(i, "metallicity", g.metals[i])?;
                 finite(i, "dZ/dt", g.dmetals_dt[i])?;
+                for x in g.ions[i] {
+                    finite(i, "ionisation fraction", x)?;
+                    non_negative(i, "ionisation fraction", x)?;
+                }
                 finite(i, "density", g.rho[i])?;
             }
         }
@@ -455,6 +468,7 @@ impl Particles {
             apply(&mut g.du_dt, order);
             apply(&mut g.metals, order);
             apply(&mut g.dmetals_dt, order);
+            apply(&mut g.ions, order);
             apply(&mut g.vel_pred, order);
             apply(&mut g.u_pred, order);
             apply(&mut g.dt, order);

@@ -45,6 +45,8 @@ pub struct ParticleRecord {
     pub u_pred: f64,
     /// Gas time step of the last force calculation (gas; infinite for none).
     pub dt_gas: f64,
+    /// Non-equilibrium ionisation fractions (gas; zero: not set).
+    pub ions: [f64; 5],
     /// Id.
     pub id: u64,
     /// Kind code (see [`Kind::from_code`]).
@@ -82,6 +84,7 @@ impl ParticleRecord {
             r.dmetals_dt = g.dmetals_dt[i];
             r.u_pred = g.u_pred[i];
             r.dt_gas = g.dt[i];
+            r.ions = g.ions[i];
         }
         r
     }
@@ -106,6 +109,7 @@ impl ParticleRecord {
             g.dmetals_dt[i] = self.dmetals_dt;
             g.u_pred[i] = self.u_pred;
             g.dt[i] = self.dt_gas;
+            g.ions[i] = self.ions;
         }
     }
 }

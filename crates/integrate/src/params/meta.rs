@@ -1344,6 +1344,28 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gas",
+        name: "cooling_ionisation",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "with cooling: equilibrium (ionisation fractions from each rho and T) or \
+                      non_equilibrium (H and He species carried per particle and integrated \
+                      with u, as Grackle's primordial_chemistry = 1)",
+        kind: Kind::Choice {
+            get: |p| {
+                if p.gas.non_equilibrium {
+                    "non_equilibrium"
+                } else {
+                    "equilibrium"
+                }
+            },
+            set: |p, v| p.gas.non_equilibrium = v == "non_equilibrium",
+            choices: &["equilibrium", "non_equilibrium"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
         name: "periodic_box",
         unit: "code length (comoving), x y z",
         gasoline: Some("dxPeriod"),

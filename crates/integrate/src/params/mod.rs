@@ -397,6 +397,11 @@ pub struct GasParams {
     /// particle's metal mass fraction (GASOLINE's `fMetals`, the Tipsy
     /// `metals` field); not with `uv_table = "fg2011"` (no Cloudy table).
     pub metal_cooling: bool,
+    /// With cooling: the ionisation fractions carried per particle out of
+    /// equilibrium and integrated with u ([`benzine_sph::cooling::noneq`];
+    /// TOML `gas.cooling_ionisation = "non_equilibrium"`), instead of the
+    /// equilibrium at each (rho, T) (`"equilibrium"`, the default).
+    pub non_equilibrium: bool,
 }
 
 impl Default for Params {
@@ -473,6 +478,7 @@ impl Default for Params {
                 temperature_floor: 10.0,
                 ion_output: false,
                 metal_cooling: false,
+                non_equilibrium: false,
             },
             analysis: AnalysisParams {
                 enabled: false,

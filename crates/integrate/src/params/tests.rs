@@ -433,6 +433,7 @@ fn everything_changed() -> [Params; 2] {
     b.gas.ion_output = true;
     // Metals with FG2011 are refused only with the background on.
     b.gas.metal_cooling = true;
+    b.gas.non_equilibrium = true;
     b.run.grav_step = false;
     b.gravity.enabled = false;
     b.gravity.periodic = None;

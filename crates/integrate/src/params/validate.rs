@@ -126,6 +126,13 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             "needs gas.model = \"adiabatic\": isothermal gas keeps its u".to_string(),
         ));
     }
+    if p.gas.non_equilibrium && !p.gas.cooling {
+        return Some(rule(
+            "gas",
+            "cooling_ionisation",
+            "\"non_equilibrium\" needs gas.cooling = true".to_string(),
+        ));
+    }
     if p.gas.metal_cooling && !p.gas.cooling {
         return Some(rule(
             "gas",

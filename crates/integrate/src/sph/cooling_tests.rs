@@ -7,7 +7,9 @@ use super::*;
 use crate::Simulation;
 use crate::checkpoint::{read_checkpoint, state_difference};
 use benzine_mdl::threads::ThreadsMdl;
-use benzine_sph::cooling::{Cooling, HYDROGEN_FRACTION, M_H, UvBackground, particle_energy};
+use benzine_sph::cooling::{
+    Cooling, HYDROGEN_FRACTION, M_H, Species, UvBackground, particle_energy,
+};
 
 /// Code length unit (kpc): a lattice spacing of 10 Mpc keeps the Courant
 /// step of 1e6 K gas (some 1e18 s) above the steps tried here.
@@ -158,10 +160,13 @@ fn steps_of_a_hundred_cooling_times_reach_the_floor_and_stay() {
 /// `Cooling::equilibrium_temperature` finds independently of the
 /// integration, within 1 % (the solver's substeps end within 1e-3 u of
 /// the equilibrium once the rates balance).
-#[test]
-fn photoheated_gas_settles_at_its_equilibrium_temperature() {
+/// Two steps of 100 cooling times of photoheated gas (HM2012, z = 0,
+/// n_H = 0.1, from 3e4 K): T at the end over `equilibrium_temperature`
+/// minus 1, with the ionisation in or out of equilibrium.
+fn photoheated_deviation(non_equilibrium: bool) -> f64 {
     let n_h = 0.1;
     let (mut params, p) = cooling_box(4, n_h, 3e4, Some(UvBackground::HaardtMadau2012));
+    params.gas.non_equilibrium = non_equilibrium;
     let (cooling, units) = run_cooling(&params, 1.0).unwrap();
     let t_cool = cooling.state(n_h, 3e4).unwrap().cooling_time;
     params.run.dt = 100.0 * t_cool / units.time_s;
@@ -175,11 +180,31 @@ fn photoheated_gas_settles_at_its_equilibrium_temperature() {
     let g = q.gas.as_ref().unwrap();
     let n_h_0 = units.n_h(g.rho[0]);
     let t_eq = cooling.equilibrium_temperature(n_h_0, 3e3, 1e5).unwrap();
-    let t = cooling
-        .temperature(n_h_0, g.u[0] * units.energy_erg_g)
-        .unwrap();
-    eprintln!("T = {t} K, equilibrium {t_eq} K");
-    assert!((t / t_eq - 1.0).abs() < 0.01, "T = {t} K against {t_eq} K");
+    let t = if non_equilibrium {
+        Species::from_array(g.ions[0]).temperature(g.u[0] * units.energy_erg_g)
+    } else {
+        cooling
+            .temperature(n_h_0, g.u[0] * units.energy_erg_g)
+            .unwrap()
+    };
+    eprintln!("non-equilibrium {non_equilibrium}: T = {t} K, equilibrium {t_eq} K");
+    t / t_eq - 1.0
+}
+
+#[test]
+fn photoheated_gas_settles_at_its_equilibrium_temperature() {
+    let d = photoheated_deviation(false);
+    assert!(d.abs() < 0.01, "{d:e}");
+}
+
+/// Out of equilibrium the same gas relaxes to the same thermal and
+/// ionisation equilibrium (the fixed point of the species step is the
+/// equilibrium): measured 2026-12-24 in docs/cooling.md, bound 1 % as the
+/// equilibrium case's.
+#[test]
+fn photoheated_gas_settles_at_its_equilibrium_temperature_out_of_equilibrium() {
+    let d = photoheated_deviation(true);
+    assert!(d.abs() < 0.01, "{d:e}");
 }
 
 /// A sheared lattice (so that compression and viscosity heat the gas and
@@ -187,8 +212,20 @@ fn photoheated_gas_settles_at_its_equilibrium_temperature() {
 /// a checkpoint written and read, and two more: the same float64 state.
 #[test]
 fn restart_with_cooling_is_bit_identical() {
+    restart_is_bit_identical(false);
+}
+
+/// The same with the ionisation out of equilibrium: the checkpoint carries
+/// the species.
+#[test]
+fn restart_with_non_equilibrium_cooling_is_bit_identical() {
+    restart_is_bit_identical(true);
+}
+
+fn restart_is_bit_identical(non_equilibrium: bool) {
     let setup = || {
         let (mut params, mut p) = cooling_box(4, 0.1, 3e5, Some(UvBackground::HaardtMadau2012));
+        params.gas.non_equilibrium = non_equilibrium;
         let (cooling, units) = run_cooling(&params, 1.0).unwrap();
         params.run.dt = 5.0 * cooling.state(0.1, 3e5).unwrap().cooling_time / units.time_s;
         let k = 2.0 * std::f64::consts::PI / 4.0;
@@ -234,6 +271,12 @@ fn restart_with_cooling_is_bit_identical() {
         g.u.iter().all(|&u| (u / u0 - 1.0).abs() > 1e-3),
         "u did not change"
     );
+    // Out of equilibrium the species are set, and differ between
+    // particles (their histories differ).
+    if non_equilibrium {
+        assert!(g.ions.iter().all(|x| *x != [0.0; 5]));
+        assert!(g.ions.iter().any(|x| *x != g.ions[0]));
+    }
     eprintln!("deepest rung {deepest}");
 }
 
@@ -258,21 +301,31 @@ fn cooling_kicks_are_the_same_bits_on_any_thread_count() {
         closing: false,
     };
     let mask = vec![true; n];
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| cool_kick(&p, &mask, 0.0, 1e-3, &ctx).unwrap())
+    let mut noneq = params.clone();
+    noneq.gas.non_equilibrium = true;
+    let ctx_noneq = HydroContext {
+        params: &noneq,
+        ..ctx
     };
-    let one = run(1);
-    for t in [2, 3] {
-        assert!(
-            one.iter()
-                .zip(run(t))
-                .all(|(a, b)| a.to_bits() == b.to_bits()),
-            "{t} threads"
-        );
+    for ctx in [&ctx, &ctx_noneq] {
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| cool_kick(&p, &mask, 0.0, 1e-3, ctx).unwrap())
+        };
+        let bits = |v: Vec<(f64, [f64; 5])>| -> Vec<u64> {
+            v.iter()
+                .flat_map(|(u, x)| {
+                    std::iter::once(u.to_bits()).chain(x.iter().map(|c| c.to_bits()))
+                })
+                .collect()
+        };
+        let one = bits(run(1));
+        for t in [2, 3] {
+            assert_eq!(one, bits(run(t)), "{t} threads");
+        }
     }
 }
 
@@ -349,6 +402,32 @@ fn bad_cooling_parameters_are_errors_naming_the_key() {
         e.contains("gas.metal_cooling") && e.contains("fg2011"),
         "{e}"
     );
+    let e = Params::from_toml_str(
+        &format!("{base}cooling_ionisation = \"non_equilibrium\"\n"),
+        "t",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("gas.cooling_ionisation") && e.contains("gas.cooling"),
+        "{e}"
+    );
+    let e = Params::from_toml_str(
+        &format!("{base}cooling = true\ncooling_ionisation = \"noneq\"\n"),
+        "t",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("gas.cooling_ionisation") && e.contains("non_equilibrium"),
+        "{e}"
+    );
+    let (p, _) = Params::from_toml_str(
+        &format!("{base}cooling = true\ncooling_ionisation = \"non_equilibrium\"\n"),
+        "t",
+    )
+    .unwrap();
+    assert!(p.gas.non_equilibrium);
 }
 
 /// Solar-metallicity gas (n_H = 1, no background, 1e6 K) in steps of a

@@ -10,6 +10,7 @@
 //! `ExternalHeating`) and the step in code time. The hydrogen number
 //! density is n_H = X rho / m_H with X = [`HYDROGEN_FRACTION`].
 
+use super::noneq::{NonEqOptions, Species, integrate_energy_species};
 use super::solver::{StiffOptions, integrate_energy};
 use super::{Cooling, CoolingError, HYDROGEN_FRACTION, Ionisation, M_H, UvBackground};
 
@@ -106,6 +107,59 @@ pub fn cool_particle(
         temperature: r.temperature,
         substeps: r.substeps,
     })
+}
+
+/// The ionisation a particle starts with out of equilibrium: the
+/// equilibrium at its physical code density `rho` and specific internal
+/// energy `u` (code units; below the floor `t_floor`, K, at the floor).
+pub fn initial_species(
+    cooling: &Cooling,
+    units: &CodeUnits,
+    rho: f64,
+    u: f64,
+    t_floor: f64,
+) -> Result<Species, CoolingError> {
+    let n_h = units.n_h(rho);
+    let u = (u * units.energy_erg_g).max(cooling.energy(n_h, t_floor)?);
+    let t = cooling.temperature(n_h, u)?;
+    Ok(Species::from_ionisation(&cooling.equilibrium(n_h, t)?))
+}
+
+/// [`cool_particle`] with the ionisation carried out of equilibrium:
+/// integrate the particle's `u` and its species `ions` (`[x_HI, x_HII,
+/// x_HeI, x_HeII, x_HeIII]`) together over `dt` ([`integrate_energy_species`]
+/// in cgs). Returns the particle's end and its new species.
+#[allow(clippy::too_many_arguments)]
+pub fn cool_particle_species(
+    cooling: &Cooling,
+    units: &CodeUnits,
+    rho: f64,
+    u: f64,
+    ions: &Species,
+    du_dt_ext: f64,
+    decay_rate: f64,
+    dt: f64,
+    opts: &NonEqOptions,
+) -> Result<(CooledParticle, Species), CoolingError> {
+    let e = units.energy_erg_g;
+    let r = integrate_energy_species(
+        cooling,
+        units.n_h(rho),
+        u * e,
+        ions,
+        du_dt_ext * e / units.time_s,
+        decay_rate / units.time_s,
+        dt * units.time_s,
+        opts,
+    )?;
+    Ok((
+        CooledParticle {
+            u: r.u / e,
+            temperature: r.temperature,
+            substeps: r.substeps,
+        },
+        r.species,
+    ))
 }
 
 /// The temperature (K) and equilibrium ionisation of gas of physical code

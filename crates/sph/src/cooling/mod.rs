@@ -43,7 +43,14 @@
 //! HM2012 background, the table without radiation when no background is
 //! on (also above the background's last redshift); with the FG2011
 //! background there is no Cloudy table, and a metallicity above zero is
-//! an error. Fractions out of equilibrium are not here yet.
+//! an error.
+//!
+//! # Out of equilibrium
+//!
+//! [`noneq`] carries the five species per parcel and integrates them with
+//! u over each step ([`integrate_energy_species`]), from the same rates
+//! and photoheating per species; measured against Grackle's
+//! non-equilibrium chemistry in docs/cooling.md.
 //!
 //! # u and T
 //!
@@ -63,14 +70,17 @@
 
 pub mod code;
 pub mod metals;
+pub mod noneq;
 pub mod rates;
 pub mod solver;
 pub mod uvb;
 
 pub use code::{
-    CodeUnits, CooledParticle, cool_particle, cooling_at, particle_energy, particle_state,
+    CodeUnits, CooledParticle, cool_particle, cool_particle_species, cooling_at, initial_species,
+    particle_energy, particle_state,
 };
 pub use metals::{MetalTable, SOLAR_METALLICITY};
+pub use noneq::{NonEqIntegrated, NonEqOptions, Species, integrate_energy_species};
 pub use solver::{Integrated, StiffOptions, integrate_energy};
 pub use uvb::{PhotoRates, UvBackground, UvbTable};
 
@@ -427,17 +437,19 @@ impl Cooling {
         ([s[0], s[1], s[2], s[3], s[4], n_e], ion)
     }
 
-    /// The thermal state of gas at `n_h` (cm^-3) and `t` (K) in
-    /// equilibrium ionisation: rates, du/dt and the cooling time.
-    pub fn state(&self, n_h: f64, t: f64) -> Result<State, CoolingError> {
-        Self::check(n_h, t)?;
-        let c = rates::coefficients(t);
-        let ([n_hi, n_hii, n_hei, n_heii, n_heiii, n_e], ion) = self.equilibrium_unchecked(n_h, &c);
-        let k = rates::cooling_coefficients(t, &c);
+    /// Cooling and heating (erg cm^-3 s^-1) of gas at `n_h` (cm^-3) and
+    /// `t` (K) with the species densities `dens` = (n_HI, n_HII, n_HeI,
+    /// n_HeII, n_HeIII, n_e) in cm^-3, in or out of equilibrium; `c` the
+    /// rate coefficients at `t`. Compton cooling is counted in the cooling
+    /// with its sign; metal lines as [`metals`] when the metallicity is
+    /// above zero.
+    fn radiative(&self, n_h: f64, t: f64, c: &rates::Coefficients, dens: &[f64; 6]) -> (f64, f64) {
+        let [n_hi, n_hii, n_hei, n_heii, n_heiii, n_e] = *dens;
+        let k = rates::cooling_coefficients(t, c);
         let compton = 4.0 * SIGMA_T * A_RAD * self.t_cmb.powi(4) * K_B / (M_E * C_LIGHT)
             * (t - self.t_cmb)
             * n_e;
-        let cooling = n_e
+        let mut cooling = n_e
             * (k.ce_hi * n_hi
                 + k.ce_hei * n_e * n_heii
                 + k.ce_heii * n_heii
@@ -452,16 +464,25 @@ impl Cooling {
             + compton;
         let p = self.photo.unwrap_or_default();
         let mut heating = p.heat_hi * n_hi + p.heat_hei * n_hei + p.heat_heii * n_heii;
-        let mut cooling = cooling;
-        let n_h2 = n_h * n_h;
         if let Some(table) = self.metal_table.filter(|_| self.metallicity > 0.0) {
             // Lambda n_H^2 (Z / Z_sun), as Grackle (module doc of
             // [`metals`]).
-            let (c, h) = table.rates(n_h, t, self.redshift, self.t_cmb);
-            let f = self.metallicity / metals::SOLAR_METALLICITY * n_h2;
-            cooling += c * f;
-            heating += h * f;
+            let (mc, mh) = table.rates(n_h, t, self.redshift, self.t_cmb);
+            let f = self.metallicity / metals::SOLAR_METALLICITY * (n_h * n_h);
+            cooling += mc * f;
+            heating += mh * f;
         }
+        (cooling, heating)
+    }
+
+    /// The thermal state of gas at `n_h` (cm^-3) and `t` (K) in
+    /// equilibrium ionisation: rates, du/dt and the cooling time.
+    pub fn state(&self, n_h: f64, t: f64) -> Result<State, CoolingError> {
+        Self::check(n_h, t)?;
+        let c = rates::coefficients(t);
+        let (dens, ion) = self.equilibrium_unchecked(n_h, &c);
+        let (cooling, heating) = self.radiative(n_h, t, &c, &dens);
+        let n_h2 = n_h * n_h;
         let net_rate = (cooling - heating) / n_h2;
         let rho = n_h * M_H / HYDROGEN_FRACTION;
         let u = 1.5 * K_B * t / (ion.mu * M_H);
