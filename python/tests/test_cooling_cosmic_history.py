@@ -2,7 +2,9 @@
 flatiron-tests): uniform gas from z = 99 at 30 K to z = 0 in a Planck
 cosmology, no gravity, cooling and the HM2012 UV background on, run by
 the ``benzine`` binary, against a Grackle parcel with the same density
-history (issue 14).
+history (issue 14), with benzine's ionisation in equilibrium and, in a
+second run, out of equilibrium (``gas.cooling_ionisation =
+"non_equilibrium"``).
 
 The box is 4^3 particles, not 16^3. The gas is uniform and gravity is off,
 so every particle has the same history and the box size changes nothing
@@ -33,8 +35,12 @@ Checks:
   HM2012's table), benzine's T falls as a^-2 from 30 K;
 - after the background turns on, T rises past 1e4 K;
 - at z = 3, 2 and 0 (the snapshots nearest to them, with Grackle at the
-  same a), T and x_HI against Grackle's equilibrium parcel, and against
-  its non-equilibrium parcel within 10 percent (issue 14's bound).
+  same a), T and x_HI of the equilibrium run against Grackle's
+  equilibrium parcel, and of the non-equilibrium run against its
+  non-equilibrium parcel within 10 percent (issue 14's bound); the
+  equilibrium run against the non-equilibrium parcel shows the gap the
+  option closes (z = 3 xfail);
+- the non-equilibrium run is uniform and follows the adiabat too.
 
 Measured (2026-12-23, 4^3 box, 400 base steps, the benzine run 156 s on
 a loaded machine):
@@ -51,8 +57,15 @@ a loaded machine):
   heated by HeII reionisation (T 7600 K at z = 6 to 12300 K at z = 3 at
   the mean density), whose heat equilibrium ionisation never deposits; it
   fades by z = 0. The gap is equilibrium against non-equilibrium, not an
-  error of benzine's rates (a non-equilibrium option, issue 14, would
-  close it).
+  error of benzine's rates.
+
+Measured (2026-12-24, the same box) with ``gas.cooling_ionisation =
+"non_equilibrium"`` against the non-equilibrium parcel: T -0.78, -0.43,
++0.17 percent and x_HI +1.65, +0.70, +2.59 percent at z = 3, 2, 0; the
+adiabat 1.0017 as above. That run takes 4.5 s of CPU against the
+equilibrium run's 22.3 s (no nested root solves for T and n_e); the whole
+test 29.4 s of CPU against 27.2 s before the second run (a loaded
+machine: 158 s against 102 s wall).
 """
 
 from __future__ import annotations
@@ -125,11 +138,13 @@ def read_tipsy_density(path: Path) -> float:
     return float(gas[:, 7].astype(float).mean())
 
 
-def benzine_history(tmp: Path, n_steps: int):
+def benzine_history(tmp: Path, n_steps: int, non_equilibrium: bool = False):
     """Run the box; (a, T, x_HI, spread of T) of every snapshot, T and
     x_HI the means over the particles (which agree to round-off), and the
     ratio of the gas's SPH density to the mean baryon density (constant
-    in comoving units: the lattice's kernel estimate, 1.17 here)."""
+    in comoving units: the lattice's kernel estimate, 1.17 here). With
+    ``non_equilibrium``, ``gas.cooling_ionisation = "non_equilibrium"``."""
+    ionisation = "non_equilibrium" if non_equilibrium else "equilibrium"
     kpc = 1000.0  # the box: 1 comoving Mpc
     msol = 1e12
     time_s = np.sqrt((kpc * KPCCM) ** 3 / (GCGS * msol * MSOLG))
@@ -172,6 +187,7 @@ cooling = true
 uv_background = true
 temperature_floor = 1.0
 ion_output = true
+cooling_ionisation = "{ionisation}"
 """
     (tmp / "cosmo.toml").write_text(toml)
     run = subprocess.run([str(cli_binary()), "run", str(tmp / "cosmo.toml")],
@@ -276,17 +292,20 @@ def histories(tmp_path_factory):
     b, f = benzine_history(tmp, N_STEPS)
     g = grackle_history(b[:, 0], f)
     ge = grackle_history(b[:, 0], f, equilibrium=True)
-    return b, g, ge
+    bn, fn = benzine_history(tmp_path_factory.mktemp("cosmo_noneq"), N_STEPS, non_equilibrium=True)
+    # The same lattice, so the same SPH density and snapshot times.
+    assert fn == f and np.array_equal(bn[:, 0], b[:, 0])
+    return b, g, ge, bn
 
 
 def test_uniform_box_stays_uniform(histories):
-    b, _, _ = histories
+    b = histories[0]
     # Every particle has the same history: T spread at round-off level.
     assert np.max(b[:, 3]) < 1e-6, np.max(b[:, 3])
 
 
 def test_adiabatic_before_reionisation(histories):
-    b, _, _ = histories
+    b = histories[0]
     a, t = b[:, 0], b[:, 1]
     pre = (1 / a - 1 > 16.0) & (t > 1.05)
     assert pre.sum() >= 3, "too few snapshots before the background turns on"
@@ -303,7 +322,7 @@ def test_adiabatic_before_reionisation(histories):
 
 
 def test_photoheated_past_1e4_kelvin(histories):
-    b, _, _ = histories
+    b = histories[0]
     post = 1 / b[:, 0] - 1 < 6
     assert np.max(b[post, 1]) > 1e4, np.max(b[post, 1])
 
@@ -320,7 +339,7 @@ def compare(b, g, z):
 def test_temperature_and_hi_against_grackle_in_equilibrium(histories, z):
     """Like with like: Grackle's parcel with its species taken to
     ionisation equilibrium after every step (``equilibrate``)."""
-    b, _, ge = histories
+    b, _, ge, _ = histories
     zk, dt, dhi = compare(b, ge, z)
     print(f"z = {zk:.3f}, against Grackle in equilibrium: T {dt:+.4f}, x_HI {dhi:+.4f}")
     # Measured (module doc): T -1.5, -0.7, +0.2 percent, x_HI +1.1, +0.5,
@@ -338,12 +357,42 @@ def test_temperature_and_hi_against_grackle_in_equilibrium(histories, z):
     2.0,
     0.0,
 ])
-def test_temperature_and_hi_against_grackle(histories, z):
-    """Against Grackle's non-equilibrium parcel, the issue's comparison."""
-    b, g, _ = histories
+def test_equilibrium_against_grackle_out_of_equilibrium(histories, z):
+    """benzine's equilibrium ionisation against Grackle's non-equilibrium
+    parcel (the gap the non-equilibrium option closes)."""
+    b, g, _, _ = histories
     zk, dt, dhi = compare(b, g, z)
     print(f"z = {zk:.3f}, against Grackle out of equilibrium: T {dt:+.4f}, x_HI {dhi:+.4f}")
     # The issue's bound, 10 percent. Measured (module doc): T -8.1 and
     # -0.4 percent, x_HI +6.3 and +3.1 percent at z = 2 and 0.
     assert abs(dt) < 0.10, dt
     assert abs(dhi) < 0.10, dhi
+
+
+@pytest.mark.parametrize("z", [3.0, 2.0, 0.0])
+def test_temperature_and_hi_against_grackle(histories, z):
+    """benzine's non-equilibrium ionisation (``gas.cooling_ionisation =
+    "non_equilibrium"``) against Grackle's non-equilibrium parcel, the
+    issue's comparison."""
+    _, g, _, bn = histories
+    zk, dt, dhi = compare(bn, g, z)
+    print(f"z = {zk:.3f}, non-equilibrium against Grackle out of equilibrium: "
+          f"T {dt:+.4f}, x_HI {dhi:+.4f}")
+    # The issue's bound, 10 percent. Measured (module doc): T -0.78, -0.43,
+    # +0.17 percent, x_HI +1.65, +0.70, +2.59 percent at z = 3, 2, 0.
+    assert abs(dt) < 0.10, dt
+    assert abs(dhi) < 0.10, dhi
+
+
+def test_non_equilibrium_run_stays_uniform_and_adiabatic(histories):
+    """The non-equilibrium run: every particle the same history, and the
+    adiabatic a^-2 before the background turns on, as the equilibrium run
+    (same bounds)."""
+    bn = histories[3]
+    assert np.max(bn[:, 3]) < 1e-6, np.max(bn[:, 3])
+    a, t = bn[:, 0], bn[:, 1]
+    pre = (1 / a - 1 > 16.0) & (t > 1.05)
+    assert pre.sum() >= 3
+    dev = np.max(np.abs(t[pre] / (T0 * (A0 / a[pre]) ** 2) - 1))
+    print(f"non-equilibrium adiabatic phase: largest deviation {dev:.3e}")
+    assert dev < 1e-2, dev

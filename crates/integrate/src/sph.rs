@@ -200,7 +200,9 @@ fn cool_kick(
     };
     let non_equilibrium = ctx.params.gas.non_equilibrium;
     let metals = ctx.params.gas.metal_cooling;
-    let out: Vec<Result<(f64, [f64; 5]), (usize, CoolingError)>> = (0..particles.len())
+    // Each particle's (u, ionisation), or its index and error.
+    type Cooled = Result<(f64, [f64; 5]), (usize, CoolingError)>;
+    let out: Vec<Cooled> = (0..particles.len())
         .into_par_iter()
         .map(|i| {
             if !mask[i] || particles.kind[i] != Kind::Gas {

@@ -215,8 +215,12 @@ fn photoionisation_front_against_an_explicit_reference() {
 
 /// The same for collisionally ionised gas cooling without a background
 /// (n_H = 1, from equilibrium at 1e6 K) over 0.3, 1 and 3 cooling times,
-/// one call each: recombination lags the cooling. Within 1 %.
+/// one call each: recombination lags the cooling. Within 1 % (measured
+/// 1.9e-3). Ignored in CI: the explicit reference takes some 100 s of CPU
+/// (HI's collisional ionisation at 1e6 K is 1e6 times faster than the
+/// cooling, and RK4 must resolve it); the front above is the cheap check.
 #[test]
+#[ignore = "about 100 s of CPU for the explicit reference; run with --ignored"]
 fn cooling_gas_against_an_explicit_reference() {
     let c = Cooling::new(0.0, None).unwrap();
     let st = c.state(1.0, 1e6).unwrap();
