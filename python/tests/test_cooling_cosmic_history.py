@@ -62,10 +62,11 @@ a loaded machine):
 Measured (2026-12-24, the same box) with ``gas.cooling_ionisation =
 "non_equilibrium"`` against the non-equilibrium parcel: T -0.78, -0.43,
 +0.17 percent and x_HI +1.65, +0.70, +2.59 percent at z = 3, 2, 0; the
-adiabat 1.0017 as above. That run takes 4.5 s of CPU against the
-equilibrium run's 22.3 s (no nested root solves for T and n_e); the whole
-test 29.4 s of CPU against 27.2 s before the second run (a loaded
-machine: 158 s against 102 s wall).
+adiabat 1.0017 as above. That run takes 2.3 s of CPU against the
+equilibrium run's 22.3 s (no nested root solves for T and n_e, and the
+rates from a table in ln T); the whole test 25.5 s of CPU against 27.2 s
+before the second run, within the loaded machine's noise (131 s against
+102 s wall).
 """
 
 from __future__ import annotations

@@ -439,13 +439,18 @@ impl Cooling {
 
     /// Cooling and heating (erg cm^-3 s^-1) of gas at `n_h` (cm^-3) and
     /// `t` (K) with the species densities `dens` = (n_HI, n_HII, n_HeI,
-    /// n_HeII, n_HeIII, n_e) in cm^-3, in or out of equilibrium; `c` the
-    /// rate coefficients at `t`. Compton cooling is counted in the cooling
+    /// n_HeII, n_HeIII, n_e) in cm^-3, in or out of equilibrium; `k` the
+    /// cooling coefficients at `t`. Compton cooling is counted in the cooling
     /// with its sign; metal lines as [`metals`] when the metallicity is
     /// above zero.
-    fn radiative(&self, n_h: f64, t: f64, c: &rates::Coefficients, dens: &[f64; 6]) -> (f64, f64) {
+    fn radiative(
+        &self,
+        n_h: f64,
+        t: f64,
+        k: &rates::CoolingCoefficients,
+        dens: &[f64; 6],
+    ) -> (f64, f64) {
         let [n_hi, n_hii, n_hei, n_heii, n_heiii, n_e] = *dens;
-        let k = rates::cooling_coefficients(t, c);
         let compton = 4.0 * SIGMA_T * A_RAD * self.t_cmb.powi(4) * K_B / (M_E * C_LIGHT)
             * (t - self.t_cmb)
             * n_e;
@@ -481,7 +486,7 @@ impl Cooling {
         Self::check(n_h, t)?;
         let c = rates::coefficients(t);
         let (dens, ion) = self.equilibrium_unchecked(n_h, &c);
-        let (cooling, heating) = self.radiative(n_h, t, &c, &dens);
+        let (cooling, heating) = self.radiative(n_h, t, &rates::cooling_coefficients(t, &c), &dens);
         let n_h2 = n_h * n_h;
         let net_rate = (cooling - heating) / n_h2;
         let rho = n_h * M_H / HYDROGEN_FRACTION;

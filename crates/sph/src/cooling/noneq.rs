@@ -46,6 +46,12 @@
 //! the next. Near equilibrium (species and u both steady) the
 //! substeps grow geometrically, so a step of many cooling or
 //! recombination times costs a few dozen substeps.
+//!
+//! The integration takes its rate coefficients from
+//! [`rates::RateTable`] (linear in ln T, 1000 points per decade), not
+//! from the fits themselves, whose `pow` and `exp` were most of its time;
+//! [`Cooling::species_rates`], [`Cooling::du_dt_with_species`] and
+//! [`Cooling::advance_species`] use the fits (the tests' references).
 
 use super::rates::{self, K_B, T_MAX, T_MIN};
 use super::{Cooling, CoolingError, HYDROGEN_FRACTION, Ionisation, M_H, helium_ratio, illinois};
@@ -242,10 +248,17 @@ impl Cooling {
     /// n_H or T out of range.
     pub fn du_dt_with_species(&self, n_h: f64, t: f64, sp: &Species) -> Result<f64, CoolingError> {
         Self::check(n_h, t)?;
-        Ok(self.du_dt_unchecked(n_h, t, &rates::coefficients(t), sp))
+        let c = rates::coefficients(t);
+        Ok(self.du_dt_unchecked(n_h, t, &rates::cooling_coefficients(t, &c), sp))
     }
 
-    fn du_dt_unchecked(&self, n_h: f64, t: f64, c: &rates::Coefficients, sp: &Species) -> f64 {
+    fn du_dt_unchecked(
+        &self,
+        n_h: f64,
+        t: f64,
+        k: &rates::CoolingCoefficients,
+        sp: &Species,
+    ) -> f64 {
         let n_he = helium_ratio() * n_h;
         let dens = [
             sp.x_hi * n_h,
@@ -255,7 +268,7 @@ impl Cooling {
             sp.x_heiii * n_he,
             sp.x_e() * n_h,
         ];
-        let (cooling, heating) = self.radiative(n_h, t, c, &dens);
+        let (cooling, heating) = self.radiative(n_h, t, k, &dens);
         let rho = n_h * M_H / HYDROGEN_FRACTION;
         (heating - cooling) / rho
     }
@@ -403,9 +416,11 @@ pub fn integrate_energy_species(
     }
     Cooling::check(n_h, opts.t_floor)?;
     sp0.validate()?;
+    // The rates from the table in ln T (module doc).
+    let table = rates::RateTable::get();
     let temperature = |u: f64, sp: &Species| -> Result<f64, CoolingError> {
         let t = sp.temperature(u);
-        if !(t <= T_MAX) {
+        if t.is_nan() || t > T_MAX {
             return Err(bad(
                 "temperature (K)",
                 t,
@@ -419,7 +434,7 @@ pub fn integrate_energy_species(
         let u_start = u_start * (-decay_rate * h).exp();
         let residual = |u: f64| -> Result<f64, CoolingError> {
             let t = temperature(u, sp)?;
-            let r = cooling.du_dt_unchecked(n_h, t, &rates::coefficients(t), sp) + du_dt_ext;
+            let r = cooling.du_dt_unchecked(n_h, t, &table.at(t).1, sp) + du_dt_ext;
             Ok(u - u_start - h * r)
         };
         if residual(u_floor)? >= 0.0 {
@@ -463,7 +478,7 @@ pub fn integrate_energy_species(
     };
     // One split backward-Euler substep of length h from (u, sp).
     let split = |u: f64, sp: &Species, h: f64| -> Result<(f64, Species), CoolingError> {
-        let c = rates::coefficients(temperature(u, sp)?);
+        let c = table.at(temperature(u, sp)?).0;
         let sp1 = cooling.species_step(n_h, &c, sp, h);
         Ok((energy_step(u, &sp1, h)?, sp1))
     };

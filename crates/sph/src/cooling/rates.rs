@@ -269,6 +269,122 @@ pub fn cooling_coefficients(t: f64, c: &Coefficients) -> CoolingCoefficients {
     }
 }
 
+/// Points per decade of T in [`RateTable`].
+pub const TABLE_POINTS_PER_DECADE: usize = 1000;
+
+/// Every coefficient of [`coefficients`] and [`cooling_coefficients`]
+/// tabulated on [`T_MIN`]..[`T_MAX`] at [`TABLE_POINTS_PER_DECADE`]
+/// points per decade, equally spaced in ln T: ln k interpolated linearly
+/// in ln T (Grackle tabulates its rates the same way, 600 points in all,
+/// but interpolates k itself; ln k follows the exp(-T_ion / T) tails with
+/// an error (h^2 / 8) T_ion / T in place of (h^2 / 8) (T_ion / T)^2). The
+/// non-equilibrium solver ([`super::noneq`]) uses it: the fits' `pow` and
+/// `exp` were most of its time (docs/cooling.md). Its accuracy against the
+/// fits is tested and in docs/cooling.md.
+pub struct RateTable {
+    ln_t0: f64,
+    inv_step: f64,
+    rows: Vec<[f64; 21]>,
+}
+
+fn flatten(c: &Coefficients, k: &CoolingCoefficients) -> [f64; 21] {
+    [
+        c.alpha_hii,
+        c.alpha_heii,
+        c.alpha_d,
+        c.alpha_heiii,
+        c.gamma_hi,
+        c.gamma_hei,
+        c.gamma_heii,
+        c.gamma_hi_hi,
+        c.gamma_hi_hei,
+        k.ce_hi,
+        k.ce_hei,
+        k.ce_heii,
+        k.ci_hi,
+        k.ci_hei,
+        k.ci_heii,
+        k.ci_heis,
+        k.re_hii,
+        k.re_heii,
+        k.re_heii_d,
+        k.re_heiii,
+        k.brems,
+    ]
+}
+
+fn unflatten(r: &[f64; 21]) -> (Coefficients, CoolingCoefficients) {
+    (
+        Coefficients {
+            alpha_hii: r[0],
+            alpha_heii: r[1],
+            alpha_d: r[2],
+            alpha_heiii: r[3],
+            gamma_hi: r[4],
+            gamma_hei: r[5],
+            gamma_heii: r[6],
+            gamma_hi_hi: r[7],
+            gamma_hi_hei: r[8],
+        },
+        CoolingCoefficients {
+            ce_hi: r[9],
+            ce_hei: r[10],
+            ce_heii: r[11],
+            ci_hi: r[12],
+            ci_hei: r[13],
+            ci_heii: r[14],
+            ci_heis: r[15],
+            re_hii: r[16],
+            re_heii: r[17],
+            re_heii_d: r[18],
+            re_heiii: r[19],
+            brems: r[20],
+        },
+    )
+}
+
+impl RateTable {
+    /// The table, built once (some 9000 rows) and shared.
+    pub fn get() -> &'static RateTable {
+        static TABLE: std::sync::OnceLock<RateTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            let decades = (T_MAX / T_MIN).log10();
+            let n = (decades * TABLE_POINTS_PER_DECADE as f64).round() as usize + 1;
+            let ln_t0 = T_MIN.ln();
+            let step = (T_MAX.ln() - ln_t0) / (n - 1) as f64;
+            let rows = (0..n)
+                .map(|i| {
+                    let t = (ln_t0 + step * i as f64).exp().clamp(T_MIN, T_MAX);
+                    let c = coefficients(t);
+                    // Rates that underflow hold the smallest normal
+                    // number's log, and interpolate to about zero.
+                    flatten(&c, &cooling_coefficients(t, &c)).map(|k| k.max(f64::MIN_POSITIVE).ln())
+                })
+                .collect();
+            RateTable {
+                ln_t0,
+                inv_step: 1.0 / step,
+                rows,
+            }
+        })
+    }
+
+    /// The coefficients at `t` (K, clamped to [`T_MIN`], [`T_MAX`]): ln k
+    /// interpolated linearly in ln T.
+    #[must_use]
+    pub fn at(&self, t: f64) -> (Coefficients, CoolingCoefficients) {
+        let x = (t.clamp(T_MIN, T_MAX).ln() - self.ln_t0) * self.inv_step;
+        let i = (x.floor().max(0.0) as usize).min(self.rows.len() - 2);
+        let f = (x - i as f64).clamp(0.0, 1.0);
+        let (a, b) = (&self.rows[i], &self.rows[i + 1]);
+        let mut r = [0.0; 21];
+        for k in 0..21 {
+            r[k] = (a[k] + f * (b[k] - a[k])).exp();
+        }
+        unflatten(&r)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -340,5 +456,61 @@ mod tests {
     fn case_a_recombination_at_1e4_k() {
         let a = coefficients(1e4).alpha_hii;
         assert!((a / 4.18e-13 - 1.0).abs() < 0.04, "{a}");
+    }
+
+    /// The table against the fits, on a grid 7 times finer than its own
+    /// (offset from its points) over 10 K..1e9 K: every coefficient above
+    /// 1e-200 (cgs; below, tails that nothing reads) within 1e-3,
+    /// relative. Expected: (h^2 / 8) |d^2 ln k / d(ln T)^2| with h = 2.3e-3,
+    /// T_ion / T = 630 at most where HeII's rates are above the cut, so
+    /// 4e-4; measured in docs/cooling.md.
+    #[test]
+    fn the_rate_table_follows_the_fits() {
+        let table = RateTable::get();
+        let n = 9 * TABLE_POINTS_PER_DECADE * 7;
+        let grid: Vec<f64> = (0..n)
+            .map(|i| 10f64.powf(1.0 + 8.0 * (i as f64 + 0.37) / n as f64))
+            .collect();
+        let exact: Vec<[f64; 21]> = grid
+            .iter()
+            .map(|&t| {
+                let c = coefficients(t);
+                flatten(&c, &cooling_coefficients(t, &c))
+            })
+            .collect();
+        // The fits join with a kink in slope at 0.8 eV (Abel's ionisation
+        // rates onto Cen's form) and 5500 K (HII recombination): in the
+        // table cells holding those, linear interpolation has a first-order
+        // error, bounded apart.
+        let step = (T_MAX / T_MIN).ln() / (table.rows.len() - 1) as f64;
+        let joins = [0.8 * EV / K_B, 5500.0];
+        let at_join = |t: f64| joins.iter().any(|j: &f64| (t.ln() - j.ln()).abs() < step);
+        let mut worst = (0.0f64, 0usize, 0.0f64);
+        let mut worst_join = (0.0f64, 0usize, 0.0f64);
+        for (t, e) in grid.iter().zip(&exact) {
+            let (c, kk) = table.at(*t);
+            let got = flatten(&c, &kk);
+            let w = if at_join(*t) {
+                &mut worst_join
+            } else {
+                &mut worst
+            };
+            for k in 0..21 {
+                if e[k] > 1e-200 {
+                    let d = (got[k] / e[k] - 1.0).abs();
+                    if d > w.0 {
+                        *w = (d, k, *t);
+                    }
+                }
+            }
+        }
+        eprintln!(
+            "rate table: worst {:e} (coefficient {}, T = {} K); within a cell of a join {:e} \
+             (coefficient {}, T = {} K)",
+            worst.0, worst.1, worst.2, worst_join.0, worst_join.1, worst_join.2
+        );
+        // Measured 6.7e-3 at the join (the kink); bound 1e-2.
+        assert!(worst_join.0 < 1e-2, "{worst_join:?}");
+        assert!(worst.0 < 1e-3, "{worst:?}");
     }
 }
