@@ -55,8 +55,14 @@
 //! kicked `u`, no further. The force calculation before the particle's
 //! closing kick resets `du_dt` to the external rate, so at every
 //! synchronised time (snapshots, checkpoints) it is the external rate and
-//! the checkpoint needs no more state. Particles cool independently on
-//! rayon's threads: the same bits on any number of them.
+//! the checkpoint needs no more state for it. With
+//! `gas.cooling_ionisation = "non_equilibrium"` each kick integrates the
+//! particle's species (`GasFields::ions`) with its `u`
+//! ([`cool_particle_species`]); a particle without them (all zero) starts
+//! from the equilibrium at its density and `u`; they are in the
+//! checkpoint's records (version 4) and give the snapshots' T and
+//! fractions. Particles cool independently on rayon's threads: the same
+//! bits on any number of them.
 
 use benzine_mdl::{Mdl, MdlExt};
 use benzine_particles::{GasFields, Kind, Particles};
