@@ -121,6 +121,7 @@ fn forces(b: &Box, u: &[f64], metals: &[f64], opts: &SphOptions) -> SphResult {
         u,
         dt: None,
         h_old: None,
+        rho_old: None,
         metals: Some(metals),
     };
     sph_forces(&b.mdl, &b.tree, &gas, &is_gas, opts, &Expansion::PHYSICAL).unwrap()

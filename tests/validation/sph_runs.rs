@@ -318,7 +318,8 @@ fn sph_runs_do_not_depend_on_the_thread_count() {
 /// The experiment behind docs/sph.md's table of the Evrard profile by
 /// option (not a check: run by hand): GASOLINE's `.param` file with the
 /// kernel `EVR_KERNEL` (m4, wendland_c2, wendland_c4), and with
-/// `EVR_GEOMETRIC`, `EVR_VSIG` or `EVR_NOGAS` set, the geometric force,
+/// `EVR_GEOMETRIC`, `EVR_RT`, `EVR_GATHER`, `EVR_VSIG` or `EVR_NOGAS`
+/// set, the geometric force, ChaNGa's RTFORCE, ChaNGa's gather density,
 /// the signal-velocity viscosity or no SPH at all; prints the profile's
 /// difference from GASOLINE's bin by bin.
 ///
@@ -342,6 +343,12 @@ fn evrard_profile_by_option() {
         }
         if std::env::var_os("EVR_GEOMETRIC").is_some() {
             p.gas.force_form = benzine_sph::ForceForm::Geometric;
+        }
+        if std::env::var_os("EVR_RT").is_some() {
+            p.gas.force_form = benzine_sph::ForceForm::RtForce;
+        }
+        if std::env::var_os("EVR_GATHER").is_some() {
+            p.gas.density_form = benzine_sph::DensityForm::Gather;
         }
         if std::env::var_os("EVR_VSIG").is_some() {
             p.gas.viscosity = benzine_sph::Viscosity::SignalVelocity;

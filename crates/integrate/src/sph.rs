@@ -80,6 +80,7 @@ pub fn sph_options(params: &Params) -> SphOptions {
         n_smooth: g.n_smooth,
         gamma: g.gamma,
         gas_model: g.model,
+        density_form: g.density_form,
         force_form: g.force_form,
         viscosity: g.viscosity,
         alpha: g.alpha,
@@ -265,6 +266,7 @@ impl Hydro for SphHydro {
             u: &g.u_pred,
             dt: Some(&dt_now),
             h_old: Some(&g.h),
+            rho_old: Some(&g.rho),
             metals: Some(&g.metals),
         };
         let exp = expansion(ctx.frame, ctx.a);

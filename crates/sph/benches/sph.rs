@@ -44,6 +44,7 @@ fn bench(c: &mut Criterion) {
             u: &u,
             dt: None,
             h_old: None,
+            rho_old: None,
             metals: None,
         };
         let first = sph_forces(&mdl, &tree, &input, &is_gas, &opts, &Expansion::PHYSICAL).unwrap();

@@ -47,6 +47,7 @@ fn main() {
             u: &g.u,
             dt: None,
             h_old: h_old.as_deref(),
+            rho_old: None,
             metals: None,
         };
         let r = sph_forces(&mdl, &tree, &input, &is_gas, &opts, &Expansion::PHYSICAL).unwrap();

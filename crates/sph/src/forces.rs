@@ -38,7 +38,12 @@
 //! 2017, after Ritchie & Thomas 2001) the pressure terms are `(P_i + P_j)
 //! / (rho_i rho_j)` and `P_i / (rho_i rho_j)` instead: the same continuum
 //! equations, with no spurious force where the density jumps (a free
-//! surface, a contact discontinuity).
+//! surface, a contact discontinuity). [`ForceForm::RtForce`] (ChaNGa's
+//! `RTFORCE` build) takes the same terms with `gbar = (c_i (1/r)
+//! dW/dr(h_i) + c_j (1/r) dW/dr(h_j)) / 2`, `c` each particle's
+//! `fDivv_Corrector` (`crate::density::rt_corrector`), for the pressure,
+//! the viscosity and `du/dt` alike (as ChaNGa scales its pair's kernel
+//! factor).
 
 use crate::courant::courant_dt;
 use crate::density::DensityPass;
@@ -62,6 +67,9 @@ struct ForceData {
     balsara: f64,
     /// The current time step (for the limiter).
     dt: f64,
+    /// The factor on this particle's half of the kernel gradient (1, or
+    /// ChaNGa's RT corrector).
+    corr: f64,
 }
 
 /// One active particle's sums.
@@ -110,6 +118,7 @@ pub(crate) fn force_pass<M: Mdl>(
             c: den.sound_speed[i],
             balsara: den.balsara[i],
             dt: gas.dt.map_or(f64::INFINITY, |d| d[i]),
+            corr: den.corrector[i],
         })
         .collect();
     let (kernel, alpha, beta, form) = (opts.kernel, opts.alpha, opts.beta, opts.force_form);
@@ -129,7 +138,9 @@ pub(crate) fn force_pass<M: Mdl>(
                 continue;
             }
             let r = hit.r2.sqrt();
-            let gbar = 0.5 * (kernel.grad_r_ih(r, me.ih) + kernel.grad_r_ih(r, d.ih));
+            // corr is 1 but for RtForce (and x * 1.0 is x: the same bits).
+            let gbar =
+                0.5 * (me.corr * kernel.grad_r_ih(r, me.ih) + d.corr * kernel.grad_r_ih(r, d.ih));
             let dx = hit.dx;
             let dv = [
                 me.vel[0] - d.vel[0],
@@ -141,7 +152,7 @@ pub(crate) fn force_pass<M: Mdl>(
             let mut visc_dv = 0.0;
             let (mut pa, pdv) = match form {
                 ForceForm::Classic => (me.p_over_rho2 + d.p_over_rho2, me.p_over_rho2),
-                ForceForm::Geometric => {
+                ForceForm::Geometric | ForceForm::RtForce => {
                     // (P_i + P_j) / (rho_i rho_j) and P_i / (rho_i rho_j).
                     let (a, b) = (me.rho / d.rho, d.rho / me.rho);
                     (me.p_over_rho2 * a + d.p_over_rho2 * b, me.p_over_rho2 * a)

@@ -155,6 +155,25 @@ impl Kernel {
         }
     }
 
+    /// Dehnen & Aly's (2012, eq. 18 and table 1) correction of the self
+    /// term of a gather density with `n` neighbours (the particle itself
+    /// counted): the density is lowered by this fraction of `m_i W(0,
+    /// h_i)`, which removes the Wendland kernels' systematic overestimate
+    /// at finite neighbour numbers. `0.0294 (n/100)^-0.977` for C2,
+    /// `0.01342 (n/100)^-1.579` for C4, none for M4. ChaNGa's Wendland
+    /// build applies it (its `KERNEL(r2, nSmooth)`): its Evrard output's
+    /// densities are the C4 gather sum with this term for `n = 32` (0.0811)
+    /// to float precision (docs/sph.md, "The Evrard profile").
+    #[must_use]
+    pub fn self_correction(self, n: usize) -> f64 {
+        let x = n as f64 / 100.0;
+        match self {
+            Kernel::CubicSpline => 0.0,
+            Kernel::WendlandC2 => 0.0294 * x.powf(-0.977),
+            Kernel::WendlandC4 => 0.01342 * x.powf(-1.579),
+        }
+    }
+
     /// `dW/dh (r, h)` at fixed `r` (length^-4): the change of the kernel
     /// with the smoothing length, `-(3 W + r dW/dr) / h`.
     #[inline]

@@ -20,8 +20,9 @@
 //!    `h_min_over_soft` times the softening ([`benzine_tree::neighbours`]).
 //! 2. Density by GASOLINE's symmetric rule, every gas particle:
 //!    `rho_i = sum_j m_j (W(r_ij, h_i) + W(r_ij, h_j)) / 2` over the pairs
-//!    with `r_ij < 2 max(h_i, h_j)` ([`benzine_tree::gather`]), and the
-//!    velocity divergence and curl for the Balsara switch.
+//!    with `r_ij < 2 max(h_i, h_j)` ([`benzine_tree::gather`]), or by
+//!    ChaNGa's gather rule ([`DensityForm::Gather`]), and the velocity
+//!    divergence and curl for the Balsara switch.
 //! 3. Pressure forces, viscosity and `du/dt` of the active gas particles,
 //!    over the same pairs, with the symmetrised kernel gradient
 //!    `(grad W(h_i) + grad W(h_j)) / 2`, and their Courant steps.
@@ -94,6 +95,12 @@ pub enum ForceForm {
     /// Gasoline2's geometric-density form (Wadsley, Keller & Quinn 2017):
     /// `(P_i + P_j) / (rho_i rho_j)` and `P_i / (rho_i rho_j)`.
     Geometric,
+    /// ChaNGa's `RTFORCE` build (a default of its `configure`): the
+    /// geometric terms, with each particle's half of the kernel gradient
+    /// scaled by its `fDivv_Corrector`, `(sum_j m_j r^2 g_i / rho_i) /
+    /// (sum_j m_j r^2 g_i / rho_j)` over its neighbours (`g_i = (1/r)
+    /// dW/dr(h_i)`; [`forces`]).
+    RtForce,
 }
 
 impl ForceForm {
@@ -103,6 +110,7 @@ impl ForceForm {
         match name {
             "classic" => Some(ForceForm::Classic),
             "geometric" => Some(ForceForm::Geometric),
+            "rtforce" => Some(ForceForm::RtForce),
             _ => None,
         }
     }
@@ -113,6 +121,43 @@ impl ForceForm {
         match self {
             ForceForm::Classic => "classic",
             ForceForm::Geometric => "geometric",
+            ForceForm::RtForce => "rtforce",
+        }
+    }
+}
+
+/// How the SPH density of a particle is summed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DensityForm {
+    /// GASOLINE's symmetric rule: `rho_i = 1/2 sum_j m_j (W(r_ij, h_i) +
+    /// W(r_ij, h_j))` over the pairs within `2 max(h_i, h_j)`.
+    #[default]
+    Symmetric,
+    /// ChaNGa's gather density (its `DenDvDxSmoothParams`): `rho_i = sum_j
+    /// m_j W(r_ij, h_i)` over `i`'s own smoothing sphere, the self term
+    /// lowered by Dehnen & Aly's (2012) correction for the Wendland
+    /// kernels ([`Kernel::self_correction`]). The density of the Flatiron
+    /// workshop's Evrard reference (docs/sph.md, "The Evrard profile").
+    Gather,
+}
+
+impl DensityForm {
+    /// The form named `name` (`symmetric`, `gather`).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<DensityForm> {
+        match name {
+            "symmetric" => Some(DensityForm::Symmetric),
+            "gather" => Some(DensityForm::Gather),
+            _ => None,
+        }
+    }
+
+    /// The form's name as the parameter file writes it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            DensityForm::Symmetric => "symmetric",
+            DensityForm::Gather => "gather",
         }
     }
 }
@@ -164,6 +209,8 @@ pub struct SphOptions {
     pub gamma: f64,
     /// Adiabatic or isothermal (`iGasModel`).
     pub gas_model: GasModel,
+    /// The density sum (GASOLINE's symmetric rule, or ChaNGa's gather).
+    pub density_form: DensityForm,
     /// The pressure terms (classic GASOLINE, or Gasoline2's geometric).
     pub force_form: ForceForm,
     /// The artificial viscosity's form.
@@ -226,6 +273,7 @@ impl Default for SphOptions {
             n_smooth: DEFAULT_N_SMOOTH,
             gamma: 5.0 / 3.0,
             gas_model: GasModel::Adiabatic,
+            density_form: DensityForm::Symmetric,
             force_form: ForceForm::Classic,
             viscosity: Viscosity::Monaghan,
             alpha: 1.0,
@@ -370,6 +418,11 @@ pub struct GasInput<'a> {
     /// the guess that makes the neighbour search fast, and the `h` of
     /// particles that are not recomputed. `None`: no guesses.
     pub h_old: Option<&'a [f64]>,
+    /// Each particle's density from the last force calculation (0 where
+    /// none): with [`ForceForm::RtForce`], the density of the neighbours'
+    /// neighbours that fast gas does not recompute. `None`: such
+    /// neighbours are left out of the corrector's sums.
+    pub rho_old: Option<&'a [f64]>,
     /// Metal mass fractions (dimensionless, >= 0), for metal diffusion;
     /// `None`: no metals (metal diffusion does nothing).
     pub metals: Option<&'a [f64]>,
@@ -387,7 +440,7 @@ pub struct SphResult {
     pub updated: Vec<bool>,
     /// Smoothing length `h` (kernel support `2h`; the tree's frame).
     pub h: Vec<f64>,
-    /// Symmetric SPH density (the tree's frame).
+    /// SPH density (the tree's frame; [`SphOptions::density_form`]).
     pub rho: Vec<f64>,
     /// Pressure `(gamma - 1) rho u` (the frame of `rho`).
     pub pressure: Vec<f64>,
@@ -432,7 +485,7 @@ pub struct SphResult {
 pub struct SphTimings {
     /// The `n_smooth`-nearest search for `h`.
     pub neighbours: f64,
-    /// The density pass (symmetric density, velocity gradients).
+    /// The density pass (density, velocity gradients).
     pub density: f64,
     /// The force pass (pressure, viscosity, `du/dt`, time steps).
     pub forces: f64,
@@ -615,8 +668,20 @@ pub fn sph_forces<M: Mdl>(
     )?;
     cache.merge(&pairs.cache);
     let t1 = std::time::Instant::now();
-    let den = density::density_pass(mdl, tree, &pairs, gas, &dense, opts, expansion)?;
+    let mut den = density::density_pass(mdl, tree, &pairs, gas, &dense, opts, expansion)?;
     cache.merge(&den.cache);
+    if opts.force_form == ForceForm::RtForce {
+        let rho: Vec<f64> = (0..n)
+            .map(|i| match (dense[i], gas.rho_old) {
+                (true, _) => den.rho[i],
+                (false, Some(old)) => old[i],
+                (false, None) => 0.0,
+            })
+            .collect();
+        let (corr, c) = density::rt_corrector(mdl, tree, &pairs, gas.mass, &rho, opts.kernel)?;
+        cache.merge(&c);
+        den.corrector = corr;
+    }
     let t2 = std::time::Instant::now();
     let mut f = forces::force_pass(mdl, tree, &pairs, gas, &den, &targets, opts, expansion)?;
     cache.merge(&f.cache);
@@ -719,11 +784,12 @@ fn limit_steps<M: Mdl>(
     Ok(cache)
 }
 
-/// GASOLINE's symmetric SPH density and smoothing length of particles
-/// `pos` (code length) with masses `mass` on one rank (rayon threads
-/// inside), every particle gas, in the input order; `periodic` the sides
-/// of a periodic box (a cube or a rectangular one). Only `n_smooth` and
-/// `kernel` of `opts` are used.
+/// The SPH density (GASOLINE's symmetric rule by default; ChaNGa's gather
+/// with [`DensityForm::Gather`]) and smoothing length of particles `pos`
+/// (code length) with masses `mass` on one rank (rayon threads inside),
+/// every particle gas, in the input order; `periodic` the sides of a
+/// periodic box (a cube or a rectangular one). Only `n_smooth`, `kernel`
+/// and `density_form` of `opts` are used.
 pub fn sph_density(
     pos: &[[f64; 3]],
     mass: &[f64],
@@ -746,7 +812,7 @@ pub fn sph_density(
         check?;
     }
     let pairs = pair_lists(&mdl, &tree, mass, &zeros, &is_gas, &is_gas, None, opts)?;
-    let rho = density::symmetric_density(&mdl, &tree, &pairs, mass, opts.kernel)?;
+    let rho = density::density_only(&mdl, &tree, &pairs, mass, opts)?;
     Ok((rho, pairs.h))
 }
 
@@ -789,6 +855,7 @@ mod tests {
             u: &u,
             dt: Some(&dt_now),
             h_old: None,
+            rho_old: None,
             metals: None,
         };
         let opts = SphOptions {
@@ -864,6 +931,7 @@ mod tests {
             u: &u,
             dt: None,
             h_old: None,
+            rho_old: None,
             metals: None,
         };
         let opts = SphOptions {

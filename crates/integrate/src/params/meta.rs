@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use super::{Params, SnapshotFiles, SnapshotFormat};
 use benzine_sph::cooling::UvBackground;
-use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
+use benzine_sph::{DensityForm, DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 
 /// The TOML tables, in the order they are printed.
 pub const TABLES: [&str; 5] = ["run", "gravity", "cosmology", "gas", "analysis"];
@@ -1099,17 +1099,34 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gas",
+        name: "density_form",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "density sum: symmetric (GASOLINE's, both kernels, half each) or gather \
+                      (ChaNGa's: the particle's own kernel, Dehnen & Aly's self-term \
+                      correction for the Wendland kernels)",
+        kind: Kind::Choice {
+            get: |p| p.gas.density_form.name(),
+            set: |p, v| p.gas.density_form = DensityForm::from_name(v).unwrap_or_default(),
+            choices: &["symmetric", "gather"],
+        },
+    },
+    ParamMeta {
+        table: "gas",
         name: "force_form",
         unit: "name",
         gasoline: None,
         gasoline_note: None,
         gasoline_default: None,
-        description: "pressure terms: classic (P_i/rho_i^2 + P_j/rho_j^2) or geometric \
-                      ((P_i + P_j)/(rho_i rho_j), Gasoline2's)",
+        description: "pressure terms: classic (P_i/rho_i^2 + P_j/rho_j^2), geometric \
+                      ((P_i + P_j)/(rho_i rho_j), Gasoline2's) or rtforce (geometric with \
+                      ChaNGa's RTFORCE gradient corrector)",
         kind: Kind::Choice {
             get: |p| p.gas.force_form.name(),
             set: |p, v| p.gas.force_form = ForceForm::from_name(v).unwrap_or_default(),
-            choices: &["classic", "geometric"],
+            choices: &["classic", "geometric", "rtforce"],
         },
     },
     ParamMeta {

@@ -91,7 +91,7 @@ mod validate;
 mod tests;
 
 use benzine_sph::cooling::UvBackground;
-use benzine_sph::{DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
+use benzine_sph::{DensityForm, DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
 use std::path::{Path, PathBuf};
 
 pub use error::{Location, ParamError};
@@ -338,6 +338,9 @@ pub struct GasParams {
     /// Adiabatic or isothermal; GASOLINE `iGasModel` 0 or 1 (2, cooling,
     /// is adiabatic with [`GasParams::cooling`]).
     pub model: GasModel,
+    /// The density sum: GASOLINE's symmetric rule or ChaNGa's gather (a
+    /// compile-time choice of the peers, so no `.param` key sets it).
+    pub density_form: DensityForm,
     /// The pressure terms: GASOLINE's classic or Gasoline2's geometric.
     pub force_form: ForceForm,
     /// The artificial viscosity: Monaghan's or the signal-velocity form.
@@ -456,6 +459,7 @@ impl Default for Params {
                 periodic_box: None,
                 kernel: Kernel::CubicSpline,
                 model: GasModel::Adiabatic,
+                density_form: DensityForm::Symmetric,
                 force_form: ForceForm::Classic,
                 viscosity: Viscosity::Monaghan,
                 viscosity_limiter: true,

@@ -402,6 +402,7 @@ fn everything_changed() -> [Params; 2] {
     a.gas.eta_courant = 0.2;
     a.gas.kernel = benzine_sph::Kernel::WendlandC4;
     a.gas.model = benzine_sph::GasModel::Isothermal;
+    a.gas.density_form = benzine_sph::DensityForm::Gather;
     a.gas.force_form = benzine_sph::ForceForm::Geometric;
     a.gas.viscosity = benzine_sph::Viscosity::SignalVelocity;
     a.gas.viscosity_limiter = false;
