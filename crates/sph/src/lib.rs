@@ -900,6 +900,141 @@ mod tests {
         assert!(r.dt[far] <= 256.0 * hot, "{} {hot}", r.dt[far]);
     }
 
+    /// Positions of `n` particles drawn uniformly in the unit cube by a
+    /// fixed linear congruential sequence (no dependency, same on every
+    /// machine).
+    fn scattered(n: usize) -> Vec<[f64; 3]> {
+        let mut x: u64 = 12345;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        (0..n).map(|_| [next(), next(), next()]).collect()
+    }
+
+    /// The gather density is the brute-force sum of each particle's own
+    /// kernel over all particles, less Dehnen & Aly's share of its self
+    /// term (C4 with 32 neighbours: 0.0811 of it).
+    #[test]
+    fn gather_density_is_the_brute_force_sum() {
+        assert!((Kernel::WendlandC4.self_correction(32) - 0.0811).abs() < 5e-5);
+        assert_eq!(Kernel::CubicSpline.self_correction(32), 0.0);
+        let pos = scattered(600);
+        let mass: Vec<f64> = (0..pos.len()).map(|i| 1.0 + (i % 3) as f64).collect();
+        for kernel in [Kernel::WendlandC4, Kernel::CubicSpline] {
+            let opts = SphOptions {
+                n_smooth: 32,
+                kernel,
+                density_form: DensityForm::Gather,
+                ..SphOptions::default()
+            };
+            let (rho, h) = sph_density(&pos, &mass, None, &opts).unwrap();
+            for i in (0..pos.len()).step_by(7) {
+                let mut want = 0.0;
+                let mut inside = 0;
+                for (j, q) in pos.iter().enumerate() {
+                    let r = ((pos[i][0] - q[0]).powi(2)
+                        + (pos[i][1] - q[1]).powi(2)
+                        + (pos[i][2] - q[2]).powi(2))
+                    .sqrt();
+                    want += mass[j] * kernel.w(r, h[i]);
+                    if r <= 2.0 * h[i] * (1.0 + 1e-12) {
+                        inside += 1;
+                    }
+                }
+                // h is half the distance to the 32nd, itself counted.
+                assert_eq!(inside, 32, "particle {i}");
+                want -= kernel.self_correction(32) * mass[i] * kernel.w(0.0, h[i]);
+                assert!((rho[i] / want - 1.0).abs() < 1e-12, "{kernel:?} {i}");
+            }
+        }
+    }
+
+    /// ChaNGa's RT force: the pair terms are still equal and opposite
+    /// (momentum conserved to round-off on scattered particles), and on a
+    /// periodic lattice, where every density is the same, the corrector is
+    /// 1 and the accelerations are the geometric form's.
+    #[test]
+    fn rt_force_conserves_momentum_and_is_geometric_on_a_lattice() {
+        let mdl = ThreadsMdl::single();
+        let run = |pos: &[[f64; 3]], periodic: Option<[f64; 3]>, form: ForceForm| {
+            let n = pos.len();
+            let mass = vec![1.0; n];
+            let zeros = vec![0.0; n];
+            let is_gas = vec![true; n];
+            let u: Vec<f64> = (0..n).map(|i| 1.0 + 0.1 * (i % 5) as f64).collect();
+            let vel: Vec<[f64; 3]> = (0..n)
+                .map(|i| [0.01 * (i % 7) as f64, -0.02 * (i % 3) as f64, 0.0])
+                .collect();
+            let tree_opts = TreeOptions {
+                n_bucket: 8,
+                periodic,
+                origin: FrameOrigin::At([0.0; 3]),
+                moments: false,
+            };
+            let tree = GlobalTree::build(&mdl, pos, &mass, &zeros, &tree_opts).unwrap();
+            let gas = GasInput {
+                pos,
+                mass: &mass,
+                eps: &zeros,
+                is_gas: &is_gas,
+                vel: &vel,
+                u: &u,
+                dt: None,
+                h_old: None,
+                rho_old: None,
+                metals: None,
+            };
+            let opts = SphOptions {
+                n_smooth: 32,
+                kernel: Kernel::WendlandC4,
+                density_form: DensityForm::Gather,
+                force_form: form,
+                ..SphOptions::default()
+            };
+            sph_forces(&mdl, &tree, &gas, &is_gas, &opts, &Expansion::PHYSICAL).unwrap()
+        };
+        let pos = scattered(500);
+        let r = run(&pos, None, ForceForm::RtForce);
+        let scale: f64 = r
+            .acc
+            .iter()
+            .map(|a| a[0].abs() + a[1].abs() + a[2].abs())
+            .sum();
+        for k in 0..3 {
+            let total: f64 = r.acc.iter().map(|a| a[k]).sum();
+            assert!(
+                total.abs() < 1e-12 * scale,
+                "momentum {k}: {total} of {scale}"
+            );
+        }
+        let g = run(&pos, None, ForceForm::Geometric);
+        assert!(r.acc != g.acc, "the corrector changes scattered forces");
+        let n = 6usize;
+        let lattice: Vec<[f64; 3]> = (0..n * n * n)
+            .map(|i| {
+                [
+                    (i % n) as f64 + 0.5,
+                    ((i / n) % n) as f64 + 0.5,
+                    (i / (n * n)) as f64 + 0.5,
+                ]
+            })
+            .collect();
+        let box_ = Some([n as f64; 3]);
+        let (rt, geo) = (
+            run(&lattice, box_, ForceForm::RtForce),
+            run(&lattice, box_, ForceForm::Geometric),
+        );
+        let big = geo.acc.iter().flatten().fold(0.0f64, |m, a| m.max(a.abs()));
+        for (a, b) in rt.acc.iter().zip(&geo.acc) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() <= 1e-12 * big, "{a:?} {b:?}");
+            }
+        }
+    }
+
     /// `|S|` from a 14^3 lattice (unit spacing, open) with velocity
     /// `v(x)`, and the lattice's `h` and `rho`; interior particles only
     /// (more than 3 spacings, beyond `2h`, from a face).
