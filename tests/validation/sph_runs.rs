@@ -137,10 +137,10 @@ fn evrard_collapse_energy_and_profile_against_gasoline() {
          profile within {worst:.4} dex of the reference over {bins} bins"
     );
     // Energy: the issue's bound 1e-3 (GASOLINE's own files: 3.7e-4);
-    // measured DE_DIRECT (direct sum) and 1.34e-4 (log), guarded at 1.2
+    // measured 1.35e-4 (direct sum) and 1.34e-4 (log), guarded at 1.2
     // times the larger.
-    assert!(de_direct.abs() < 1e-3, "energy drift {de_direct}");
-    assert!(de_log.abs() < 1e-3, "energy drift {de_log}");
+    assert!(de_direct.abs() < 1.62e-4, "energy drift {de_direct}");
+    assert!(de_log.abs() < 1.62e-4, "energy drift {de_log}");
     // Profile: the issue's bound is 0.05 dex; measured 0.0018 dex (every
     // one of the 20 bins, the particle counts per bin within 5 of the
     // reference's), guarded at 1.2 times. With benzine's default SPH
