@@ -190,8 +190,10 @@ fn sod_shock_tube_with_diffusion_still_beats_gasoline() {
 }
 
 /// GASOLINE's Evrard collapse with its usual diffusion (coefficients
-/// 0.03, shear form): the energy bound of the run without it (1.8e-4,
-/// within the 1e-3) and the profile's guard (0.31 dex) must hold.
+/// 0.03, shear form) and benzine's default SPH (GASOLINE 2004's): the
+/// bounds of that SPH without diffusion (energy 1.8e-4, within the issue's
+/// 1e-3, from its measured 1.5e-4; profile 0.31 dex from its 0.254, the
+/// reference being ChaNGa's build, docs/sph.md) must hold.
 /// Measured: energy drift 1.52e-4 (direct sum) and 1.51e-4 (log), profile
 /// 0.2538 dex (without diffusion 1.51e-4, 1.50e-4, 0.2543). Run by hand,
 /// not in CI, for CI's time alone: it costs what the run without
