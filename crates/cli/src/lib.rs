@@ -164,6 +164,11 @@ pub enum Command {
         /// Rayon threads per rank (overrides run.threads; default all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Set a parameter over the file's value, as `table.key=value` in
+        /// TOML's names and syntax (e.g. `--set gas.kernel=wendland_c4`),
+        /// checked as the file's are; repeat for more. Not with --restart.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// The parameters: `--explain` lists each with unit and default.
     Params {
@@ -376,7 +381,8 @@ pub fn run(cli: Cli) -> Result<()> {
             restart,
             ranks,
             threads,
-        }) => run::run(params.as_deref(), restart.as_deref(), ranks, threads),
+            set,
+        }) => run::run(params.as_deref(), restart.as_deref(), ranks, threads, &set),
         Some(Command::Params { explain, file }) => run::params(explain, file.as_deref()),
         Some(Command::Info { file, params }) => files::info(&file, params.as_deref()),
         Some(Command::Convert {

@@ -30,24 +30,32 @@ pub fn params(explain: bool, file: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-/// `benzine run PARAMS` or `benzine run --restart CHECKPOINT`.
+/// `benzine run PARAMS [--set KEY=VALUE ...]` or `benzine run --restart
+/// CHECKPOINT`.
 pub fn run(
     params: Option<&Path>,
     restart: Option<&Path>,
     ranks: Option<usize>,
     threads: Option<usize>,
+    set: &[String],
 ) -> Result<()> {
     let loaded = match params {
         Some(f) => {
-            let (p, warnings) =
+            let (mut p, warnings) =
                 Params::from_file(f).with_context(|| format!("cannot read {}", f.display()))?;
             for w in warnings {
                 eprintln!("warning: {w}");
+            }
+            for a in set {
+                p.set(a, "--set")?;
             }
             Some(p)
         }
         None => None,
     };
+    if restart.is_some() && !set.is_empty() {
+        bail!("--set cannot change a restart: a checkpoint continues with its own parameters");
+    }
     if loaded.is_none() && restart.is_none() {
         bail!("benzine run needs a parameter file, or --restart CHECKPOINT");
     }

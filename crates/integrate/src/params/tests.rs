@@ -1068,3 +1068,33 @@ fn from_file_dispatches_on_the_extension_and_resolves_paths() {
         "{e}"
     );
 }
+
+#[test]
+fn set_from_the_command_line() {
+    let mut p = Params::default();
+    p.set("gravity.theta=0.5", "--set").unwrap();
+    assert_eq!(p.gravity.theta, 0.5);
+    // A bare word is a string; a quoted one too.
+    p.set("gas.kernel=wendland_c4", "--set").unwrap();
+    assert_eq!(p.gas.kernel, benzine_sph::Kernel::WendlandC4);
+    p.set("gas.kernel = \"m4\"", "--set").unwrap();
+    assert_eq!(p.gas.kernel, benzine_sph::Kernel::CubicSpline);
+    p.set("run.n_steps=12", "--set").unwrap();
+    assert_eq!(p.run.n_steps, 12);
+    // Errors name the origin and the key.
+    let e = p.set("gravity.thetta=0.5", "--set").unwrap_err();
+    assert!(e.to_string().contains("--set") && e.to_string().contains("gravity.theta"), "{e}");
+    let e = p.set("gravity.theta=2.0", "--set").unwrap_err();
+    assert!(matches!(e, ParamError::OutOfRange { .. }), "{e}");
+    assert!(e.to_string().contains("gravity.theta"), "{e}");
+    let e = p.set("run.n_steps=many", "--set").unwrap_err();
+    assert!(matches!(e, ParamError::WrongType { .. }), "{e}");
+    let e = p.set("gas.kernel=cubic", "--set").unwrap_err();
+    assert!(e.to_string().contains("gas.kernel"), "{e}");
+    let e = p.set("gravity", "--set").unwrap_err();
+    assert!(e.to_string().contains("table.key=value"), "{e}");
+    let e = p.set("grav.theta=0.5", "--set").unwrap_err();
+    assert!(matches!(e, ParamError::UnknownTable { .. }), "{e}");
+    // A value out of range is refused before it is assigned.
+    assert_eq!(p.gravity.theta, 0.5);
+}

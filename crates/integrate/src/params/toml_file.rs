@@ -198,3 +198,67 @@ impl Params {
         out
     }
 }
+
+impl Params {
+    /// Sets one parameter from the command line (`benzine run FILE --set
+    /// gas.kernel=wendland_c4`, as SWIFT's `-P` does): `assignment` is
+    /// `table.key=value`, the value written as in TOML (a bare word is taken
+    /// as a string). The key and value are checked as a file's are, and
+    /// then the rules between values; errors name `origin` (e.g. `--set`)
+    /// and the key.
+    pub fn set(&mut self, assignment: &str, origin: &str) -> Result<(), ParamError> {
+        let at = || Location::new(origin, None);
+        let Some((key, text)) = assignment.split_once('=') else {
+            return Err(ParamError::Syntax {
+                at: at(),
+                message: format!("`{assignment}` is not of the form table.key=value"),
+            });
+        };
+        let (key, text) = (key.trim(), text.trim());
+        let Some((t, k)) = key.split_once('.') else {
+            return Err(ParamError::UnknownKey {
+                at: at(),
+                key: key.to_string(),
+                suggestion: suggest_key(None, key),
+            });
+        };
+        if !TABLES.contains(&t) {
+            return Err(ParamError::UnknownTable {
+                at: at(),
+                table: t.to_string(),
+                suggestion: closest(t, TABLES).map(|s| format!("[{s}]")),
+            });
+        }
+        let Some(m) = meta(t, k) else {
+            return Err(ParamError::UnknownKey {
+                at: at(),
+                key: key.to_string(),
+                suggestion: suggest_key(Some(t), k),
+            });
+        };
+        // The value as TOML reads it; a bare word is a string.
+        let value = match format!("v = {text}").parse::<toml::Table>() {
+            Ok(mut doc) => doc.remove("v").unwrap_or(toml::Value::String(text.to_string())),
+            Err(_) => toml::Value::String(text.to_string()),
+        };
+        m.apply(self, &Raw::from_toml(&value)).map_err(|e| match e {
+            Problem::WrongType(expected) => ParamError::WrongType {
+                at: at(),
+                key: m.toml_key(),
+                expected,
+                found: text.to_string(),
+            },
+            Problem::OutOfRange(range) => ParamError::OutOfRange {
+                at: at(),
+                key: m.toml_key(),
+                value: text.to_string(),
+                range,
+            },
+        })?;
+        if let Some(v) = first_violation(self) {
+            let m = v.meta();
+            return Err(v.into_error(at(), m.toml_key()));
+        }
+        Ok(())
+    }
+}
