@@ -1,6 +1,9 @@
 //! Times one SPH force calculation on GASOLINE's Sod tube (25,764 gas
 //! particles, periodic 30 x 2 x 2, n_smooth 64), pass by pass:
 //! `cargo run --release -p benzine-sph --example sod_step [repeats]`.
+//! Each line ends with a checksum of the bits of every particle's `h`,
+//! density, acceleration, `du/dt`, time step and pair count, so two builds
+//! can be compared for identical results.
 
 use benzine_io::tipsy::{TipsyReadOptions, read_tipsy};
 use benzine_mdl::threads::ThreadsMdl;
@@ -61,6 +64,28 @@ fn main() {
             t0.elapsed().as_secs_f64(),
             pairs as f64 / n as f64 / 2.0
         );
+        println!("  checksum {:016x}", checksum(&r));
         println!("  {:?}", r.neighbour_stats);
     }
+}
+
+/// FNV-1a over the bits of the results (not cryptographic: it only has to
+/// change when any bit does).
+fn checksum(r: &benzine_sph::SphResult) -> u64 {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |x: u64| {
+        for b in x.to_le_bytes() {
+            hash = (hash ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for i in 0..r.h.len() {
+        for x in [r.h[i], r.rho[i], r.du_dt[i], r.dt[i], r.div_v[i], r.mu_max[i]] {
+            eat(x.to_bits());
+        }
+        for x in r.acc[i] {
+            eat(x.to_bits());
+        }
+        eat(u64::from(r.pairs[i]));
+    }
+    hash
 }
