@@ -79,7 +79,14 @@ fn checksum(r: &benzine_sph::SphResult) -> u64 {
         }
     };
     for i in 0..r.h.len() {
-        for x in [r.h[i], r.rho[i], r.du_dt[i], r.dt[i], r.div_v[i], r.mu_max[i]] {
+        for x in [
+            r.h[i],
+            r.rho[i],
+            r.du_dt[i],
+            r.dt[i],
+            r.div_v[i],
+            r.mu_max[i],
+        ] {
             eat(x.to_bits());
         }
         for x in r.acc[i] {

@@ -17,7 +17,9 @@
 //!    them: its `h` is the `n_smooth`-th smallest distance over 2, to the
 //!    bit what the per-particle search finds (the distances are computed
 //!    alike, and ties change no distance). The others (no guess, or a
-//!    guess too small) fall back to the per-particle search.
+//!    guess too small) fall back to the per-particle search. The same
+//!    scan marks, in one bit per candidate, those within the target's
+//!    guessed support.
 //! 2. With every `h` known (a collective step), each group adds the
 //!    sources its descent did not reach whose own support reaches its box
 //!    (cells whose largest support exceeds `R_B`: few, near steep `h`
@@ -25,12 +27,20 @@
 //!    collected again.
 //! 3. Each target keeps the candidates with `r_ij < max(2 h_i, 2 h_j)`, in
 //!    the order the descent met them (the same for any thread count).
+//!    When the guessed support it was marked at covers its own support,
+//!    an unmarked collected candidate whose support is below that cutoff
+//!    lies beyond both supports, so only the marked ones (about 1.5
+//!    `n_smooth`, against ten times that in the group), those of larger
+//!    support and the supplement's are tested; otherwise all are. The
+//!    lists are the same either way, bit for bit and in order
+//!    (`docs/sph.md`, "Speed", for the saving).
 //!
 //! [`PairLists::for_each`] then hands each target its neighbours with
 //! their data, read from local arrays or through the MDL read cache.
 //!
 //! Memory: the candidates (40 bytes each, about ten per particle at
-//! `n_smooth` 64 and groups of 32) and 4 bytes per pair.
+//! `n_smooth` 64 and groups of 32), 4 bytes per pair, and between steps 1
+//! and 3 one bit per candidate and target (about 90 bytes per target).
 
 use crate::TreeError;
 use crate::gather::{Hit, Neighbours};
@@ -79,6 +89,10 @@ pub struct PairStats {
     pub candidates: u64,
     /// Pairs over all targets (the target itself included).
     pub pairs: u64,
+    /// Targets whose pair list took a scan of all their group's
+    /// candidates; the others tested only those within their guessed
+    /// support, marked by the collection (see [`PairLists::build`]).
+    pub full_scans: u64,
 }
 
 /// A candidate neighbour of a group.
@@ -106,6 +120,17 @@ struct Group {
     offsets: Vec<u32>,
     /// Candidate indices.
     slots: Vec<u32>,
+    /// Candidates found by the collection (those after come from the
+    /// supplement).
+    n_collected: usize,
+    /// Per target, `words` bits: which collected candidates lie within
+    /// its guessed support (`r2 <= cutoff2`), set by the collection.
+    within: Vec<u64>,
+    /// Words of `within` per target.
+    words: usize,
+    /// Per target, the squared guessed support its bits were taken at
+    /// (negative: no bits, the target's list needs the full scan).
+    cutoff2: Vec<f64>,
 }
 
 /// A cell as the neighbour phase reads it (`Pod`, through the MDL cache).
@@ -157,6 +182,8 @@ struct Scratch {
     stack: Vec<Node>,
     r2: Vec<f64>,
     keys: Vec<u64>,
+    /// The collected candidates whose support exceeds a cutoff.
+    big: Vec<u64>,
     soa: Soa,
     memo_cells: Memo<PairCell>,
     memo_parts: Memo<PairSource>,
@@ -212,6 +239,7 @@ impl Scratch {
             stack: Vec::with_capacity(128),
             r2: Vec::new(),
             keys: Vec::new(),
+            big: Vec::new(),
             soa: Soa::default(),
             memo_cells: Memo::new(remote),
             memo_parts: Memo::new(remote),
@@ -559,7 +587,12 @@ impl PairLists {
                         }
                         let mut found = Vec::with_capacity(g.targets.len());
                         s.soa.fill(&g.cands);
-                        for &p in &g.targets {
+                        g.n_collected = g.cands.len();
+                        g.words = g.cands.len().div_ceil(64);
+                        g.within.clear();
+                        g.within.resize(g.words * g.targets.len(), 0);
+                        g.cutoff2.clear();
+                        for (j, &p) in g.targets.iter().enumerate() {
                             let x = view.parts[p as usize].pos;
                             // Only the candidates within the guess can be
                             // among the k nearest when k of them are. The
@@ -571,15 +604,14 @@ impl PairLists {
                             } else {
                                 s.soa.r2_from::<false>(metric, x, &mut s.r2);
                             }
-                            s.keys.clear();
-                            s.keys.extend(
-                                s.r2.iter()
-                                    .filter(|&&r2| r2 <= reach2)
-                                    .map(|r2| r2.to_bits()),
-                            );
+                            let bits = &mut g.within[j * g.words..(j + 1) * g.words];
+                            mark_within(&s.r2, reach2, bits, &mut s.keys);
                             if s.keys.len() >= k && k > 0 {
                                 let (_, &mut r2k, _) = s.keys.select_nth_unstable(k - 1);
                                 found.push((p, 0.5 * f64::from_bits(r2k).sqrt()));
+                                g.cutoff2.push(reach2);
+                            } else {
+                                g.cutoff2.push(-1.0);
                             }
                         }
                         found
@@ -681,7 +713,7 @@ impl PairLists {
         // 3. Supports known: recollect where they outgrew the guess, add
         // the sources whose support reaches a group from beyond its reach,
         // then each target's list.
-        let finish = |view: &View<'_>, groups: &mut [Group]| -> (u64, u64, u64) {
+        let finish = |view: &View<'_>, groups: &mut [Group]| -> (u64, u64, u64, u64) {
             groups
                 .par_iter_mut()
                 .map_init(
@@ -697,6 +729,9 @@ impl PairLists {
                         if need > g.reach {
                             g.reach = need;
                             g.cands.clear();
+                            // The bits were of the old candidates.
+                            g.n_collected = 0;
+                            g.cutoff2.iter_mut().for_each(|c| *c = -1.0);
                             again = 1;
                             if metric.is_periodic() {
                                 descend::<true>(
@@ -752,27 +787,80 @@ impl PairLists {
                         g.slots.clear();
                         g.offsets.push(0);
                         s.soa.fill(&g.cands);
-                        for &p in &g.targets {
+                        // A target whose bits were taken at a cutoff
+                        // covering its own support finds every pair among
+                        // its bits and the collected candidates whose
+                        // support exceeds the smallest such cutoff (`big`):
+                        // any other lies beyond both supports.
+                        let usable = |j: usize| {
+                            let c2 = g.cutoff2[j];
+                            let r = view.parts[g.targets[j] as usize].radius;
+                            c2 >= 0.0 && r * r <= c2
+                        };
+                        let c2_min = (0..g.targets.len())
+                            .filter(|&j| usable(j))
+                            .map(|j| g.cutoff2[j])
+                            .fold(f64::INFINITY, f64::min);
+                        s.big.clear();
+                        s.big.resize(g.words, 0);
+                        for (slot, &r) in s.soa.r[..g.n_collected].iter().enumerate() {
+                            s.big[slot / 64] |= u64::from(r * r > c2_min) << (slot % 64);
+                        }
+                        let mut full = 0;
+                        for (j, &p) in g.targets.iter().enumerate() {
                             let me = view.parts[p as usize];
-                            if metric.is_periodic() {
-                                s.soa.r2_from::<true>(metric, me.pos, &mut s.r2);
+                            if usable(j) {
+                                let bits = &g.within[j * g.words..(j + 1) * g.words];
+                                if metric.is_periodic() {
+                                    pairs_from_bits::<true>(
+                                        metric,
+                                        me.pos,
+                                        me.radius,
+                                        bits,
+                                        &s.big,
+                                        &s.soa,
+                                        g.n_collected,
+                                        &mut g.slots,
+                                    );
+                                } else {
+                                    pairs_from_bits::<false>(
+                                        metric,
+                                        me.pos,
+                                        me.radius,
+                                        bits,
+                                        &s.big,
+                                        &s.soa,
+                                        g.n_collected,
+                                        &mut g.slots,
+                                    );
+                                }
                             } else {
-                                s.soa.r2_from::<false>(metric, me.pos, &mut s.r2);
-                            }
-                            for (slot, (&r2, &rj)) in s.r2.iter().zip(&s.soa.r).enumerate() {
-                                let reach = me.radius.max(rj);
-                                if r2 < reach * reach {
-                                    g.slots.push(slot as u32);
+                                full += 1;
+                                if metric.is_periodic() {
+                                    s.soa.r2_from::<true>(metric, me.pos, &mut s.r2);
+                                } else {
+                                    s.soa.r2_from::<false>(metric, me.pos, &mut s.r2);
+                                }
+                                for (slot, (&r2, &rj)) in s.r2.iter().zip(&s.soa.r).enumerate() {
+                                    let reach = me.radius.max(rj);
+                                    if r2 < reach * reach {
+                                        g.slots.push(slot as u32);
+                                    }
                                 }
                             }
                             g.offsets.push(g.slots.len() as u32);
                         }
-                        (again, g.cands.len() as u64, g.slots.len() as u64)
+                        g.within = Vec::new();
+                        g.cutoff2 = Vec::new();
+                        (again, g.cands.len() as u64, g.slots.len() as u64, full)
                     },
                 )
-                .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+                .reduce(
+                    || (0, 0, 0, 0),
+                    |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3),
+                )
         };
-        let (again, n_cands, n_pairs) = with_caches(mdl, &cells, &parts, &mut cache, |rem| {
+        let (again, n_cands, n_pairs, full) = with_caches(mdl, &cells, &parts, &mut cache, |rem| {
             let view = View {
                 me: tree.rank.0 as u32,
                 cells: &cells,
@@ -787,6 +875,7 @@ impl PairLists {
         stats.recollected = again;
         stats.candidates = n_cands;
         stats.pairs = n_pairs;
+        stats.full_scans = full;
         Ok(PairLists {
             groups,
             h,
@@ -940,6 +1029,76 @@ impl PairLists {
         }
         Ok((out, cache))
     }
+}
+
+/// Set in `bits` the candidates with `r2 <= reach2` (bit `b` of word `w`:
+/// candidate `64 w + b`) and put their squared distances' bits, in order,
+/// in `keys`.
+#[inline]
+fn mark_within(r2: &[f64], reach2: f64, bits: &mut [u64], keys: &mut Vec<u64>) {
+    keys.clear();
+    for (word, chunk) in bits.iter_mut().zip(r2.chunks(64)) {
+        let mut w = 0u64;
+        for (b, &x) in chunk.iter().enumerate() {
+            w |= u64::from(x <= reach2) << b;
+        }
+        *word = w;
+        while w != 0 {
+            keys.push(chunk[w.trailing_zeros() as usize].to_bits());
+            w &= w - 1;
+        }
+    }
+}
+
+/// A target's pairs (`r2 < max(R_i, R_j)^2`) among the collected
+/// candidates its `bits` or `big` mark, then among the supplement's
+/// (`soa` from `n_collected` on, all tested), appended to `out` in
+/// candidate order. The squared distances are computed as
+/// [`Soa::r2_from`] does (the same bits).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn pairs_from_bits<const P: bool>(
+    m: Metric,
+    q: [f64; 3],
+    radius: f64,
+    bits: &[u64],
+    big: &[u64],
+    soa: &Soa,
+    n_collected: usize,
+    out: &mut Vec<u32>,
+) {
+    let pair = |slot: usize| {
+        let dx = m.fold::<P>(q[0] - soa.x[slot], 0);
+        let dy = m.fold::<P>(q[1] - soa.y[slot], 1);
+        let dz = m.fold::<P>(q[2] - soa.z[slot], 2);
+        let r2 = dx * dx + dy * dy + dz * dz;
+        let reach = radius.max(soa.r[slot]);
+        r2 < reach * reach
+    };
+    // Written without a branch on the test (it mispredicts often): every
+    // tested slot is stored, and the cursor advances past the pairs.
+    let start = out.len();
+    let tested: usize = bits
+        .iter()
+        .zip(big)
+        .map(|(a, b)| (a | b).count_ones() as usize)
+        .sum();
+    out.resize(start + tested + (soa.x.len() - n_collected), 0);
+    let mut c = start;
+    for (wi, (&word, &extra)) in bits.iter().zip(big).enumerate() {
+        let mut w = word | extra;
+        while w != 0 {
+            let slot = wi * 64 + w.trailing_zeros() as usize;
+            out[c] = slot as u32;
+            c += usize::from(pair(slot));
+            w &= w - 1;
+        }
+    }
+    for slot in n_collected..soa.x.len() {
+        out[c] = slot as u32;
+        c += usize::from(pair(slot));
+    }
+    out.truncate(c);
 }
 
 /// Source counts and largest supports of every cell, bottom-up (children
@@ -1106,11 +1265,18 @@ mod tests {
                 if g == "exact" || g == "large" {
                     assert_eq!(stats.fallbacks, 0, "{name} {g}");
                 }
+                let n_targets = targets.iter().filter(|&&t| t).count() as u64;
                 if g == "none" {
-                    assert_eq!(
-                        stats.fallbacks as usize,
-                        targets.iter().filter(|&&t| t).count()
-                    );
+                    assert_eq!(stats.fallbacks, n_targets);
+                }
+                // Without bits (no guess, or a guess too small: every group
+                // collected again) every list is a full scan; with a guess
+                // that holds, none is, so the brute-force check below
+                // covers both ways.
+                if g == "none" || g == "small" {
+                    assert_eq!(stats.full_scans, n_targets, "{name} {g}");
+                } else {
+                    assert_eq!(stats.full_scans, 0, "{name} {g}");
                 }
                 // Brute force: sources within max(2 h_i, 2 h_j).
                 let m = Metric::new(periodic);
