@@ -196,11 +196,14 @@ cases_sph=()
 if [ -f "$sph/sod_shocktube/shocktube.param" ]; then
   cases_sph+=("sod|sod_shocktube|shocktube|shocktube.std|3")
   cases_sph+=("evrard|evrardcollapse|evrardcollapse|evrardcollapse_28721.std|2")
+  # The same with ChaNGa's SPH build, which made the Evrard reference
+  # (docs/sph.md): the gather density, RT forces, signal-velocity viscosity.
+  cases_sph+=("evrard-changa|evrardcollapse|evrardcollapse|evrardcollapse_28721.std|2|--set gas.kernel=wendland_c4 --set gas.density_form=gather --set gas.force_form=rtforce --set gas.viscosity=signal_velocity")
 else
   echo "mpi-tests: reference data $sph not found: SPH parity skipped"
 fi
 for entry in "${cases_sph[@]}"; do
-  IFS='|' read -r name folder base input steps <<<"$entry"
+  IFS='|' read -r name folder base input steps _ <<<"$entry"
   mkdir -p "$work/$name"
   cp "$sph/$folder/$input" "$work/$name/"
   sed -E -e "s/^nSteps([[:space:]]*)=.*/nSteps = $steps/" \
@@ -226,18 +229,28 @@ for np in $(seq 1 "$max_np"); do
   check "Plummer run with rungs, np $np = threads $np" "$work/t$np/out.000004" "$work/m$np/out.000004"
   check_state "Plummer run with rungs, np $np = threads $np" "$work/t$np/out.chk" "$work/m$np/out.chk"
   for entry in "${cases_sph[@]}"; do
-    IFS='|' read -r name folder base input steps <<<"$entry"
+    IFS='|' read -r name folder base input steps extra <<<"$entry"
     for b in t m; do
       rm -rf "$work/$b$np$name"
       cp -r "$work/$name" "$work/$b$np$name"
     done
-    (cd "$work/t$np$name" && "$bin" run "$base.param" --ranks "$np" >/dev/null)
-    (cd "$work/m$np$name" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run "$base.param" >/dev/null)
+    # shellcheck disable=SC2086
+    (cd "$work/t$np$name" && "$bin" run "$base.param" $extra --ranks "$np" >/dev/null)
+    # shellcheck disable=SC2086
+    (cd "$work/m$np$name" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run "$base.param" $extra >/dev/null)
     snap=$(printf '%s.%06d' "$base" "$steps")
     check "$name, $steps steps, np $np = threads $np (snapshot)" "$work/t$np$name/$snap" "$work/m$np$name/$snap"
     check_state "$name, $steps steps, np $np = threads $np" "$work/t$np$name/$base.chk" "$work/m$np$name/$base.chk"
   done
 done
+# --set took effect: ChaNGa's build is another calculation.
+if [ -f "$work/t1evrard/evrardcollapse.000002" ]; then
+  if cmp -s "$work/t1evrard/evrardcollapse.000002" "$work/t1evrard-changa/evrardcollapse.000002"; then
+    failed=$((failed + 1)); echo "FAILED: evrard with ChaNGa's build (--set) wrote the default build's snapshot"
+  else
+    passed=$((passed + 1)); echo "ok: evrard with ChaNGa's build (--set) differs from the default build"
+  fi
+fi
 # The state comparison sees one ulp of one velocity.
 one_ulp "$work/t1/out.chk" "$work/t1/out-ulp.chk"
 state "$work/t1/out.chk" "$work/t1/out.chk.state"

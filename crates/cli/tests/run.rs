@@ -135,6 +135,66 @@ fn bad_parameters_and_inputs_are_errors_naming_the_key_or_offset() {
         "{err}"
     );
     assert!(!err.contains("panicked"), "{err}");
+
+    // --set: a bad key or value is an error naming it and `--set`.
+    for (set, want) in [
+        ("gravity.thetta=0.5", "gravity.theta"),
+        ("gravity.theta=3.0", "gravity.theta"),
+        ("gas.kernel=cubic", "gas.kernel"),
+    ] {
+        let o = benzine(&dir, &["run", "cut.toml", "--set", set]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            !o.status.success() && err.contains(want) && err.contains("--set"),
+            "{set}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `--set` changes the run as the same key in the file would: the same
+/// bytes out.
+#[test]
+fn set_on_the_command_line_equals_the_key_in_the_file() {
+    let dir = scratch("set");
+    let o = benzine(
+        &dir,
+        &[
+            "ic", "plummer", "--n", "2000", "--eps", "0.02", "-o", "p.std",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let base = "[run]\ninput = \"p.std\"\nn_steps = 2\ndt = 0.03125\n";
+    std::fs::write(dir.join("a.toml"), format!("{base}output = \"a\"\n")).unwrap();
+    std::fs::write(
+        dir.join("b.toml"),
+        format!("{base}output = \"b\"\n[gravity]\ntheta = 0.4\norder = 6\n"),
+    )
+    .unwrap();
+    let o = benzine(
+        &dir,
+        &[
+            "run",
+            "a.toml",
+            "--set",
+            "gravity.theta=0.4",
+            "--set",
+            "gravity.order = 6",
+            "--set",
+            "run.output=c",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = benzine(&dir, &["run", "b.toml"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let b = std::fs::read(dir.join("b.000002")).unwrap();
+    let c = std::fs::read(dir.join("c.000002")).unwrap();
+    assert!(b == c, "--set and the file's keys give different snapshots");
+    // And it did change the run: theta 0.7 at order 4 is another result.
+    let o = benzine(&dir, &["run", "a.toml"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(std::fs::read(dir.join("a.000002")).unwrap() != b);
     std::fs::remove_dir_all(&dir).ok();
 }
 

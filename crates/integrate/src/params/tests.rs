@@ -1083,7 +1083,10 @@ fn set_from_the_command_line() {
     assert_eq!(p.run.n_steps, 12);
     // Errors name the origin and the key.
     let e = p.set("gravity.thetta=0.5", "--set").unwrap_err();
-    assert!(e.to_string().contains("--set") && e.to_string().contains("gravity.theta"), "{e}");
+    assert!(
+        e.to_string().contains("--set") && e.to_string().contains("gravity.theta"),
+        "{e}"
+    );
     let e = p.set("gravity.theta=2.0", "--set").unwrap_err();
     assert!(matches!(e, ParamError::OutOfRange { .. }), "{e}");
     assert!(e.to_string().contains("gravity.theta"), "{e}");

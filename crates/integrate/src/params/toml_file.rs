@@ -238,23 +238,26 @@ impl Params {
         };
         // The value as TOML reads it; a bare word is a string.
         let value = match format!("v = {text}").parse::<toml::Table>() {
-            Ok(mut doc) => doc.remove("v").unwrap_or(toml::Value::String(text.to_string())),
+            Ok(mut doc) => doc
+                .remove("v")
+                .unwrap_or(toml::Value::String(text.to_string())),
             Err(_) => toml::Value::String(text.to_string()),
         };
-        m.apply(self, &Raw::from_toml(&value)).map_err(|e| match e {
-            Problem::WrongType(expected) => ParamError::WrongType {
-                at: at(),
-                key: m.toml_key(),
-                expected,
-                found: text.to_string(),
-            },
-            Problem::OutOfRange(range) => ParamError::OutOfRange {
-                at: at(),
-                key: m.toml_key(),
-                value: text.to_string(),
-                range,
-            },
-        })?;
+        m.apply(self, &Raw::from_toml(&value))
+            .map_err(|e| match e {
+                Problem::WrongType(expected) => ParamError::WrongType {
+                    at: at(),
+                    key: m.toml_key(),
+                    expected,
+                    found: text.to_string(),
+                },
+                Problem::OutOfRange(range) => ParamError::OutOfRange {
+                    at: at(),
+                    key: m.toml_key(),
+                    value: text.to_string(),
+                    range,
+                },
+            })?;
         if let Some(v) = first_violation(self) {
             let m = v.meta();
             return Err(v.into_error(at(), m.toml_key()));
