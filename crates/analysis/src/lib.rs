@@ -9,6 +9,8 @@
 //!   the window deconvolved, shot noise reported;
 //! - [`image`]: log surface-density projections with the cubehelix colour
 //!   map (Green 2011), as PNG;
+//! - [`mass_function`]: a halo catalogue's mass function against
+//!   colossus's Sheth & Tormen, Watson et al. and Tinker et al. tables;
 //! - [`table`]: CSV tables.
 //!
 //! ```
@@ -27,6 +29,7 @@
 mod error;
 pub mod fof;
 pub mod image;
+pub mod mass_function;
 pub mod power;
 pub mod table;
 
