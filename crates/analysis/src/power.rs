@@ -18,10 +18,14 @@
 //! kernel, whose square (one `W` per assignment, as the field is a
 //! convolution of the particles with the kernel) is divided out. Aliasing
 //! of power beyond the Nyquist wavenumber `k_N = pi n / L` is not
-//! corrected (Jing 2005); it raises `P` towards `k_N` (for shot noise by
-//! `prod (1 - 2/3 sin^2(pi m_i/2n)) / W^2`, 8 percent at `k_N / 4` along
-//! an axis), so trust the spectrum to about `k_N / 2` for clustered
-//! matter.
+//! corrected by [`power_spectrum`] (Jing 2005); it raises `P` towards
+//! `k_N` (for shot noise by `prod (1 - 2/3 sin^2(pi m_i/2n)) / W^2`, 8
+//! percent at `k_N / 4` along an axis), so trust that spectrum to about
+//! `k_N / 2` for clustered matter. [`power_spectrum_interlaced`] cancels
+//! the images of odd index sum with a second grid shifted by half a cell
+//! (Sefusatti et al. 2016): for a Poisson set on 32^3 the mean excess
+//! over the shot noise from `k_N / 2` to `k_N` falls from 0.113 to 0.006
+//! (docs/analysis.md).
 //!
 //! Modes are binned in shells of width `k_f = 2 pi / L` centred on
 //! integer multiples of `k_f`: bin `j` (from 1) holds the modes with
@@ -127,6 +131,32 @@ pub fn power_spectrum(
     box_size: f64,
     n_grid: usize,
 ) -> Result<PowerSpectrum, AnalysisError> {
+    spectrum(pos, mass, box_size, n_grid, false)
+}
+
+/// [`power_spectrum`] with interlacing (Hockney & Eastwood 1981; Sefusatti
+/// et al. 2016): a second CIC grid shifted by half a cell along every
+/// axis, its modes phase-shifted back by `e^{-i pi (m_x + m_y + m_z) / n}`
+/// and averaged with the first grid's, which cancels the aliased images
+/// whose index sum is odd (the largest ones, next to `k_N`), before the
+/// window is divided out. Costs two assignments and two FFTs. Errors as
+/// [`power_spectrum`]'s.
+pub fn power_spectrum_interlaced(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    box_size: f64,
+    n_grid: usize,
+) -> Result<PowerSpectrum, AnalysisError> {
+    spectrum(pos, mass, box_size, n_grid, true)
+}
+
+fn spectrum(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    box_size: f64,
+    n_grid: usize,
+    interlace: bool,
+) -> Result<PowerSpectrum, AnalysisError> {
     check_particles(pos, Some(mass), None)?;
     check_box(box_size)?;
     if !(2..=MAX_GRID).contains(&n_grid) {
@@ -146,10 +176,41 @@ pub fn power_spectrum(
     let n = n_grid;
     let l = box_size;
     let delta = cic_contrast(pos, mass, l, n);
-    let modes = Fft3::new(n).forward(&delta);
+    let fft = Fft3::new(n);
+    let mut modes = fft.forward(&delta);
     drop(delta);
     let half = n / 2;
     let m_z = half + 1;
+    if interlace {
+        // Particles moved by -H/2: cell g of the second grid holds the
+        // field at g H + H/2, so its mode m carries e^{i k.H/2} =
+        // e^{i pi (m_x + m_y + m_z) / n} on the true mode and minus that
+        // on the images of odd index sum.
+        let shift = 0.5 * l / n as f64;
+        let moved: Vec<[f64; 3]> = pos.iter().map(|x| x.map(|v| v - shift)).collect();
+        let delta2 = cic_contrast(&moved, mass, l, n);
+        drop(moved);
+        let modes2 = fft.forward(&delta2);
+        drop(delta2);
+        let freq = |i: usize| -> i64 {
+            if i <= half {
+                i as i64
+            } else {
+                i as i64 - n as i64
+            }
+        };
+        for i in 0..n {
+            for j in 0..n {
+                for k in 0..m_z {
+                    let phase =
+                        -std::f64::consts::PI * (freq(i) + freq(j) + k as i64) as f64 / n as f64;
+                    let idx = (i * n + j) * m_z + k;
+                    let rot = num_complex::Complex::from_polar(1.0, phase);
+                    modes[idx] = 0.5 * (modes[idx] + modes2[idx] * rot);
+                }
+            }
+        }
+    }
     let nb = half;
     let mut sum_k = vec![0.0; nb + 1];
     let mut sum_p = vec![0.0; nb + 1];
@@ -397,6 +458,132 @@ mod tests {
             chi2 < dof + 4.0 * (2.0 * dof).sqrt(),
             "chi2 {chi2} for {dof}"
         );
+    }
+
+    /// Interlaced, the Poisson set's power is the shot noise times the
+    /// images of even index sum only: per mode `(prod A_i + prod B_i) / 2
+    /// / W^2`, `A_i = sum_n W_1^2(m_i + n N) = 1 - 2/3 sin^2(pi m_i / N)`
+    /// (Jing 2005) and `B_i` the same sum alternating in `n` (|n| <= 60
+    /// here: its terms fall as n^-4, the rest ~1e-7). Each shell within the
+    /// bin's Gaussian scatter (measured chi^2 14.4 for 16 shells), and from
+    /// k_N / 2 to k_N the mean excess over the shot noise is smaller than
+    /// without interlacing (measured 0.0060 against 0.1134).
+    #[test]
+    fn interlacing_brings_a_poisson_set_closer_to_the_shot_noise() {
+        let (n_part, l, grid) = (50_000usize, 1.0, 32usize);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
+        let pos: Vec<[f64; 3]> = (0..n_part)
+            .map(|_| [rng.random(), rng.random(), rng.random()])
+            .collect();
+        let mass = vec![1.0; n_part];
+        let plain = power_spectrum(&pos, &mass, l, grid).unwrap();
+        let inter = power_spectrum_interlaced(&pos, &mass, l, grid).unwrap();
+        assert_eq!(plain.n_modes, inter.n_modes);
+        let half = grid / 2;
+        let f = |i: usize| {
+            if i <= half {
+                i as f64
+            } else {
+                i as f64 - grid as f64
+            }
+        };
+        let w2 = |x: f64| if x == 0.0 { 1.0 } else { (x.sin() / x).powi(4) };
+        let ab = |m: f64| {
+            let x = PI * m / grid as f64;
+            let a = 1.0 - 2.0 / 3.0 * x.sin().powi(2);
+            let b: f64 = (-60i32..=60)
+                .map(|n| {
+                    let sign = if n % 2 == 0 { 1.0 } else { -1.0 };
+                    sign * w2(PI * (m + n as f64 * grid as f64) / grid as f64)
+                })
+                .sum();
+            (a, b, w2(x))
+        };
+        let mut expect = vec![0.0; half + 1];
+        let mut count = vec![0.0; half + 1];
+        for i in 0..grid {
+            for j in 0..grid {
+                for k in 0..grid {
+                    let m = [f(i), f(j), f(k)];
+                    let mag = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+                    let b = (mag + 0.5).floor() as usize;
+                    if mag == 0.0 || b > half {
+                        continue;
+                    }
+                    let (mut pa, mut pb, mut pw) = (1.0, 1.0, 1.0);
+                    for a in m {
+                        let (x, y, w) = ab(a);
+                        pa *= x;
+                        pb *= y;
+                        pw *= w;
+                    }
+                    expect[b] += 0.5 * (pa + pb) / pw;
+                    count[b] += 1.0;
+                }
+            }
+        }
+        let (mut chi2, mut ex_plain, mut ex_inter, mut shells) = (0.0, 0.0, 0.0, 0.0);
+        for (b, (&p, &nm)) in inter.p.iter().zip(&inter.n_modes).enumerate() {
+            let bin = b + 1;
+            let e = inter.shot_noise * expect[bin] / count[bin];
+            let sigma = e * (2.0 / nm as f64).sqrt();
+            let z = (p - e) / sigma;
+            assert!(
+                z.abs() < 5.0,
+                "bin {bin} (n_modes {nm}): {p} vs {e}, z = {z}"
+            );
+            chi2 += z * z;
+            if bin >= half / 2 {
+                ex_plain += plain.p[b] / plain.shot_noise - 1.0;
+                ex_inter += p / inter.shot_noise - 1.0;
+                shells += 1.0;
+            }
+        }
+        let dof = inter.p.len() as f64;
+        eprintln!(
+            "interlaced Poisson: chi2 {chi2:.1} for {dof} bins; mean excess over the shot noise from \
+             k_N/2 to k_N: {:.4} plain, {:.4} interlaced",
+            ex_plain / shells,
+            ex_inter / shells
+        );
+        // As the plain test: 4 sigma above the mean of chi^2.
+        assert!(
+            chi2 < dof + 4.0 * (2.0 * dof).sqrt(),
+            "chi2 {chi2} for {dof}"
+        );
+        assert!(ex_inter.abs() < ex_plain.abs(), "{ex_inter} {ex_plain}");
+    }
+
+    /// A lattice at the cell centres displaced by a sine near the Nyquist
+    /// frequency (m = 12 of 32, k = 0.75 k_N): interlaced, the recovered
+    /// amplitude is nearer the truth than plain CIC's `1 / sinc(k H / 2)`
+    /// (the lattice's aliases of odd index cancel): measured -0.118
+    /// interlaced against +0.275 plain.
+    #[test]
+    fn interlacing_recovers_a_sine_mode_near_nyquist_better() {
+        let (l, n, mode) = (100.0, 32usize, 12usize);
+        let h = l / n as f64;
+        let k = 2.0 * PI * mode as f64 / l;
+        let amp = 0.01 * h;
+        let pos: Vec<[f64; 3]> = lattice(n, l)
+            .into_iter()
+            .map(|mut x| {
+                x = x.map(|v| v + 0.5 * h);
+                x[0] += amp * (k * x[0]).sin();
+                x
+            })
+            .collect();
+        let est = |ps: &PowerSpectrum| {
+            (2.0 * ps.p[mode - 1] * ps.n_modes[mode - 1] as f64 / l.powi(3)).sqrt() / k / amp - 1.0
+        };
+        let mass = vec![1.0; pos.len()];
+        let plain = est(&power_spectrum(&pos, &mass, l, n).unwrap());
+        let inter = est(&power_spectrum_interlaced(&pos, &mass, l, n).unwrap());
+        eprintln!("sine m = {mode} of {n}: amplitude {plain:+.4e} plain, {inter:+.4e} interlaced");
+        // Plain: the known 1 / sinc(k H / 2) - 1 (rounding 1e-9).
+        let x = 0.5 * k * h;
+        assert!((plain - (x / x.sin() - 1.0)).abs() < 1e-9, "{plain}");
+        assert!(inter.abs() < plain.abs(), "{inter} {plain}");
     }
 
     #[test]

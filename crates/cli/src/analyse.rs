@@ -9,7 +9,11 @@
 //! - The power spectrum is that of all the mass (every kind).
 //! - The image shows gas and dark matter side by side (gas on the left)
 //!   when both exist, projected along the chosen axis through the whole
-//!   box.
+//!   box, each particle spread by the column density of the SPH kernel of
+//!   its smoothing length: the gas's own `h` when every gas particle has
+//!   one, otherwise (and for dark matter) half the distance to its 32nd
+//!   nearest neighbour of its kind; a kind of fewer than 64 particles is
+//!   drawn with cloud-in-cell (`benzine_analysis::image`).
 //!
 //! Units: positions, `k` and `P` are in Mpc/h when the snapshot is
 //! comoving and the code length in cm and h are known (a benzine HDF5
@@ -22,7 +26,9 @@ use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use benzine_analysis::fof::{FofOptions, fof};
-use benzine_analysis::image::{project, write_png};
+use benzine_analysis::image::{
+    IMAGE_N_SMOOTH, Projection, project, project_smoothed, smoothing_lengths, write_png,
+};
 use benzine_analysis::power::power_spectrum;
 use benzine_analysis::table::{halos_csv, power_csv, write_text};
 use benzine_io::units::MPC_CM;
@@ -234,6 +240,7 @@ pub(crate) fn analyse_particles(
 
     // Gas and dark matter side by side.
     let mut panels = Vec::new();
+    let gas_h = p.gas.as_ref().map(|g| &g.h);
     for kind in [Kind::Gas, Kind::Dark] {
         let idx: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == kind).collect();
         if idx.is_empty() {
@@ -241,30 +248,56 @@ pub(crate) fn analyse_particles(
         }
         let kp: Vec<[f64; 3]> = idx.iter().map(|&i| pos[i]).collect();
         let km: Vec<f64> = idx.iter().map(|&i| p.mass[i]).collect();
-        panels.push(project(
-            &kp,
-            &km,
-            box_size,
-            true,
-            opts.axis,
-            opts.image_pixels,
-        )?);
+        let own_h: Option<Vec<f64>> = gas_h.filter(|_| kind == Kind::Gas).and_then(|h| {
+            let v: Vec<f64> = idx.iter().map(|&i| h[i] * scale).collect();
+            v.iter().all(|&x| x.is_finite() && x > 0.0).then_some(v)
+        });
+        panels.push(panel(&kp, &km, own_h, box_size, opts)?);
     }
     if panels.is_empty() {
         // Stars alone.
-        panels.push(project(
-            &pos,
-            &p.mass,
-            box_size,
-            true,
-            opts.axis,
-            opts.image_pixels,
-        )?);
+        panels.push(panel(&pos, &p.mass, None, box_size, opts)?);
     }
     let png_file = out_dir.join(format!("{name}.png"));
     write_png(&png_file, &panels)?;
     summary.files.push(png_file);
     Ok(summary)
+}
+
+/// One panel of the image: each particle spread by its smoothing length
+/// `h` (found from its `IMAGE_N_SMOOTH` nearest neighbours when `None`),
+/// or cloud-in-cell for fewer than twice that many particles.
+fn panel(
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    h: Option<Vec<f64>>,
+    box_size: f64,
+    opts: &AnalyseOptions,
+) -> Result<Projection> {
+    if h.is_none() && pos.len() < 2 * IMAGE_N_SMOOTH {
+        return Ok(project(
+            pos,
+            mass,
+            box_size,
+            true,
+            opts.axis,
+            opts.image_pixels,
+        )?);
+    }
+    let h = match h {
+        Some(h) => h,
+        None => smoothing_lengths(pos, mass, box_size, IMAGE_N_SMOOTH)
+            .context("the image's smoothing lengths")?,
+    };
+    Ok(project_smoothed(
+        pos,
+        mass,
+        &h,
+        box_size,
+        true,
+        opts.axis,
+        opts.image_pixels,
+    )?)
 }
 
 /// The frame of a running simulation's snapshots: its periodic box, and

@@ -246,3 +246,127 @@ fn large_scale_power_grows_as_the_linear_growth_factor_squared() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The friends-of-friends halo masses (Msun/h) in the last snapshot of a
+/// dark-matter run in `out/` of `n_grid^3` particles in a box of `box_mpc_h`
+/// Mpc/h: particle counts times the particle mass `Omega_m rho_crit
+/// (L / n)^3` (`rho_crit` = 2.775e11 h^2 Msun / Mpc^3), with Warren et
+/// al.'s (2006) correction `1 - n^-0.6` when `warren`.
+fn halo_masses(out: &Path, n_grid: usize, box_mpc_h: f64, warren: bool) -> Vec<f64> {
+    use benzine_analysis::mass_function::warren_factor;
+    let mut halos: Vec<_> = std::fs::read_dir(out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with(".halos.csv"))
+        .collect();
+    halos.sort();
+    let last = halos.last().expect("a halo catalogue");
+    // rho_crit,0 = 3 H0^2 / (8 pi G) = 2.77536627e11 h^2 Msun / Mpc^3;
+    // Omega_m = 0.31, the IC default.
+    let m_p = 0.31 * 2.775_366_27e11 * (box_mpc_h / n_grid as f64).powi(3);
+    csv_rows(last, "id,n,mass,x,y,z,vx,vy,vz")
+        .iter()
+        .map(|h| {
+            let n = h[1] as usize;
+            n as f64 * m_p * if warren { warren_factor(n) } else { 1.0 }
+        })
+        .collect()
+}
+
+/// The issue's "a dark-matter box of 32^3 run to z = 0: the FoF mass
+/// function against Tinker et al. (2008) or Sheth & Tormen (1999), stated
+/// with its scatter": 32^3 in 100 Mpc/h (the box where a 32^3 run has the
+/// most halos of >= 20 particles while its fundamental mode stays nearly
+/// linear), seeds `BENZINE_MF_SEEDS` (comma-separated, default `1`),
+/// pooled, against colossus's Sheth & Tormen (FoF) mass function for the
+/// same cosmology and linear spectrum, masses with Warren et al.'s
+/// correction; bins of a factor 2 in mass from 20 particles. Ignored:
+/// about 540 CPU-s per seed (docs/analysis.md, "The mass function").
+#[test]
+#[ignore]
+fn the_fof_mass_function_matches_sheth_tormen() {
+    use benzine_analysis::mass_function::{ReferenceMassFunction, compare, warren_factor};
+    let seeds: Vec<String> = std::env::var("BENZINE_MF_SEEDS")
+        .unwrap_or_else(|_| "1".into())
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
+    let (n_grid, box_mpc_h) = (32usize, 100.0);
+    let dir = common::scratch("default-run", "mass-function");
+    let (mut corrected, mut raw) = (Vec::new(), Vec::new());
+    for seed in &seeds {
+        let out = format!("out-{seed}");
+        let stdout = benzine(
+            &[
+                "demo",
+                "cosmo",
+                "--dark-only",
+                "--n-grid",
+                "32",
+                "--box",
+                "100",
+                "--seed",
+                seed,
+                "--out",
+                &out,
+            ],
+            &dir,
+        );
+        eprintln!("{stdout}");
+        // The particle mass used here and the code's agree (same units,
+        // same Omega_m): the summary's largest halo in Msun/h over its
+        // particle count, printed to 4 digits (bound 1e-3).
+        let largest = stdout
+            .lines()
+            .find_map(|l| l.split("; largest ").nth(1))
+            .expect("the summary's largest halo");
+        let words: Vec<&str> = largest.split(' ').collect();
+        let (n, m): (f64, f64) = (words[0].parse().unwrap(), words[2].parse().unwrap());
+        let m_p = 0.31 * 2.775_366_27e11 * (box_mpc_h / n_grid as f64).powi(3);
+        assert!((m / (n * m_p) - 1.0).abs() < 1e-3, "{largest}");
+        corrected.extend(halo_masses(&dir.join(&out), n_grid, box_mpc_h, true));
+        raw.extend(halo_masses(&dir.join(&out), n_grid, box_mpc_h, false));
+    }
+    let volume = seeds.len() as f64 * box_mpc_h.powi(3);
+    let m_p = 0.31 * 2.775_366_27e11 * (box_mpc_h / n_grid as f64).powi(3);
+    // Edges at 20, 40, 80, 160 particles and open above, in corrected
+    // mass (the correction rises with n, so every halo of >= 20 particles
+    // falls in; uncorrected masses with uncorrected edges).
+    let edges = |w: bool| -> Vec<f64> {
+        [20usize, 40, 80, 160]
+            .iter()
+            .map(|&n| n as f64 * m_p * if w { warren_factor(n) } else { 1.0 })
+            .chain([f64::INFINITY])
+            .collect()
+    };
+    let st = ReferenceMassFunction::z0("sheth99").unwrap();
+    let c = compare(&corrected, volume, &edges(true), &st).unwrap();
+    let u = compare(&raw, volume, &edges(false), &st).unwrap();
+    for (name, c) in [("Warren-corrected", &c), ("uncorrected", &u)] {
+        eprintln!(
+            "{name}, {} seed(s): chi^2 = {:.2} for {} bins",
+            seeds.len(),
+            c.chi2,
+            c.dof
+        );
+        for b in &c.bins {
+            eprintln!(
+                "  M in [{:.3e}, {:.3e}): {} halos, expected {:.1}, ratio {:.3} +- {:.3}",
+                b.m_lo,
+                b.m_hi,
+                b.observed,
+                b.expected,
+                b.ratio(),
+                b.ratio_sigma()
+            );
+        }
+    }
+    assert_eq!(c.outside, 0);
+    // Measured, seed 1 (release build, 2026-12-24): 93 halos; ratios to
+    // Sheth & Tormen 0.97 +- 0.14, 1.40 +- 0.22, 0.84 +- 0.37, 2.49 +-
+    // 0.64 from 20 particles up, chi^2 = 8.9 for 4 bins (p = 0.06);
+    // uncorrected 17.9. Bound: the 99.9th percentile of chi^2 with 4
+    // degrees of freedom, 18.47 (scipy's chi2.ppf), Poisson errors only.
+    assert_eq!(c.dof, 4);
+    assert!(c.chi2 < 18.47, "chi^2 = {} for 4 bins", c.chi2);
+}
