@@ -278,14 +278,14 @@ fn halo_masses(out: &Path, n_grid: usize, box_mpc_h: f64, warren: bool) -> Vec<f
 /// with its scatter": 32^3 in 100 Mpc/h (the box where a 32^3 run has the
 /// most halos of >= 20 particles while its fundamental mode stays nearly
 /// linear), seeds `BENZINE_MF_SEEDS` (comma-separated, default `1`),
-/// pooled, against colossus's Sheth & Tormen (FoF) mass function for the
+/// pooled (or the runs in `BENZINE_MF_RUN_DIRS`, not run again), against
+/// colossus's Sheth & Tormen (FoF) mass function for the
 /// same cosmology and linear spectrum, masses with Warren et al.'s
 /// correction; bins of a factor 2 in mass from 20 particles. Ignored:
 /// about 540 CPU-s per seed (docs/analysis.md, "The mass function").
 #[test]
 #[ignore]
 fn the_fof_mass_function_matches_sheth_tormen() {
-    use benzine_analysis::mass_function::{ReferenceMassFunction, compare, warren_factor};
     let seeds: Vec<String> = std::env::var("BENZINE_MF_SEEDS")
         .unwrap_or_else(|_| "1".into())
         .split(',')
@@ -294,6 +294,17 @@ fn the_fof_mass_function_matches_sheth_tormen() {
     let (n_grid, box_mpc_h) = (32usize, 100.0);
     let dir = common::scratch("default-run", "mass-function");
     let (mut corrected, mut raw) = (Vec::new(), Vec::new());
+    // BENZINE_MF_RUN_DIRS: output folders of runs already made with the
+    // options below (comma-separated), analysed instead of running.
+    if let Ok(dirs) = std::env::var("BENZINE_MF_RUN_DIRS") {
+        let dirs: Vec<&str> = dirs.split(',').map(str::trim).collect();
+        for d in &dirs {
+            corrected.extend(halo_masses(Path::new(d), n_grid, box_mpc_h, true));
+            raw.extend(halo_masses(Path::new(d), n_grid, box_mpc_h, false));
+        }
+        check_mass_function(&corrected, &raw, dirs.len(), n_grid, box_mpc_h);
+        return;
+    }
     for seed in &seeds {
         let out = format!("out-{seed}");
         let stdout = benzine(
@@ -327,7 +338,14 @@ fn the_fof_mass_function_matches_sheth_tormen() {
         corrected.extend(halo_masses(&dir.join(&out), n_grid, box_mpc_h, true));
         raw.extend(halo_masses(&dir.join(&out), n_grid, box_mpc_h, false));
     }
-    let volume = seeds.len() as f64 * box_mpc_h.powi(3);
+    check_mass_function(&corrected, &raw, seeds.len(), n_grid, box_mpc_h);
+}
+
+/// The comparison of [`the_fof_mass_function_matches_sheth_tormen`] for
+/// `runs` boxes' halo masses (Warren-corrected and not).
+fn check_mass_function(corrected: &[f64], raw: &[f64], runs: usize, n_grid: usize, box_mpc_h: f64) {
+    use benzine_analysis::mass_function::{ReferenceMassFunction, compare, warren_factor};
+    let volume = runs as f64 * box_mpc_h.powi(3);
     let m_p = 0.31 * 2.775_366_27e11 * (box_mpc_h / n_grid as f64).powi(3);
     // Edges at 20, 40, 80, 160 particles and open above, in corrected
     // mass (the correction rises with n, so every halo of >= 20 particles
@@ -340,14 +358,12 @@ fn the_fof_mass_function_matches_sheth_tormen() {
             .collect()
     };
     let st = ReferenceMassFunction::z0("sheth99").unwrap();
-    let c = compare(&corrected, volume, &edges(true), &st).unwrap();
-    let u = compare(&raw, volume, &edges(false), &st).unwrap();
+    let c = compare(corrected, volume, &edges(true), &st).unwrap();
+    let u = compare(raw, volume, &edges(false), &st).unwrap();
     for (name, c) in [("Warren-corrected", &c), ("uncorrected", &u)] {
         eprintln!(
-            "{name}, {} seed(s): chi^2 = {:.2} for {} bins",
-            seeds.len(),
-            c.chi2,
-            c.dof
+            "{name}, {runs} run(s): chi^2 = {:.2} for {} bins",
+            c.chi2, c.dof
         );
         for b in &c.bins {
             eprintln!(
