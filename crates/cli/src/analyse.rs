@@ -12,8 +12,9 @@
 //!   box, each particle spread by the column density of the SPH kernel of
 //!   its smoothing length: the gas's own `h` when every gas particle has
 //!   one, otherwise (and for dark matter) half the distance to its 32nd
-//!   nearest neighbour of its kind; a kind of fewer than 64 particles is
-//!   drawn with cloud-in-cell (`benzine_analysis::image`).
+//!   nearest neighbour of its kind; a kind of fewer than 64 particles (or
+//!   one with a particle that has fewer than 32 others within half the
+//!   box) is drawn with cloud-in-cell (`benzine_analysis::image`).
 //!
 //! Units: positions, `k` and `P` are in Mpc/h when the snapshot is
 //! comoving and the code length in cm and h are known (a benzine HDF5
@@ -286,8 +287,23 @@ fn panel(
     }
     let h = match h {
         Some(h) => h,
-        None => smoothing_lengths(pos, mass, box_size, IMAGE_N_SMOOTH)
-            .context("the image's smoothing lengths")?,
+        // Positions and masses were checked by the analysis before; what
+        // is left is a particle with fewer than 32 others within half the
+        // box, for which a picture is no reason to stop a run:
+        // cloud-in-cell then.
+        None => match smoothing_lengths(pos, mass, box_size, IMAGE_N_SMOOTH) {
+            Ok(h) => h,
+            Err(_) => {
+                return Ok(project(
+                    pos,
+                    mass,
+                    box_size,
+                    true,
+                    opts.axis,
+                    opts.image_pixels,
+                )?);
+            }
+        },
     };
     Ok(project_smoothed(
         pos,
