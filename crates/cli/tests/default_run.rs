@@ -378,10 +378,12 @@ fn check_mass_function(corrected: &[f64], raw: &[f64], runs: usize, n_grid: usiz
         }
     }
     assert_eq!(c.outside, 0);
-    // Measured, seed 1 (release build, 2026-12-24): 93 halos; ratios to
+    // Measured (release build, 2026-12-24), seed 1: 93 halos; ratios to
     // Sheth & Tormen 0.97 +- 0.14, 1.40 +- 0.22, 0.84 +- 0.37, 2.49 +-
-    // 0.64 from 20 particles up, chi^2 = 8.9 for 4 bins (p = 0.06);
-    // uncorrected 17.9. Bound: the 99.9th percentile of chi^2 with 4
+    // 0.64 from 20 particles up, chi^2 = 8.9 for 4 bins (p = 0.06;
+    // uncorrected 17.9); seed 2: 83 halos, chi^2 6.4; both pooled 14.6
+    // (p = 0.006: the excess above 1e14 Msun/h is in both seeds,
+    // docs/analysis.md). Bound: the 99.9th percentile of chi^2 with 4
     // degrees of freedom, 18.47 (scipy's chi2.ppf), Poisson errors only.
     assert_eq!(c.dof, 4);
     assert!(c.chi2 < 18.47, "chi^2 = {} for 4 bins", c.chi2);
