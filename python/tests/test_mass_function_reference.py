@@ -5,6 +5,7 @@ recomputed here with scripts/mass_function_reference.py's settings."""
 from __future__ import annotations
 
 import importlib.util
+import types
 from pathlib import Path
 
 import numpy as np
@@ -16,9 +17,10 @@ ROOT = Path(__file__).resolve().parents[2]
 TABLE = ROOT / "crates/analysis/data/mass_function_z0.csv"
 
 
-def _script():
+def _script() -> types.ModuleType:
     spec = importlib.util.spec_from_file_location(
         "mass_function_reference", ROOT / "scripts/mass_function_reference.py")
+    assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
