@@ -77,8 +77,25 @@ fn rank_run<M: Mdl>(
     stop: &StopFlag,
 ) -> Result<()> {
     let mut sim = match (restart, params) {
-        (Some(ck), _) => Simulation::restart(mdl, ck)
-            .with_context(|| format!("cannot restart from {}", ck.display()))?,
+        (Some(ck), _) => {
+            let sim = Simulation::restart(mdl, ck)
+                .with_context(|| format!("cannot restart from {}", ck.display()))?;
+            // The checkpoint's output path is as the run had it, relative to
+            // the folder it was started in: fail now, not after the steps
+            // at the first write.
+            let out = &sim.params().run.output;
+            if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty())
+                && !dir.is_dir()
+            {
+                bail!(
+                    "cannot restart from {}: its output {} is relative to the folder the run                      was started in, and {} is not a folder here; restart from that folder",
+                    ck.display(),
+                    out.display(),
+                    dir.display()
+                );
+            }
+            sim
+        }
         (None, Some(p)) => {
             if p.run.input.is_none() {
                 bail!(

@@ -382,3 +382,39 @@ fn a_checkpoint_restarts_on_another_rank_count() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A checkpoint's relative output path is the run's, from the folder it
+/// started in: a restart from elsewhere fails at once, naming the folder,
+/// rather than after its steps at the first write.
+#[test]
+fn a_restart_from_another_folder_fails_before_its_steps() {
+    let dir = scratch("restart-folder");
+    std::fs::create_dir_all(dir.join("o")).unwrap();
+    let o = benzine(
+        &dir,
+        &[
+            "ic", "plummer", "--n", "500", "--eps", "0.02", "-o", "p.std",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::write(
+        dir.join("a.toml"),
+        "[run]\ninput = \"p.std\"\noutput = \"o/p\"\nn_steps = 1\ndt = 0.01\n\
+         checkpoint_interval = 1\n[gravity]\nsoftening = 0.02\n",
+    )
+    .unwrap();
+    let o = benzine(&dir, &["run", "a.toml"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = benzine(&dir.join("o"), &["run", "--restart", "p.chk"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "{err}");
+    assert!(
+        err.contains("o/p") && err.contains("restart from that folder"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    // From the folder the run started in, it restarts.
+    let o = benzine(&dir, &["run", "--restart", "o/p.chk"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::remove_dir_all(&dir).ok();
+}
