@@ -166,8 +166,10 @@ struct Workspace<T: Pod> {
     memo_data: Memo<T>,
 }
 
+/// A node of the descent: a top-tree cell, or (rank, cell) of a rank's
+/// local tree.
 #[derive(Clone, Copy, Debug)]
-enum Node {
+pub(crate) enum Node {
     Top(u32),
     Local(u32, u32),
 }
@@ -377,7 +379,11 @@ fn check_input(
 
 /// `(r_max, n_src)` of every top-tree cell from each rank's root
 /// (collective; every rank computes the same).
-fn top_ball<M: Mdl>(mdl: &M, top: &TopTree, root: Option<(f64, u32)>) -> Vec<(f64, u32)> {
+pub(crate) fn top_ball<M: Mdl>(
+    mdl: &M,
+    top: &TopTree,
+    root: Option<(f64, u32)>,
+) -> Vec<(f64, u32)> {
     let (r, k) = root.unwrap_or((0.0, 0));
     let roots: Vec<(f64, u32)> = mdl
         .all_gather(&[r])
@@ -407,7 +413,7 @@ fn top_ball<M: Mdl>(mdl: &M, top: &TopTree, root: Option<(f64, u32)>) -> Vec<(f6
 /// than that of any two points inside them (up to rounding, covered by the
 /// pruning slack).
 #[inline(always)]
-fn box_box_d2<const P: bool>(
+pub(crate) fn box_box_d2<const P: bool>(
     m: Metric,
     alo: &[f64; 3],
     ahi: &[f64; 3],
@@ -570,7 +576,7 @@ fn collect<const P: bool, T: Pod>(
 /// The node for top-tree cell `i`: a leaf of the top tree is its rank's
 /// local root.
 #[inline]
-fn top_node(top: &TopTree, i: u32) -> Node {
+pub(crate) fn top_node(top: &TopTree, i: u32) -> Node {
     if top.cells[i as usize].is_leaf() {
         Node::Local(top.rank[i as usize], 0)
     } else {

@@ -43,7 +43,7 @@
 //! and 3 one bit per candidate and target (about 90 bytes per target).
 
 use crate::TreeError;
-use crate::gather::{Hit, Neighbours};
+use crate::gather::{Hit, Neighbours, Node, box_box_d2, top_ball, top_node};
 use crate::global::GlobalTree;
 use crate::kdtree::LEAF;
 use crate::neighbours::{KnnSelect, Metric, NeighbourOptions, knn_on_tree};
@@ -160,12 +160,6 @@ struct PairSource {
     src: u64,
 }
 
-#[derive(Clone, Copy, Debug)]
-enum Node {
-    Top(u32),
-    Local(u32, u32),
-}
-
 /// What a descent reads.
 struct View<'a> {
     me: u32,
@@ -279,70 +273,6 @@ fn group_cells(cells: &[crate::kdtree::Cell], size: u32) -> Vec<u32> {
         }
     }
     out
-}
-
-/// `(r_max, n_src)` of every top cell from each rank's root.
-fn top_cells<M: Mdl>(mdl: &M, top: &TopTree, root: (f64, u32)) -> Vec<(f64, u32)> {
-    let rs: Vec<f64> = mdl
-        .all_gather(&[root.0])
-        .into_iter()
-        .map(|v| v[0])
-        .collect();
-    let ks: Vec<u32> = mdl
-        .all_gather(&[root.1])
-        .into_iter()
-        .map(|v| v[0])
-        .collect();
-    let mut out = vec![(0.0, 0u32); top.cells.len()];
-    for i in (0..top.cells.len()).rev() {
-        let c = &top.cells[i];
-        out[i] = if c.is_leaf() {
-            let r = top.rank[i] as usize;
-            (rs[r], ks[r])
-        } else {
-            let (l, r) = (out[i + 1], out[c.right as usize]);
-            (l.0.max(r.0), l.1 + r.1)
-        };
-    }
-    out
-}
-
-#[inline]
-fn top_node(top: &TopTree, i: u32) -> Node {
-    if top.cells[i as usize].is_leaf() {
-        Node::Local(top.rank[i as usize], 0)
-    } else {
-        Node::Top(i)
-    }
-}
-
-/// Squared minimum-image distance between boxes `a` and `b` (a lower
-/// bound on any two points' up to rounding, covered by the slack).
-#[inline(always)]
-fn box_box_d2<const P: bool>(
-    m: Metric,
-    alo: &[f64; 3],
-    ahi: &[f64; 3],
-    blo: &[f64; 3],
-    bhi: &[f64; 3],
-) -> f64 {
-    let mut d2 = 0.0;
-    for k in 0..3 {
-        let g = if P {
-            let ca = 0.5 * (alo[k] + ahi[k]);
-            let cb = 0.5 * (blo[k] + bhi[k]);
-            let w = 0.5 * (ahi[k] - alo[k]) + 0.5 * (bhi[k] - blo[k]);
-            m.fold::<P>(cb - ca, k).abs() - w
-        } else {
-            let below = blo[k] - ahi[k];
-            let above = alo[k] - bhi[k];
-            if below > above { below } else { above }
-        };
-        if g > 0.0 {
-            d2 += g * g;
-        }
-    }
-    d2
 }
 
 /// Which sources a descent keeps: within `reach` of the group's box
@@ -525,7 +455,7 @@ impl PairLists {
             .collect();
         sweep(&mut cells, &parts);
         let root = |cells: &[PairCell]| cells.first().map_or((0.0, 0), |c| (c.r_max, c.n_src));
-        let mut top = top_cells(mdl, &tree.top, root(&cells));
+        let mut top = top_ball(mdl, &tree.top, Some(root(&cells)));
 
         // The groups holding targets, each with its targets' guesses.
         let target_t: Vec<bool> = t.order.iter().map(|&i| targets[i as usize]).collect();
@@ -708,7 +638,7 @@ impl PairLists {
             parts[tp].radius = 2.0 * h[i as usize];
         }
         sweep(&mut cells, &parts);
-        top = top_cells(mdl, &tree.top, root(&cells));
+        top = top_ball(mdl, &tree.top, Some(root(&cells)));
 
         // 3. Supports known: recollect where they outgrew the guess, add
         // the sources whose support reaches a group from beyond its reach,

@@ -54,6 +54,7 @@
 //! [`Cooling::advance_species`] use the fits (the tests' references).
 
 use super::rates::{self, K_B, T_MAX, T_MIN};
+use super::solver::{bad, check_step};
 use super::{Cooling, CoolingError, HYDROGEN_FRACTION, Ionisation, M_H, helium_ratio, illinois};
 
 /// Fractions below this take part in the substep control as if they were
@@ -362,14 +363,6 @@ pub struct NonEqIntegrated {
     pub substeps: usize,
 }
 
-fn bad(name: &'static str, value: f64, reason: &'static str) -> CoolingError {
-    CoolingError::BadInput {
-        name,
-        value,
-        reason,
-    }
-}
-
 /// Integrate the specific internal energy `u0` (erg/g) and the ionisation
 /// `sp0` of gas at fixed hydrogen density `n_h` (cm^-3) over `dt` (s),
 /// with the external `du_dt_ext` (erg/g/s, constant over the step), the
@@ -389,22 +382,7 @@ pub fn integrate_energy_species(
     dt: f64,
     opts: &NonEqOptions,
 ) -> Result<NonEqIntegrated, CoolingError> {
-    if !(u0.is_finite() && u0 > 0.0) {
-        return Err(bad("u0 (erg/g)", u0, "must be finite and > 0"));
-    }
-    if !du_dt_ext.is_finite() {
-        return Err(bad("external du/dt (erg/g/s)", du_dt_ext, "must be finite"));
-    }
-    if !(decay_rate.is_finite() && decay_rate >= 0.0) {
-        return Err(bad(
-            "decay rate (1/s)",
-            decay_rate,
-            "must be finite and >= 0",
-        ));
-    }
-    if !(dt.is_finite() && dt >= 0.0) {
-        return Err(bad("dt (s)", dt, "must be finite and >= 0"));
-    }
+    check_step(u0, du_dt_ext, decay_rate, dt)?;
     for (name, v) in [
         ("rel_tol", opts.rel_tol),
         ("max_species_change", opts.max_species_change),

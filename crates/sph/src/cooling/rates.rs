@@ -397,29 +397,7 @@ mod tests {
             let t = 10f64.powf(i as f64 / 100.0);
             let c = coefficients(t);
             let k = cooling_coefficients(t, &c);
-            let all = [
-                c.alpha_hii,
-                c.alpha_heii,
-                c.alpha_d,
-                c.alpha_heiii,
-                c.gamma_hi,
-                c.gamma_hei,
-                c.gamma_heii,
-                c.gamma_hi_hi,
-                c.gamma_hi_hei,
-                k.ce_hi,
-                k.ce_hei,
-                k.ce_heii,
-                k.ci_hi,
-                k.ci_hei,
-                k.ci_heii,
-                k.ci_heis,
-                k.re_hii,
-                k.re_heii,
-                k.re_heii_d,
-                k.re_heiii,
-                k.brems,
-            ];
+            let all = flatten(&c, &k);
             assert!(
                 all.iter().all(|r| r.is_finite() && *r >= 0.0),
                 "T = {t}: {all:?}"

@@ -67,12 +67,40 @@ pub struct Integrated {
     pub substeps: usize,
 }
 
-fn bad(name: &'static str, value: f64, reason: &'static str) -> CoolingError {
+/// A [`CoolingError::BadInput`] naming the input, its value and the rule.
+pub(crate) fn bad(name: &'static str, value: f64, reason: &'static str) -> CoolingError {
     CoolingError::BadInput {
         name,
         value,
         reason,
     }
+}
+
+/// The checks both integrators make of one step's input: `u0` finite and
+/// positive, `du_dt_ext` finite, `decay_rate` and `dt` finite and >= 0.
+pub(crate) fn check_step(
+    u0: f64,
+    du_dt_ext: f64,
+    decay_rate: f64,
+    dt: f64,
+) -> Result<(), CoolingError> {
+    if !(u0.is_finite() && u0 > 0.0) {
+        return Err(bad("u0 (erg/g)", u0, "must be finite and > 0"));
+    }
+    if !du_dt_ext.is_finite() {
+        return Err(bad("external du/dt (erg/g/s)", du_dt_ext, "must be finite"));
+    }
+    if !(decay_rate.is_finite() && decay_rate >= 0.0) {
+        return Err(bad(
+            "decay rate (1/s)",
+            decay_rate,
+            "must be finite and >= 0",
+        ));
+    }
+    if !(dt.is_finite() && dt >= 0.0) {
+        return Err(bad("dt (s)", dt, "must be finite and >= 0"));
+    }
+    Ok(())
 }
 
 /// Integrate the specific internal energy `u0` (erg/g) of gas at fixed
@@ -92,22 +120,7 @@ pub fn integrate_energy(
     dt: f64,
     opts: &StiffOptions,
 ) -> Result<Integrated, CoolingError> {
-    if !(u0.is_finite() && u0 > 0.0) {
-        return Err(bad("u0 (erg/g)", u0, "must be finite and > 0"));
-    }
-    if !du_dt_ext.is_finite() {
-        return Err(bad("external du/dt (erg/g/s)", du_dt_ext, "must be finite"));
-    }
-    if !(decay_rate.is_finite() && decay_rate >= 0.0) {
-        return Err(bad(
-            "decay rate (1/s)",
-            decay_rate,
-            "must be finite and >= 0",
-        ));
-    }
-    if !(dt.is_finite() && dt >= 0.0) {
-        return Err(bad("dt (s)", dt, "must be finite and >= 0"));
-    }
+    check_step(u0, du_dt_ext, decay_rate, dt)?;
     if !(opts.rel_tol > 0.0 && opts.rel_tol < 1.0) {
         return Err(bad("rel_tol", opts.rel_tol, "must be in (0, 1)"));
     }
