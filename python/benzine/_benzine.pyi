@@ -94,6 +94,7 @@ def sph_density(
     n_smooth: int,
     periodic: tuple[float, float, float] | None,
     kernel: str,
+    density_form: str,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
 def cooling_equilibrium(

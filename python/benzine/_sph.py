@@ -51,6 +51,7 @@ def sph_density(
     n_smooth: int = 64,
     box: float | Sequence[float] | NDArray[np.floating] | None = None,
     kernel: Literal["m4", "wendland_c2", "wendland_c4"] = "m4",
+    density_form: Literal["symmetric", "gather"] = "symmetric",
     threads: int | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """GASOLINE's symmetric SPH density and smoothing length of every
@@ -83,6 +84,15 @@ def sph_density(
         Aly's (2012) form with support ``H = 2 h`` and ``u = r / H``:
         ``21/(2 pi H^3) (1 - u)^4 (1 + 4 u)`` and ``495/(32 pi H^3)
         (1 - u)^6 (1 + 6 u + 35/3 u^2)`` (C4 is GASOLINE2's default).
+    density_form : "symmetric" or "gather"
+        How ``rho`` is summed (the ``[gas] density_form`` parameter):
+        GASOLINE's symmetric rule (default, below), or ChaNGa's gather
+        density ``rho_i = sum_j m_j W(r_ij, h_i)`` over ``i``'s own
+        ``n_smooth`` neighbours, with the self term ``m_i W(0, h_i)``
+        lowered by Dehnen & Aly's (2012) fraction for the Wendland kernels
+        (``0.0294 (n/100)^-0.977`` for C2, ``0.01342 (n/100)^-1.579`` for
+        C4, ``n = n_smooth``; none for M4): the density of ChaNGa's
+        Wendland build.
     threads : int or None
         Threads of the computation; None uses every core. The results do
         not depend on it, bit for bit.
@@ -90,7 +100,8 @@ def sph_density(
     Returns
     -------
     rho : ndarray, shape (N,), float64
-        Density, code mass / length^3, by GASOLINE's symmetric rule: each
+        Density, code mass / length^3, by default by GASOLINE's symmetric
+        rule (``density_form="gather"``: as described above): each
         pair contributes with both particles' kernels, half each,
 
             ``rho_i = 1/2 sum_j m_j [W(r_ij, h_i) + W(r_ij, h_j)]``
@@ -129,5 +140,12 @@ def sph_density(
             f'option kernel = {kernel!r} must be a name: "m4", "wendland_c2" '
             'or "wendland_c4"'
         )
-    rho, h = _benzine.sph_density(p, m, k, _box(box), kernel, _threads(threads))
+    if not isinstance(density_form, str):
+        raise ParameterError(
+            f'option density_form = {density_form!r} must be a name: "symmetric" '
+            'or "gather"'
+        )
+    rho, h = _benzine.sph_density(
+        p, m, k, _box(box), kernel, density_form, _threads(threads)
+    )
     return rho, h

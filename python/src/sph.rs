@@ -2,7 +2,7 @@
 //! symmetric SPH density and smoothing length of a set of gas particles,
 //! open or in a periodic box (a cube or a rectangular one).
 
-use benzine_sph::{Kernel, SphOptions};
+use benzine_sph::{DensityForm, Kernel, SphOptions};
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 
@@ -30,10 +30,11 @@ fn kernel_named(py: Python<'_>, name: &str) -> PyResult<Kernel> {
         })
 }
 
-/// Symmetric densities and smoothing lengths; returns `(rho, h)`. The
+/// SPH densities (symmetric or gather) and smoothing lengths; returns
+/// `(rho, h)`. The
 /// Python wrapper `benzine.sph_density` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (pos, mass, n_smooth, periodic, kernel, threads))]
+#[pyo3(signature = (pos, mass, n_smooth, periodic, kernel, density_form, threads))]
 #[allow(clippy::type_complexity)]
 pub fn sph_density<'py>(
     py: Python<'py>,
@@ -42,6 +43,7 @@ pub fn sph_density<'py>(
     n_smooth: i64,
     periodic: Option<[f64; 3]>,
     kernel: &str,
+    density_form: &str,
     threads: Option<i64>,
 ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
     let n_smooth = usize::try_from(n_smooth).map_err(|_| {
@@ -53,6 +55,15 @@ pub fn sph_density<'py>(
     let opts = SphOptions {
         n_smooth,
         kernel: kernel_named(py, kernel)?,
+        density_form: DensityForm::from_name(density_form).ok_or_else(|| {
+            parameter_error(
+                py,
+                format!(
+                    "option density_form = {density_form:?} is out of range: must be \
+                     \"symmetric\" (GASOLINE's) or \"gather\" (ChaNGa's)"
+                ),
+            )
+        })?,
         ..SphOptions::default()
     };
     opts.validate().map_err(|e| sph_error(py, &e))?;

@@ -141,6 +141,37 @@ def test_against_brute_force(name, box, n, n_smooth):
     assert np.abs(one_sided / want_rho - 1).max() > 1e-2
 
 
+#: Dehnen & Aly's (2012, table 1) self-term fractions at ``n`` neighbours,
+#: written here from the paper: (coefficient, exponent) of ``c (n/100)^e``.
+SELF_CORRECTION = {"m4": (0.0, 0.0), "wendland_c2": (0.0294, -0.977), "wendland_c4": (0.01342, -1.579)}
+
+
+@pytest.mark.parametrize("name", list(KERNELS))
+@pytest.mark.parametrize("box, n, n_smooth", CASES)
+def test_gather_form_against_brute_force(name, box, n, n_smooth):
+    """density_form="gather": ChaNGa's one-sided sum over each particle's
+    own sphere, its self term lowered by Dehnen & Aly's fraction."""
+    rng = np.random.default_rng(12)
+    side = np.ones(3) if box is None else np.asarray(box)
+    pos = rng.random((n, 3)) * side
+    mass = 0.5 + rng.random(n)
+    arg = None if box is None else (box[0] if len(set(box)) == 1 else box)
+    rho, h = benzine.sph_density(
+        pos, mass, n_smooth=n_smooth, box=arg, kernel=name, density_form="gather"
+    )
+    want_rho_sym, want_h = brute_force(pos, mass, n_smooth, box, KERNELS[name])
+    w = KERNELS[name]
+    c, e = SELF_CORRECTION[name]
+    self_term = mass * w(np.zeros(n), want_h)
+    want = gather(pos, mass, want_h, box, w) - c * (n_smooth / 100.0) ** e * self_term
+    np.testing.assert_allclose(h, want_h, rtol=1e-14, atol=0)
+    # The same terms as the symmetric case's bound (1e-15 per term, ~n_smooth
+    # terms, another order of summation).
+    np.testing.assert_allclose(rho, want, rtol=1e-12, atol=0)
+    # and it is not the symmetric density
+    assert np.abs(rho / want_rho_sym - 1).max() > 1e-2
+
+
 def test_box_forms_are_one_box():
     rng = np.random.default_rng(16)
     pos = rng.random((500, 3))
@@ -194,6 +225,9 @@ def test_threads_do_not_change_a_bit():
         b = benzine.sph_density(pos, mass, n_smooth=40, box=box, kernel="wendland_c4", threads=2)
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
+    g1 = benzine.sph_density(pos, mass, n_smooth=40, box=1.0, kernel="wendland_c4", density_form="gather", threads=1)
+    g2 = benzine.sph_density(pos, mass, n_smooth=40, box=1.0, kernel="wendland_c4", density_form="gather", threads=2)
+    np.testing.assert_array_equal(g1[0], g2[0])
 
 
 def test_layouts_and_dtypes_give_the_same_numbers():
@@ -215,6 +249,10 @@ def test_bad_input_names_the_problem():
         benzine.sph_density(pos, mass, n_smooth=8, kernel="gaussian")  # type: ignore[arg-type]
     with pytest.raises(benzine.ParameterError, match="kernel"):
         benzine.sph_density(pos, mass, n_smooth=8, kernel=4)  # type: ignore[arg-type]
+    with pytest.raises(benzine.ParameterError, match='density_form = "scatter"'):
+        benzine.sph_density(pos, mass, n_smooth=8, density_form="scatter")  # type: ignore[arg-type]
+    with pytest.raises(benzine.ParameterError, match="density_form"):
+        benzine.sph_density(pos, mass, n_smooth=8, density_form=None)  # type: ignore[arg-type]
     with pytest.raises(benzine.ParameterError, match="n_smooth = 51"):
         benzine.sph_density(pos, mass, n_smooth=51)
     with pytest.raises(benzine.ParameterError, match="n_smooth"):
