@@ -40,12 +40,19 @@ mpirun_args=(--oversubscribe --bind-to none)
 # Two rayon workers per rank keep np = 4 on a small machine reasonable.
 export RAYON_NUM_THREADS=${RAYON_NUM_THREADS:-2}
 
-step "cargo clippy -p benzine-mdl --features mpi --all-targets -D warnings"
-cargo clippy -p benzine-mdl --features mpi --all-targets -- -D warnings
+# $MPI_SUITE_BIN: the suite's binary from the caller's build with the MPI
+# backend (scripts/test.sh passes its workspace test build's, whose clippy
+# already covered --features mpi); else clippy and a build here.
+if [ -n "${MPI_SUITE_BIN:-}" ]; then
+  suite=$MPI_SUITE_BIN
+else
+  step "cargo clippy -p benzine-mdl --features mpi --all-targets -D warnings"
+  cargo clippy -p benzine-mdl --features mpi --all-targets -- -D warnings
 
-step "build the MDL suite with --features mpi"
-suite=$(cargo test -p benzine-mdl --features mpi --test suite --no-run --message-format=json \
-  | grep -o '"executable":"[^"]*"' | tail -n 1 | cut -d'"' -f4)
+  step "build the MDL suite with --features mpi"
+  suite=$(cargo test -p benzine-mdl --features mpi --test suite --no-run --message-format=json \
+    | grep -o '"executable":"[^"]*"' | tail -n 1 | cut -d'"' -f4)
+fi
 [ -x "$suite" ] || fail "cannot find the suite's test binary"
 echo "suite: $suite"
 
@@ -104,11 +111,17 @@ done
 # runs by their float64 state (the checkpoint at the last step: every
 # particle's position, velocity, acceleration, potential, rung and gas
 # fields), not only the float32 snapshot.
-step "build benzine with --features mpi,hdf5"
-# hdf5 too: this is the release binary the Python tests use, so one build
-# serves both (scripts/test.sh sets HDF5_DIR to the serial HDF5).
-cargo build --release -p benzine-cli --features mpi,hdf5
-bin=${CARGO_TARGET_DIR:-target}/release/benzine
+# The binary: $BENZINE_BIN when it is given (scripts/test.sh passes the
+# one its test build made with --features mpi,hdf5, so CI builds the
+# workspace once), else a release build made here.
+if [ -n "${BENZINE_BIN:-}" ]; then
+  bin=$BENZINE_BIN
+  "$bin" --version | grep -q . || fail "BENZINE_BIN=$bin does not run"
+else
+  step "build benzine with --features mpi,hdf5"
+  cargo build --release -p benzine-cli --features mpi,hdf5
+  bin=${CARGO_TARGET_DIR:-target}/release/benzine
+fi
 [ -x "$bin" ] || fail "cannot find $bin"
 bin=$(realpath "$bin")
 ref=$(realpath -m ../shared/reference/gasoline-tests/forces)

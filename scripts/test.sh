@@ -60,8 +60,15 @@ fi
 # The HDF5 tests run in the one test build (and clippy checks the same
 # feature set, so the two share their dependency builds); the default
 # build, `cargo run --release` and `pip install ./python`, stays without
-# HDF5.
+# HDF5. Where MPI is installed the test build has the MPI backend too: its
+# `benzine` binary (target/debug, the test profile: opt-level 3 with debug
+# assertions) is then the one the MPI parity, the vector-width check and
+# the Python CLI tests run, so the workspace is built once, not again in
+# release (docs/ci.md). Outside mpirun that binary runs on threads.
 features=(--features benzine-cli/hdf5)
+if command -v mpirun >/dev/null 2>&1; then
+  features=(--features benzine-cli/hdf5,benzine-cli/mpi)
+fi
 
 step "cargo fmt --check"
 cargo fmt --all -- --check
@@ -77,6 +84,24 @@ cargo test --workspace "${features[@]}"
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+
+if [ "${features[*]}" = "--features benzine-cli/hdf5,benzine-cli/mpi" ]; then
+  export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/debug/benzine" BENZINE_PROFILE=dev
+  [ -x "$BENZINE_BIN" ] || { echo "the test build made no $BENZINE_BIN" >&2; exit 1; }
+  # The MDL suite's binary from the same build (cargo lists it; nothing
+  # is rebuilt).
+  MPI_SUITE_BIN=$(cargo test --workspace "${features[@]}" --no-run --message-format=json 2>/dev/null \
+    | python3 -c '
+import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    t = m.get("target", {})
+    if m.get("reason") == "compiler-artifact" and t.get("name") == "suite" \
+            and "benzine-mdl" in m.get("package_id", "") and m.get("executable"):
+        print(m["executable"])')
+  export MPI_SUITE_BIN
+  [ -x "$MPI_SUITE_BIN" ] || { echo "the test build made no MDL suite binary" >&2; exit 1; }
+fi
 
 step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
 bash scripts/mpi-tests.sh
@@ -108,12 +133,17 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # The wheel with HDF5 (the python crate's feature hdf5; HDF5_DIR above
   # picks the serial library), so the HDF5 tests run; the default
   # `pip install ./python` stays without it.
-  step "Python: build and install the wheel (with HDF5)"
-  MATURIN_PEP517_ARGS="--features hdf5" .venv/bin/python -m pip install -q "$root/python"
-  # The CLI-equality tests use the release binary (built by the MPI step,
-  # with MPI; outside mpirun it runs on threads).
-  export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/benzine"
-  [ -x "$BENZINE_BIN" ] || cargo build --release -p benzine-cli --quiet
+  # In the dev profile (the test profile's settings: opt-level 3, with
+  # debug assertions; Cargo.toml), so that it reuses the test build's
+  # dependencies rather than building them all again in release.
+  step "Python: build and install the wheel (with HDF5, the dev profile)"
+  MATURIN_PEP517_ARGS="--features hdf5 --profile dev" .venv/bin/python -m pip install -q "$root/python"
+  # The CLI-equality tests use the test build's binary (above); without
+  # MPI there is none yet, so a release build.
+  if [ -z "${BENZINE_BIN:-}" ]; then
+    export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/release/benzine"
+    [ -x "$BENZINE_BIN" ] || cargo build --release -p benzine-cli --quiet
+  fi
   step "Python: pytest"
   (cd python && "$root/.venv/bin/python" -m pytest -q tests)
 fi

@@ -14,8 +14,9 @@
 # The portable build goes to $CARGO_TARGET_DIR/portable (default
 # target/portable), so it does not disturb the native one; it is a full
 # release build of the CLI and its dependencies (a few minutes the first
-# time). With mpirun present both builds have --features mpi (and hdf5
-# where HDF5 is installed), like the MPI step's build, which is then reused.
+# time), without MPI. The native side is $BENZINE_BIN when set, else a
+# release build with the MPI step's features (mpi, and hdf5 where HDF5 is
+# installed), which is then reused.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -34,16 +35,37 @@ if command -v mpirun >/dev/null 2>&1; then
   fi
 fi
 
-step "release build for this CPU (target-cpu=native)"
-cargo build --release -p benzine-cli "${features[@]}"
-native=$(realpath "$target/release/benzine")
-
-step "portable release build (no target-cpu) into $target/portable"
-start=$(date +%s)
-CARGO_ENCODED_RUSTFLAGS="" CARGO_TARGET_DIR="$target/portable" \
+# The native side: $BENZINE_BIN when given (scripts/test.sh passes its
+# test build's binary, and BENZINE_PROFILE=dev: the profile it was built
+# in, which the portable build then uses too, so that the two differ in
+# target-cpu alone), else a release build.
+profile=${BENZINE_PROFILE:-release}
+case $profile in
+  release) profile_dir=release ;;
+  dev) profile_dir=debug ;;
+  *) fail "BENZINE_PROFILE=$profile: must be release or dev" ;;
+esac
+if [ -n "${BENZINE_BIN:-}" ]; then
+  native=$(realpath "$BENZINE_BIN")
+else
+  [ "$profile" = release ] || fail "BENZINE_PROFILE=$profile needs BENZINE_BIN"
+  step "release build for this CPU (target-cpu=native)"
   cargo build --release -p benzine-cli "${features[@]}"
+  native=$(realpath "$target/release/benzine")
+fi
+
+step "portable $profile build (no target-cpu) into $target/portable"
+start=$(date +%s)
+# Without MPI (the comparisons run on threads), so that it does not build
+# the MPI bindings again; with HDF5 where the native side has it.
+portable_features=()
+if [ -e /usr/include/hdf5/serial/hdf5.h ] || [ -e /usr/include/hdf5.h ]; then
+  portable_features=(--features hdf5)
+fi
+CARGO_ENCODED_RUSTFLAGS="" CARGO_TARGET_DIR="$target/portable" \
+  cargo build --profile "$profile" -p benzine-cli "${portable_features[@]}"
 echo "portable build: $(($(date +%s) - start)) s"
-portable=$(realpath "$target/portable/release/benzine")
+portable=$(realpath "$target/portable/$profile_dir/benzine")
 
 if cmp -s "$native" "$portable"; then
   # Nothing to compare: this CPU's native target is the baseline.
