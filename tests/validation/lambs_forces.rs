@@ -3,7 +3,7 @@
 //! accelerations by direct summation (`direct.acc`, blocked layout).
 
 use crate::common::{Lambs, relative_errors, summary};
-use benzine_tree::gravity::{GravityOptions, gravity};
+use benzine_tree::gravity::{GravityOptions, Precision, gravity};
 
 fn lambs() -> Option<Lambs> {
     crate::common::lambs("np")
@@ -231,4 +231,53 @@ fn lambs_worst_particle_and_the_relative_criterion() {
     // measured max 3.451e-3.
     let (_, max2, worst2, _, _) = eval(1.0, Some(0.001));
     assert!(max2 <= 4.1e-3, "max {max2} (particle {worst2})");
+}
+
+/// Issue 15's single-precision particle–cell kernels
+/// ([`Precision::Mixed`]) on lambs at theta 0.7, orders 2 to 4, against
+/// GASOLINE's direct sums: f32 rounding (about 1e-7 of each cell's term)
+/// is far below the expansion's truncation error, so the accuracy is
+/// Double's (docs/gravity.md, "Mixed precision").
+#[test]
+fn lambs_mixed_precision_keeps_the_accuracy() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let eval = |order: u8, precision: Precision| {
+        let opts = GravityOptions {
+            order,
+            precision,
+            ..GravityOptions::default()
+        };
+        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+        (summary(&relative_errors(&r.acc, &l.acc)), r)
+    };
+    // Measured RMS / max, Double and Mixed the same to 5 digits: order 2
+    // 6.3640e-3 / 0.42865, order 3 3.2704e-3 / 0.21343, order 4 9.0419e-4
+    // / 7.3648e-2; bounds 1.2 times, and the issue's RMS bound 2e-3 at
+    // order 4. (GASOLINE's max, 4.2e-2, is not met at theta 0.7 in
+    // either precision: `lambs_worst_particle_and_the_relative_criterion`.)
+    for (order, rms_bound, max_bound) in
+        [(2, 7.6e-3, 0.51), (3, 3.9e-3, 0.26), (4, 1.08e-3, 8.8e-2)]
+    {
+        let ((rd, _, md), double) = eval(order, Precision::Double);
+        let ((rm, pm, mm), mixed) = eval(order, Precision::Mixed);
+        // How far the two are apart (the f32 rounding alone).
+        let diff = summary(&relative_errors(&mixed.acc, &double.acc));
+        eprintln!(
+            "lambs np theta 0.7 order {order}: Double rms {rd:.4e} max {md:.4e}; Mixed rms {rm:.4e} p99 {pm:.4e} max {mm:.4e}; Mixed vs Double rms {:.2e} max {:.2e}",
+            diff.0, diff.2
+        );
+        assert!(rm <= rms_bound, "order {order}: Mixed rms {rm}");
+        assert!(mm <= max_bound, "order {order}: Mixed max {mm}");
+        if order == 4 {
+            assert!(rm <= 2e-3, "the issue's bound: rms {rm}");
+        }
+        // The f32 kernels' own error, the relative difference of the two:
+        // measured RMS 3.46e-8 / 3.62e-8 / 3.54e-8 and max 5.4e-7 / 8.6e-7
+        // / 1.05e-6 at orders 2 / 3 / 4; bounds 1.2 times the largest.
+        assert!(
+            diff.0 <= 4.4e-8 && diff.2 <= 1.3e-6,
+            "Mixed vs Double {diff:?}"
+        );
+    }
 }

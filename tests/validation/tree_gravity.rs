@@ -8,7 +8,7 @@ use benzine_particles::Particles;
 use benzine_particles::plummer::plummer;
 use benzine_tree::direct::direct_gravity_rows;
 use benzine_tree::domain::{OrbOptions, decompose};
-use benzine_tree::gravity::{GravityOptions, gravity, gravity_collective};
+use benzine_tree::gravity::{GravityOptions, Precision, gravity, gravity_collective};
 
 /// Every `stride`-th particle, for checking against a direct sum over all.
 fn sample(n: usize, stride: usize) -> Vec<usize> {
@@ -64,18 +64,86 @@ fn softened_plummer_halo_against_direct_summation() {
 #[test]
 fn forces_do_not_depend_on_the_thread_count() {
     let p = plummer(30_000, 1.0, 1.0, 0.01, 9);
-    let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| gravity(&p.pos, &p.mass, &p.eps, &GravityOptions::default()).unwrap())
+    // Mixed precision too: its f32 terms are summed in list order as well.
+    for precision in [Precision::Double, Precision::Mixed] {
+        let opts = GravityOptions {
+            precision,
+            ..GravityOptions::default()
+        };
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap())
+        };
+        let (a, b, c) = (run(1), run(2), run(3));
+        assert_eq!(a.acc, b.acc, "{precision:?}");
+        assert_eq!(a.pot, b.pot, "{precision:?}");
+        assert_eq!(a.acc, c.acc, "{precision:?}");
+        assert_eq!(a.pot, c.pot, "{precision:?}");
+        assert_eq!(a.interactions, b.interactions, "{precision:?}");
+    }
+}
+
+/// A softened Hernquist halo (issue 15's accuracy cost of the
+/// single-precision kernels): 5 x 10^4 particles, G = M = a = 1, eps 0.01,
+/// truncated at 99 percent of the mass (199 a), theta 0.7, order 4, both
+/// precisions against a direct sum over every 23rd particle. The cusp
+/// puts a third of the particles within 0.3 a, a wide range of cell sizes
+/// and distances for the f32 kernels.
+#[test]
+fn softened_hernquist_halo_in_both_precisions() {
+    let p = benzine_ic::hernquist::Hernquist {
+        n: 50_000,
+        eps: 0.01,
+        seed: 3,
+        ..Default::default()
+    }
+    .generate()
+    .unwrap();
+    let rows = sample(p.len(), 23);
+    let (acc_d, pot_d) = direct_gravity_rows(&rows, &p.pos, &p.mass, &p.eps, 1.0);
+    let eval = |precision: Precision| {
+        let opts = GravityOptions {
+            precision,
+            ..GravityOptions::default()
+        };
+        let r = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
+        let acc_t: Vec<[f64; 3]> = rows.iter().map(|&i| r.acc[i]).collect();
+        let (rms, p99, max) = summary(&relative_errors(&acc_t, &acc_d));
+        let pot = rows
+            .iter()
+            .zip(&pot_d)
+            .map(|(&i, d)| ((r.pot[i] - d) / d).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "Hernquist 5e4, eps 0.01, theta 0.7, order 4, {precision:?}: rms {rms:.4e} p99 {p99:.4e} max {max:.4e}, max potential error {pot:.4e}"
+        );
+        (rms, p99, max, pot)
     };
-    let (a, b, c) = (run(1), run(2), run(3));
-    assert_eq!(a.acc, b.acc);
-    assert_eq!(a.pot, b.pot);
-    assert_eq!(a.acc, c.acc);
-    assert_eq!(a.interactions, b.interactions);
+    let (rd, pd, md, _) = eval(Precision::Double);
+    let (rm, pm, mm, potm) = eval(Precision::Mixed);
+    // The issue's bounds (as for the Plummer halo): rms 2e-3, p99 1e-2,
+    // potential 1e-3.
+    assert!(
+        rm <= 2e-3 && pm <= 1e-2 && potm <= 1e-3,
+        "Mixed {rm} {pm} {potm}"
+    );
+    // Measured (Mixed): rms 1.8268e-4, p99 6.5917e-4, max 1.4697e-3,
+    // potential 4.6625e-5. Bounds 1.2 times.
+    assert!(
+        rm <= 2.2e-4 && pm <= 7.9e-4 && mm <= 1.76e-3,
+        "Mixed {rm} {pm} {mm}"
+    );
+    assert!(potm <= 5.6e-5, "Mixed potential {potm}");
+    // f32 rounding must not show in the statistics: Mixed's within 1
+    // percent of Double's (measured: the same to 4 digits; Double rms
+    // 1.8268e-4, p99 6.5919e-4, max 1.4697e-3).
+    assert!(
+        rm <= 1.01 * rd && pm <= 1.01 * pd && mm <= 1.01 * md,
+        "Mixed {rm} {pm} {mm} vs Double {rd} {pd} {md}"
+    );
 }
 
 /// Decompose `all` over `ranks` threads-backend ranks and compute forces;

@@ -1,16 +1,27 @@
 //! Time one all-active force calculation of the Plummer sphere
 //! (65,536 particles, G = M = a = 1, eps 0.005, order 4, theta 0.7) and
 //! report the interaction counts: `cargo run --release -p benzine-tree
-//! --example step65k`.
+//! --example step65k`. `PRECISION=mixed` evaluates the particle–cell
+//! interactions in mixed precision ([`Precision::Mixed`]), `N=1000000`
+//! takes another particle number (the same sphere), `NB` the bucket size
+//! and `REPS` the timed repetitions (5).
 
 use benzine_particles::plummer::plummer;
-use benzine_tree::gravity::{GravityOptions, gravity};
+use benzine_tree::gravity::{GravityOptions, Precision, gravity};
 use benzine_tree::kdtree::Tree;
 use std::time::Instant;
 
 fn main() {
-    let p = plummer(65_536, 1.0, 1.0, 0.005, 1);
+    let env = |k: &str| std::env::var(k).ok();
+    let n: usize = env("N").and_then(|s| s.parse().ok()).unwrap_or(65_536);
+    let p = plummer(n, 1.0, 1.0, 0.005, 1);
+    let precision = match env("PRECISION").as_deref() {
+        None | Some("double") => Precision::Double,
+        Some("mixed") => Precision::Mixed,
+        Some(other) => panic!("PRECISION must be double or mixed, not {other:?}"),
+    };
     let opts = GravityOptions {
+        precision,
         n_bucket: std::env::var("NB")
             .ok()
             .and_then(|s| s.parse().ok())
@@ -18,26 +29,42 @@ fn main() {
         ..GravityOptions::default()
     };
     let _ = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
-    let reps = 5;
+    let reps: usize = env("REPS").and_then(|s| s.parse().ok()).unwrap_or(5);
     let t = Instant::now();
     for _ in 0..reps {
         std::hint::black_box(Tree::build(&p.pos, &p.mass, &p.eps, opts.n_bucket));
     }
     let build = t.elapsed().as_secs_f64() / reps as f64;
     let t = Instant::now();
+    let cpu0 = cpu_seconds();
     let mut r = None;
     for _ in 0..reps {
         r = Some(gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap());
     }
     let total = t.elapsed().as_secs_f64() / reps as f64;
+    let cpu = cpu0.zip(cpu_seconds()).map(|(a, b)| (b - a) / reps as f64);
     let r = r.unwrap();
-    let n = r.stats.targets as f64;
+    let targets = r.stats.targets as f64;
     println!(
-        "N = 65536, {} threads: build {:.4} s, build + moments + walk {:.4} s; per particle {:.1} pp + {:.1} pc interactions",
+        "N = {n}, {precision:?}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp + {:.1} pc interactions",
         rayon::current_num_threads(),
         build,
         total,
-        r.stats.pp as f64 / n,
-        r.stats.pc as f64 / n
+        cpu.map_or("unknown".to_string(), |c| format!("{c:.4} s")),
+        r.stats.pp as f64 / targets,
+        r.stats.pc as f64 / targets
     );
+}
+
+/// This process's user + system CPU time so far (Linux: /proc/self/stat,
+/// in clock ticks of 1/100 s), or `None` elsewhere. On a machine shared
+/// with other jobs CPU time is a firmer measure than wall time.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are
+    // the 14th and 15th fields of the line.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
 }

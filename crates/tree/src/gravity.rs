@@ -32,6 +32,8 @@ use crate::ewald::{Ewald, EwaldParams, own_images_potential};
 use crate::global::{FrameOrigin, GlobalTree, TreeOptions};
 use crate::kdtree::check_n_bucket;
 use crate::moments::{HighMoments, MAX_HIGH_ORDER};
+/// The particle–cell kernels' arithmetic (re-exported from [`crate::walk`]).
+pub use crate::walk::Precision;
 use crate::walk::{
     HighSources, Interaction, WalkParams, WalkSources, WalkStats, walk, walk_refined,
 };
@@ -81,6 +83,10 @@ pub struct GravityOptions {
     /// gives 5 times theta 0.7's accuracy for about its cost
     /// (docs/gravity.md).
     pub rel_tol: Option<f64>,
+    /// The particle–cell kernels' arithmetic: [`Precision::Double`]
+    /// (default) or [`Precision::Mixed`], f32 expansions at orders 1 to 4
+    /// (docs/gravity.md, "Mixed precision").
+    pub precision: Precision,
 }
 
 impl Default for GravityOptions {
@@ -96,6 +102,7 @@ impl Default for GravityOptions {
             ewald_k_cut: 2.8,
             grav_step: false,
             rel_tol: None,
+            precision: Precision::Double,
         }
     }
 }
@@ -465,6 +472,7 @@ fn forces_on_tree<M: Mdl>(
         order: opts.order,
         grav_step: opts.grav_step,
         rel_tol: opts.rel_tol,
+        precision: opts.precision,
     };
     // |a_old| / G in tree order, for the relative criterion.
     let a_old_tree: Option<Vec<f64>> = opts

@@ -801,6 +801,146 @@ pub fn m2p_high<const ORDER: u8>(
     (-a, acc)
 }
 
+/// A cell's [`Moments`] in single precision, scaled for the mixed-precision
+/// particle–cell kernel ([`m2p_order_f32`]): `Q_n / (m h^n)` for a length
+/// `h` chosen by the caller. The walk takes the cell's `b_max`: the stored
+/// values are then at most about 1 and the offsets `r / h` it evaluates
+/// at are above 1 (it accepts only `d > b_max`), whatever the code units;
+/// f32's range (about 1e-38 to 3e38) would not hold `Q_4 / r^9` in many
+/// unit systems, the scaled terms do not overflow it. (Far cells, `r / h`
+/// above about 1e4, underflow in their order-4 term, which is then 1e-16
+/// of their monopole.) The mass is 1 after scaling: the caller multiplies
+/// the result by `m / h` and `m / h^2`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ScaledMoments32 {
+    /// `Q_2 / (m h^2)`, components as [`Moments::q2`].
+    pub q2: [f32; 6],
+    /// `Q_3 / (m h^3)`, components as [`Moments::q3`].
+    pub q3: [f32; 10],
+    /// `Q_4 / (m h^4)`, components as [`Moments::q4`].
+    pub q4: [f32; 15],
+}
+
+impl ScaledMoments32 {
+    /// The scaled copy of `mom` for length `h > 0` (scaled in f64, then
+    /// rounded once to f32); all zero for a massless cell, whose result the
+    /// caller's factor `m` zeroes anyway.
+    #[must_use]
+    pub fn new(mom: &Moments, h: f64) -> ScaledMoments32 {
+        let mut out = ScaledMoments32::default();
+        if mom.m == 0.0 {
+            return out;
+        }
+        // One division: x = 1 / (m h), 1 / h = m x.
+        let x = 1.0 / (mom.m * h);
+        let ih = mom.m * x;
+        let s2 = x * ih;
+        let s3 = s2 * ih;
+        let s4 = s3 * ih;
+        for k in 0..6 {
+            out.q2[k] = (mom.q2[k] * s2) as f32;
+        }
+        for k in 0..10 {
+            out.q3[k] = (mom.q3[k] * s3) as f32;
+        }
+        for k in 0..15 {
+            out.q4[k] = (mom.q4[k] * s4) as f32;
+        }
+        out
+    }
+}
+
+/// [`contract`] in single precision.
+#[inline(always)]
+fn contract32<const N: usize, const M: usize>(
+    t: &[f32; M],
+    up: &[[usize; 2]; N],
+    r: [f32; 3],
+) -> [f32; N] {
+    let mut out = [0.0; N];
+    for k in 0..N {
+        out[k] = t[up[k][1]].mul_add(r[2], t[up[k][0]].mul_add(r[1], t[k] * r[0]));
+    }
+    out
+}
+
+/// [`dot`] in single precision.
+#[inline(always)]
+fn dot32(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]))
+}
+
+/// [`add_term`] in single precision.
+#[inline(always)]
+fn add_term32(
+    coef: [f32; 3],
+    dn: f32,
+    v: [f32; 3],
+    r: [f32; 3],
+    (a, b, t): (&mut f32, &mut f32, &mut [f32; 3]),
+) {
+    let cs = coef[0] * dn * dot32(v, r);
+    *a += cs;
+    *b += coef[1] * cs;
+    let k = coef[2] * dn;
+    for i in 0..3 {
+        t[i] += k * v[i];
+    }
+}
+
+/// [`m2p_order`] in single precision on scaled moments: with `mom =
+/// ScaledMoments32::new(m, h)` and `r = (x_field - centre) / h`, returns
+/// `(phi, acc)` of unit mass at unit scale; the potential and acceleration
+/// are `m / h` and `m / h^2` times them. The same operations as
+/// [`m2p_high`]'s, in f32 (`1 <= ORDER <= 4`, checked at compile time).
+/// Its relative error is a few f32 roundings (about 1e-7) of the cell's
+/// whole term, against the truncation error `(b/d)^(ORDER+1)` (1e-3 to
+/// 1e-2 at theta 0.7): docs/gravity.md, "Mixed precision".
+#[inline(always)]
+#[must_use]
+pub fn m2p_order_f32<const ORDER: u8>(r: [f32; 3], mom: &ScaledMoments32) -> (f32, [f32; 3]) {
+    const {
+        assert!(
+            ORDER >= 1 && ORDER <= MAX_ORDER,
+            "m2p_order_f32: ORDER must be 1..=4"
+        )
+    };
+    let r2 = dot32(r, r);
+    let rinv2 = 1.0 / r2;
+    let rinv = rinv2.sqrt();
+    // As in m2p_high, with m = 1.
+    let mut a = rinv;
+    let mut b = a;
+    let mut t = [0.0; 3];
+    let mut dn = rinv * rinv2; // D_1
+    if ORDER >= 2 {
+        dn *= rinv2; // D_2
+        let v = contract32(&mom.q2, &UP1, r);
+        let cs = 1.5 * dn * dot32(v, r);
+        a += cs;
+        b += 5.0 * cs;
+        let k = 3.0 * dn;
+        t = [k * v[0], k * v[1], k * v[2]];
+    }
+    if ORDER >= 3 {
+        dn *= rinv2; // D_3
+        let v = contract32(&contract32(&mom.q3, &UP2, r), &UP1, r);
+        add_term32([2.5, 7.0, 7.5], dn, v, r, (&mut a, &mut b, &mut t));
+    }
+    if ORDER >= 4 {
+        dn *= rinv2; // D_4
+        let v = contract32(&contract32(&contract32(&mom.q4, &UP3, r), &UP2, r), &UP1, r);
+        add_term32([4.375, 9.0, 17.5], dn, v, r, (&mut a, &mut b, &mut t));
+    }
+    let f = b * rinv2;
+    let acc = if ORDER == 1 {
+        [-(f * r[0]), -(f * r[1]), -(f * r[2])]
+    } else {
+        [t[0] - f * r[0], t[1] - f * r[1], t[2] - f * r[2]]
+    };
+    (-a, acc)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1185,5 +1325,58 @@ mod tests {
         for a in 0..3 {
             assert!((acc[a] + 3.0 * r[a] / d.powi(3)).abs() < 1e-15 * 3.0 / (d * d));
         }
+    }
+
+    /// The f32 kernel on scaled moments against the f64 kernel, in code
+    /// units from 1e-15 to 1e15 in length and 1e-30 to 1e40 in mass (f32
+    /// alone holds 1e-38 to 3e38): the same terms to f32 rounding, with no
+    /// overflow or underflow. The difference is a few f32 roundings of the
+    /// cell's whole term (f32 epsilon 1.2e-7); measured at most 2.0e-7
+    /// relative to |phi| and |acc| over the set below, bound 1e-6 (about
+    /// eight epsilons, the kernel's longest chain of dependent roundings).
+    #[test]
+    fn f32_kernel_matches_f64_to_f32_rounding_in_any_units() {
+        let (pos, mass, com) = cluster(11, 40);
+        let dirs = unit_dirs(12, 100);
+        let mut worst = 0.0f64;
+        for (len, mu) in [(1.0, 1.0), (1e-15, 1e40), (1e15, 1e-30), (3e-8, 2e33)] {
+            let p: Vec<[f64; 3]> = pos.iter().map(|x| x.map(|c| c * len)).collect();
+            let m: Vec<f64> = mass.iter().map(|x| x * mu).collect();
+            let c = com.map(|x| x * len);
+            let mom = Moments::from_particles(c, &p, &m);
+            for d in &dirs {
+                for dist in [1.5, 3.0, 10.0, 1e3] {
+                    let r = d.map(|x| x * dist * len);
+                    // The walk's h: about the distance (here exactly it).
+                    let h = dist * len * 0.9;
+                    let sm = ScaledMoments32::new(&mom, h);
+                    let r32 = r.map(|x| (x / h) as f32);
+                    macro_rules! check {
+                        ($o:literal) => {{
+                            let (p0, a0) = m2p_order::<$o>(r, &mom);
+                            let (p1, a1) = m2p_order_f32::<$o>(r32, &sm);
+                            let p1 = f64::from(p1) * mom.m / h;
+                            let a1 = a1.map(|x| f64::from(x) * mom.m / (h * h));
+                            let da = [a1[0] - a0[0], a1[1] - a0[1], a1[2] - a0[2]];
+                            let ep = ((p1 - p0) / p0).abs();
+                            let ea = (dot(da, da) / dot(a0, a0)).sqrt();
+                            assert!(ep.is_finite() && ea.is_finite(), "{len} {mu} {dist}");
+                            worst = worst.max(ep).max(ea);
+                        }};
+                    }
+                    check!(1);
+                    check!(2);
+                    check!(3);
+                    check!(4);
+                }
+            }
+        }
+        eprintln!("f32 kernel: largest relative difference {worst:.3e}");
+        assert!(worst <= 1e-6, "f32 kernel off by {worst}");
+        // A massless cell gives exactly nothing (its scale factor m is 0).
+        assert_eq!(
+            ScaledMoments32::new(&Moments::point(0.0), 1.0),
+            ScaledMoments32::default()
+        );
     }
 }

@@ -89,7 +89,9 @@
 //! schedules buckets: the bits are the same for any thread count.
 
 use crate::kdtree::{Cell, LEAF, Source, Tree, combine_children, combine_high};
-use crate::moments::{HighMoments, Moments, m2p_high_terms, m2p_order};
+use crate::moments::{
+    HighMoments, Moments, ScaledMoments32, m2p_high_terms, m2p_order, m2p_order_f32,
+};
 use crate::softening::{p2p_select, pair_eps};
 use benzine_mdl::{Mdl, Rank, ReadCache};
 use rayon::prelude::*;
@@ -259,6 +261,23 @@ pub struct HighSources<'a> {
     pub remote: Option<&'a dyn ReadCache<HighMoments>>,
 }
 
+/// The arithmetic of the particle–cell kernels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// Everything in f64 (the default).
+    #[default]
+    Double,
+    /// Particle–cell interactions at orders 1 to 4 in f32: the offset of
+    /// each target from the cell's centre of mass is formed in f64 and
+    /// scaled by the cell's distance from the bucket, the expansion is
+    /// evaluated in f32 on moments scaled the same way
+    /// ([`ScaledMoments32`], [`m2p_order_f32`]), and each term is added
+    /// to the f64 sums. Particle–particle interactions, orders 5 and 6
+    /// and the Ewald part stay f64. Its accuracy cost and speed:
+    /// docs/gravity.md, "Mixed precision".
+    Mixed,
+}
+
 /// Options of one walk.
 #[derive(Clone, Copy, Debug)]
 pub struct WalkParams {
@@ -275,6 +294,8 @@ pub struct WalkParams {
     /// [`WalkSources::a_old`] the previous accelerations. `None`: theta's
     /// criterion alone.
     pub rel_tol: Option<f64>,
+    /// The particle–cell kernels' arithmetic.
+    pub precision: Precision,
 }
 
 /// What the walk produces per target particle, in local tree order.
@@ -445,6 +466,11 @@ struct Workspace {
     /// Order-5 and order-6 moments of the accepted cells (at order 5 and
     /// 6 only), parallel to `pc_mom`.
     pc_high: Vec<HighMoments>,
+    /// [`Precision::Mixed`] (in place of `pc_mom`): the accepted cells'
+    /// scaled f32 moments and, per cell, `[1/h, m/h, m/h^2]`, `h` the
+    /// cell's `b_max` (see [`push_scaled`]), parallel to `pc_com`.
+    pc_mom32: Vec<ScaledMoments32>,
+    pc_scale: Vec<[f64; 3]>,
 }
 
 impl Workspace {
@@ -464,6 +490,8 @@ impl Workspace {
             pc_com: Vec::new(),
             pc_mom: Vec::new(),
             pc_high: Vec::new(),
+            pc_mom32: Vec::new(),
+            pc_scale: Vec::new(),
         }
     }
 }
@@ -660,6 +688,9 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
     ws.pc_com.clear();
     ws.pc_mom.clear();
     ws.pc_high.clear();
+    ws.pc_mom32.clear();
+    ws.pc_scale.clear();
+    let mixed = params.precision == Precision::Mixed && params.order <= 4;
     let high = if params.order > 4 {
         Some(
             src.high
@@ -752,7 +783,11 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
                 }
                 _ => {
                     ws.pc_com.push(com);
-                    ws.pc_mom.push(c.moments);
+                    if mixed {
+                        push_scaled(ws, &c.moments, c.b_max, d2);
+                    } else {
+                        ws.pc_mom.push(c.moments);
+                    }
                     if let Some(h) = &high {
                         ws.pc_high.push(match node {
                             Node::Top(i) => h.top[i as usize],
@@ -841,6 +876,10 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             eval_pp_far::<false>(&t, &ws.pp_far, &[], &mut acc);
         }
         match params.order {
+            1 if mixed => eval_pc_mixed::<1>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
+            2 if mixed => eval_pc_mixed::<2>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
+            3 if mixed => eval_pc_mixed::<3>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
+            4 if mixed => eval_pc_mixed::<4>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
             1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
             2 => eval_pc::<2>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
             3 => eval_pc::<3>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
@@ -1085,6 +1124,61 @@ fn eval_pc_high<const ORDER: u8>(
             acc.pc_x[l] += a[0][l];
             acc.pc_y[l] += a[1][l];
             acc.pc_z[l] += a[2][l];
+        }
+    }
+}
+
+/// [`Precision::Mixed`]: an accepted cell's moments as the f32 kernel
+/// reads them, scaled by `h` = its `b_max`, so the offsets `r / h` are
+/// above 1 (the criterion accepts only `d > b_max`) and the scaled moments
+/// at most about 1 ([`ScaledMoments32`]); a cell of coincident particles
+/// (`b_max` 0: a point mass, its moments zero) takes its distance `d`
+/// from the bucket (`d2`, positive). Stored beside them: `[1/h, m/h,
+/// m/h^2]`.
+#[inline]
+fn push_scaled(ws: &mut Workspace, m: &Moments, b_max: f64, d2: f64) {
+    let h = if b_max > 0.0 { b_max } else { d2.sqrt() };
+    let ih = 1.0 / h;
+    ws.pc_mom32.push(ScaledMoments32::new(m, h));
+    ws.pc_scale.push([ih, m.m * ih, m.m * ih * ih]);
+}
+
+/// [`eval_pc`] in mixed precision ([`Precision::Mixed`]): the offset in
+/// f64, scaled and rounded to f32, the expansion in f32
+/// ([`m2p_order_f32`]), each term scaled back and added in f64 in list
+/// order (so the bits do not depend on the thread count either). Three
+/// lane loops per cell, so the f32 one has no f64 in it and vectorises at
+/// f32's width (8 lanes per AVX2 vector; one loop mixing f64 and f32 was
+/// vectorised 4 lanes wide, at f64's, and was slower than Double).
+#[inline(never)]
+fn eval_pc_mixed<const ORDER: u8>(
+    t: &Lanes,
+    com: &[[f64; 3]],
+    mom: &[ScaledMoments32],
+    scale: &[[f64; 3]],
+    acc: &mut Accumulators,
+) {
+    for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
+        let mut r = [[0.0f32; LANES]; 3];
+        for l in 0..LANES {
+            r[0][l] = ((t.x[l] - c[0]) * ih) as f32;
+            r[1][l] = ((t.y[l] - c[1]) * ih) as f32;
+            r[2][l] = ((t.z[l] - c[2]) * ih) as f32;
+        }
+        let mut phi = [0.0f32; LANES];
+        let mut a = [[0.0f32; LANES]; 3];
+        for l in 0..LANES {
+            let (p, al) = m2p_order_f32::<ORDER>([r[0][l], r[1][l], r[2][l]], m);
+            phi[l] = p;
+            a[0][l] = al[0];
+            a[1][l] = al[1];
+            a[2][l] = al[2];
+        }
+        for l in 0..LANES {
+            acc.pc_phi[l] += sp * f64::from(phi[l]);
+            acc.pc_x[l] += sa * f64::from(a[0][l]);
+            acc.pc_y[l] += sa * f64::from(a[1][l]);
+            acc.pc_z[l] += sa * f64::from(a[2][l]);
         }
     }
 }

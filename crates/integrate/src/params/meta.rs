@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::{Params, SnapshotFiles, SnapshotFormat};
 use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DensityForm, DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
+use benzine_tree::gravity::Precision;
 
 /// The TOML tables, in the order they are printed.
 pub const TABLES: [&str; 5] = ["run", "gravity", "cosmology", "gas", "analysis"];
@@ -857,6 +858,31 @@ pub(super) static META: &[ParamMeta] = &[
             set: |p, v| p.gravity.n_replicas = v as usize,
             min: 0,
             max: 5,
+        },
+    },
+    ParamMeta {
+        table: "gravity",
+        name: "precision",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "arithmetic of the particle-cell interactions: double, or mixed (the multipoles at \
+                      orders 1 to 4 evaluated in f32 on f64 offsets, summed in f64; pairs, orders 5-6 \
+                      and Ewald stay f64; docs/gravity.md, \"Mixed precision\")",
+        kind: Kind::Choice {
+            get: |p| match p.gravity.precision {
+                Precision::Double => "double",
+                Precision::Mixed => "mixed",
+            },
+            set: |p, v| {
+                p.gravity.precision = if v == "mixed" {
+                    Precision::Mixed
+                } else {
+                    Precision::Double
+                }
+            },
+            choices: &["double", "mixed"],
         },
     },
     // ---- [cosmology]

@@ -229,6 +229,12 @@ fn out_of_range_values_name_key_value_and_range() {
         ("gravity", "n_bucket", "0", "an integer from 1 to 256"),
         ("gravity", "n_bucket", "257", "an integer from 1 to 256"),
         ("gravity", "n_replicas", "6", "an integer from 0 to 5"),
+        (
+            "gravity",
+            "precision",
+            "\"single\"",
+            "one of \"double\", \"mixed\"",
+        ),
         ("gravity", "softening", "-0.01", "a finite number >= 0"),
         ("gravity", "periodic", "0", "a finite number > 0"),
         ("gravity", "g", "0", "a finite number > 0"),
@@ -391,6 +397,7 @@ fn everything_changed() -> [Params; 2] {
     a.gravity.n_bucket = 256;
     a.gravity.periodic = Some(1e20);
     a.gravity.n_replicas = 5;
+    a.gravity.precision = benzine_tree::gravity::Precision::Mixed;
     a.cosmology.comoving = true;
     a.cosmology.hubble0 = 2.894405;
     a.cosmology.omega_matter = 0.3089;
