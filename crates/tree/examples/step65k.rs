@@ -1,8 +1,8 @@
 //! Time one all-active force calculation of the Plummer sphere
 //! (65,536 particles, G = M = a = 1, eps 0.005, order 4, theta 0.7) and
 //! report the interaction counts: `cargo run --release -p benzine-tree
-//! --example step65k`. `PRECISION=mixed` evaluates the particle–cell
-//! interactions in mixed precision ([`Precision::Mixed`]), `N=1000000`
+//! --example step65k`. `PRECISION=double` or `mixed` (the default) sets
+//! the particle–cell kernels' arithmetic ([`Precision`]), `N=1000000`
 //! takes another particle number (the same sphere), `NB` the bucket size
 //! and `REPS` the timed repetitions (5).
 
@@ -16,7 +16,8 @@ fn main() {
     let n: usize = env("N").and_then(|s| s.parse().ok()).unwrap_or(65_536);
     let p = plummer(n, 1.0, 1.0, 0.005, 1);
     let precision = match env("PRECISION").as_deref() {
-        None | Some("double") => Precision::Double,
+        None => GravityOptions::default().precision,
+        Some("double") => Precision::Double,
         Some("mixed") => Precision::Mixed,
         Some(other) => panic!("PRECISION must be double or mixed, not {other:?}"),
     };
@@ -31,10 +32,15 @@ fn main() {
     let _ = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
     let reps: usize = env("REPS").and_then(|s| s.parse().ok()).unwrap_or(5);
     let t = Instant::now();
-    for _ in 0..reps {
+    // BUILD_REPS=0 leaves the build timing out (for a profile of the
+    // force calculations alone).
+    let build_reps: usize = env("BUILD_REPS")
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(reps);
+    for _ in 0..build_reps {
         std::hint::black_box(Tree::build(&p.pos, &p.mass, &p.eps, opts.n_bucket));
     }
-    let build = t.elapsed().as_secs_f64() / reps as f64;
+    let build = t.elapsed().as_secs_f64() / build_reps.max(1) as f64;
     let t = Instant::now();
     let cpu0 = cpu_seconds();
     let mut r = None;
@@ -45,13 +51,24 @@ fn main() {
     let cpu = cpu0.zip(cpu_seconds()).map(|(a, b)| (b - a) / reps as f64);
     let r = r.unwrap();
     let targets = r.stats.targets as f64;
+    // A hash of the result's bits (FNV-1a over every acceleration and
+    // potential), to compare builds: the same bits for any thread count and
+    // vector width (scripts/vector-width.sh).
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for (a, p) in r.acc.iter().zip(&r.pot) {
+        for x in [a[0], a[1], a[2], *p] {
+            hash ^= x.to_bits();
+            hash = hash.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
     println!(
-        "N = {n}, {precision:?}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp + {:.1} pc interactions",
+        "N = {n}, {precision:?}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp ({:.1} of them Newtonian, of accepted small cells) + {:.1} pc interactions; bits {hash:016x}",
         rayon::current_num_threads(),
         build,
         total,
         cpu.map_or("unknown".to_string(), |c| format!("{c:.4} s")),
         r.stats.pp as f64 / targets,
+        r.stats.pp_far as f64 / targets,
         r.stats.pc as f64 / targets
     );
 }

@@ -83,8 +83,9 @@ pub struct GravityOptions {
     /// gives 5 times theta 0.7's accuracy for about its cost
     /// (docs/gravity.md).
     pub rel_tol: Option<f64>,
-    /// The particle–cell kernels' arithmetic: [`Precision::Double`]
-    /// (default) or [`Precision::Mixed`], f32 expansions at orders 1 to 4
+    /// The particle–cell kernels' arithmetic: [`Precision::Mixed`]
+    /// (default: f32 expansions at orders 1 to 4, as accurate as f64 to 4-5
+    /// digits and about 0.83 times the CPU time) or [`Precision::Double`]
     /// (docs/gravity.md, "Mixed precision").
     pub precision: Precision,
 }
@@ -102,7 +103,7 @@ impl Default for GravityOptions {
             ewald_k_cut: 2.8,
             grav_step: false,
             rel_tol: None,
-            precision: Precision::Double,
+            precision: Precision::Mixed,
         }
     }
 }

@@ -264,8 +264,8 @@ pub struct HighSources<'a> {
 /// The arithmetic of the particle–cell kernels.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Precision {
-    /// Everything in f64 (the default).
-    #[default]
+    /// Everything in f64 (the default until issue 15; the reference of
+    /// the mixed-precision tests).
     Double,
     /// Particle–cell interactions at orders 1 to 4 in f32: the offset of
     /// each target from the cell's centre of mass is formed in f64 and
@@ -274,7 +274,10 @@ pub enum Precision {
     /// ([`ScaledMoments32`], [`m2p_order_f32`]), and each term is added
     /// to the f64 sums. Particle–particle interactions, orders 5 and 6
     /// and the Ewald part stay f64. Its accuracy cost and speed:
-    /// docs/gravity.md, "Mixed precision".
+    /// docs/gravity.md, "Mixed precision". The default: on lambs and
+    /// the softened halos its errors are Double's to 4-5 digits, and a
+    /// force calculation takes about 0.83 times the CPU time.
+    #[default]
     Mixed,
 }
 
@@ -322,6 +325,10 @@ pub struct WalkStats {
     pub targets: u64,
     /// Particle–particle interactions.
     pub pp: u64,
+    /// Of `pp`, the pairs with particles of accepted small cells, summed
+    /// with the Newtonian kernel alone (the rest are softened pairs of
+    /// opened buckets).
+    pub pp_far: u64,
     /// Particle–cell interactions.
     pub pc: u64,
     /// Cells examined by the opening test.
@@ -338,6 +345,7 @@ impl WalkStats {
     pub fn merge(&mut self, o: &WalkStats) {
         self.targets += o.targets;
         self.pp += o.pp;
+        self.pp_far += o.pp_far;
         self.pc += o.pc;
         self.cells_opened += o.cells_opened;
         self.buckets += o.buckets;
@@ -907,6 +915,7 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             };
             stats.targets += 1;
             stats.pp += u64::from(n_pp);
+            stats.pp_far += ws.pp_far.len() as u64;
             stats.pc += u64::from(n_pc);
         }
     }

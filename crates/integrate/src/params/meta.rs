@@ -867,9 +867,10 @@ pub(super) static META: &[ParamMeta] = &[
         gasoline: None,
         gasoline_note: None,
         gasoline_default: None,
-        description: "arithmetic of the particle-cell interactions: double, or mixed (the multipoles at \
-                      orders 1 to 4 evaluated in f32 on f64 offsets, summed in f64; pairs, orders 5-6 \
-                      and Ewald stay f64; docs/gravity.md, \"Mixed precision\")",
+        description: "arithmetic of the particle-cell interactions: mixed (the multipoles at orders 1 to 4 \
+                      evaluated in f32 on f64 offsets, summed in f64; pairs, orders 5-6 and Ewald stay \
+                      f64; errors as double's to 4-5 digits, 0.83 times the CPU time) or double \
+                      (docs/gravity.md, \"Mixed precision\")",
         kind: Kind::Choice {
             get: |p| match p.gravity.precision {
                 Precision::Double => "double",

@@ -258,8 +258,8 @@ pub struct GravityParams {
     pub periodic: Option<f64>,
     /// Replica layers of the periodic walk; GASOLINE `nReplicas`.
     pub n_replicas: usize,
-    /// The particle–cell kernels' arithmetic: `double` (the default) or
-    /// `mixed` (f32 expansions at orders 1 to 4; docs/gravity.md, "Mixed
+    /// The particle–cell kernels' arithmetic: `mixed` (the default: f32
+    /// expansions at orders 1 to 4) or `double` (docs/gravity.md, "Mixed
     /// precision").
     pub precision: benzine_tree::gravity::Precision,
 }
@@ -447,7 +447,7 @@ impl Default for Params {
                 n_bucket: 8,
                 periodic: None,
                 n_replicas: 1,
-                precision: benzine_tree::gravity::Precision::Double,
+                precision: benzine_tree::gravity::Precision::Mixed,
             },
             cosmology: CosmologyParams {
                 comoving: false,

@@ -397,7 +397,7 @@ fn everything_changed() -> [Params; 2] {
     a.gravity.n_bucket = 256;
     a.gravity.periodic = Some(1e20);
     a.gravity.n_replicas = 5;
-    a.gravity.precision = benzine_tree::gravity::Precision::Mixed;
+    a.gravity.precision = benzine_tree::gravity::Precision::Double;
     a.cosmology.comoving = true;
     a.cosmology.hubble0 = 2.894405;
     a.cosmology.omega_matter = 0.3089;
