@@ -804,6 +804,23 @@ impl EwaldTable {
     }
 }
 
+/// Lanes of [`dot_lanes`]: one AVX-512 vector of f64.
+const DOT_LANES: usize = 8;
+
+/// `sum_i a_i b_i` over slices of a whole number of [`DOT_LANES`]
+/// elements, in that many independent partial sums combined in a fixed
+/// order: vectorisable, and the same bits for any vector width.
+#[inline]
+fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; DOT_LANES];
+    for (ca, cb) in a.chunks_exact(DOT_LANES).zip(b.chunks_exact(DOT_LANES)) {
+        for l in 0..DOT_LANES {
+            acc[l] += ca[l] * cb[l];
+        }
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+}
+
 /// Wrap `v` (in units of L) into [0, 1).
 #[inline]
 fn wrap_unit(v: f64) -> f64 {
@@ -1066,21 +1083,37 @@ impl Ewald {
         let p = mi.order;
         let n1 = if p >= 1 { count_upto(p - 1) } else { 0 };
         let per = n + 3 * n1;
-        let mut coef = vec![0.0; g * g * g * per];
+        let n_cubes = g * g * g;
+        // The sum over source cubes S of step 2 is, for each (a, b) pair, a
+        // dot product over S: source moments and derivatives are laid out
+        // with S contiguous (padded with zeros to whole lanes), so that it
+        // runs in DOT_LANES independent lanes instead of a scatter per
+        // cube pair (docs/gravity.md, "A 32^3 LambdaCDM box").
+        let ns = n_cubes.div_ceil(DOT_LANES) * DOT_LANES;
+        let mut mt = vec![0.0; n * ns];
+        for s in 0..n_cubes {
+            for ia in 0..n {
+                mt[ia * ns + s] = moments[s * n + ia];
+            }
+        }
+        let mut coef = vec![0.0; n_cubes * per];
         coef.par_chunks_mut(per).enumerate().for_each(|(t, out)| {
             if needed.is_some_and(|nd| !nd[t]) {
                 out.fill(f64::NAN);
                 return;
             }
             let ti = [t / (g * g), (t / g) % g, t % g];
-            let mut loc = vec![0.0; n];
-            for s in 0..g * g * g {
+            let mut dt = vec![0.0; n * ns];
+            for s in 0..n_cubes {
                 let si = [s / (g * g), (s / g) % g, s % g];
-                let d = table.separation(ti, si);
-                let m = &moments[s * n..(s + 1) * n];
-                for &[ia, ib, ig] in &table.m2l {
-                    loc[ib as usize] += d[ig as usize] * m[ia as usize];
+                for (ig, &d) in table.separation(ti, si).iter().enumerate() {
+                    dt[ig * ns + s] = d;
                 }
+            }
+            let mut loc = vec![0.0; n];
+            for &[ia, ib, ig] in &table.m2l {
+                let (ia, ig) = (ia as usize * ns, ig as usize * ns);
+                loc[ib as usize] += dot_lanes(&dt[ig..ig + ns], &mt[ia..ia + ns]);
             }
             // Potential coefficients c_b = L^b / b!, and those of its
             // derivatives, d/du_k sum_b c_b u^b = sum_(b') c_(b'+e_k) (b'_k +
