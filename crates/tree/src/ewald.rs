@@ -70,7 +70,11 @@
 //! independent of `N`: measured on 2 cores, 0.57 s of a 5.4 s periodic
 //! force calculation at N = 10^6 (11 percent), 0.11 of 0.46 s at 10^5
 //! (24 percent, mostly the fixed step 2); the criterion bench's `periodic`
-//! group measures the split at 10^6 (docs/gravity.md).
+//! group measures the split at 10^6 (docs/gravity.md). (Those figures
+//! predate 2026-12-24, when step 2 became dot products over the source
+//! cubes in vector lanes and step 1 lanes of particles: on the 32^3
+//! LambdaCDM box's 1033 force calculations step 2 went from 28 percent of
+//! the run to 5; docs/gravity.md, "A 32^3 LambdaCDM box".)
 //!
 //! # Where the periodic error lives: the frame
 //!
@@ -111,9 +115,10 @@
 //!
 //! # Determinism
 //!
-//! Every sum runs in a fixed order (particles in index order within fixed
-//! chunks, chunks and cubes in index order), so the bits do not depend on
-//! the number of rayon threads.
+//! Every sum runs in a fixed order (a cube's particles in index order
+//! within each of a fixed number of lanes, lanes and cubes in a fixed
+//! order), so the bits do not depend on the number of rayon threads or on
+//! the vector width.
 
 use crate::TreeError;
 use rayon::prelude::*;
@@ -818,7 +823,13 @@ fn dot_lanes(a: &[f64], b: &[f64]) -> f64 {
             acc[l] += ca[l] * cb[l];
         }
     }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))
+    sum_lanes(&acc)
+}
+
+/// The lanes of a partial sum added in a fixed order (pairwise).
+#[inline]
+fn sum_lanes(a: &[f64; DOT_LANES]) -> f64 {
+    ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
 }
 
 /// Wrap `v` (in units of L) into [0, 1).
@@ -925,10 +936,6 @@ fn powers(u: [f64; 3], p: usize) -> [[f64; MAX_EWALD_ORDER as usize + 1]; 3] {
     pw
 }
 
-/// Chunk of particles summed serially into one partial moment (fixed, so
-/// that the sums do not depend on the thread count).
-const MOMENT_CHUNK: usize = 4096;
-
 /// The Ewald correction of one force calculation: the Taylor coefficients
 /// of the correction potential about the centre of every grid cube.
 #[derive(Clone, Debug)]
@@ -1007,38 +1014,47 @@ impl Ewald {
             sorted[fill[c as usize]] = i as u32;
             fill[c as usize] += 1;
         }
+        // Each cube's particles in lanes of DOT_LANES, lane l summing
+        // particles l, l + DOT_LANES, ... of the cube in index order; the
+        // lanes are combined in a fixed order, so the bits depend neither
+        // on the thread count nor on the vector width. Cubes in parallel.
         let mut out = vec![0.0; n_cubes * n];
-        for c in 0..n_cubes {
+        out.par_chunks_mut(n).enumerate().for_each(|(c, dst)| {
             let members = &sorted[start[c]..start[c + 1]];
-            let partials: Vec<Vec<f64>> = members
-                .par_chunks(MOMENT_CHUNK)
-                .map(|chunk| {
-                    let mut acc = vec![0.0; n];
-                    for &i in chunk {
-                        let (_, u) = cube_of(unit(pos[i as usize]), g);
-                        let mut pw = powers(u.map(|v| -v), mi.order);
-                        let m = mass[i as usize];
-                        for v in &mut pw[0] {
-                            *v *= m;
+            let mut acc = vec![[0.0; DOT_LANES]; n];
+            // pw[axis][e][lane]: the lane's offset powers, mass folded into
+            // the first axis's (zero in lanes past the cube's particles).
+            let mut pw = [[[0.0; DOT_LANES]; MAX_EWALD_ORDER as usize + 1]; 3];
+            for chunk in members.chunks(DOT_LANES) {
+                for l in 0..DOT_LANES {
+                    let (w, m) = match chunk.get(l) {
+                        Some(&i) => {
+                            let (_, u) = cube_of(unit(pos[i as usize]), g);
+                            (powers(u.map(|v| -v), mi.order), mass[i as usize])
                         }
-                        for (a, e) in acc.iter_mut().zip(&mi.pows) {
-                            *a +=
-                                pw[0][e[0] as usize] * pw[1][e[1] as usize] * pw[2][e[2] as usize];
-                        }
+                        None => (powers([0.0; 3], mi.order), 0.0),
+                    };
+                    for e in 0..=mi.order {
+                        pw[0][e][l] = w[0][e] * m;
+                        pw[1][e][l] = w[1][e];
+                        pw[2][e][l] = w[2][e];
                     }
-                    acc
-                })
-                .collect();
-            let dst = &mut out[c * n..(c + 1) * n];
-            for part in &partials {
-                for k in 0..n {
-                    dst[k] += part[k];
+                }
+                for (a, e) in acc.iter_mut().zip(&mi.pows) {
+                    let (x, y, z) = (
+                        &pw[0][e[0] as usize],
+                        &pw[1][e[1] as usize],
+                        &pw[2][e[2] as usize],
+                    );
+                    for l in 0..DOT_LANES {
+                        a[l] += x[l] * y[l] * z[l];
+                    }
                 }
             }
             for k in 0..n {
-                dst[k] /= mi.fact[k];
+                dst[k] = sum_lanes(&acc[k]) / mi.fact[k];
             }
-        }
+        });
         Ok(out)
     }
 

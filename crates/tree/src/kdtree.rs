@@ -282,25 +282,45 @@ impl Tree {
                 c.b_max = ps.iter().map(|p| dist(p.pos, com)).fold(0.0, f64::max) * B_MAX_ROUND_UP;
                 c.eps_max = ps.iter().map(|p| p.eps).fold(0.0, f64::max);
             });
-        // Parents from children, deepest first (reverse preorder).
-        for i in (0..self.cells.len()).rev() {
-            if self.cells[i].is_leaf() {
-                continue;
-            }
-            let l = self.cells[i + 1];
-            let r = self.cells[self.cells[i].right as usize];
-            let (com, shifted, b_max) = if moments {
-                combine_children(&[&l, &r], &self.cells[i])
-            } else {
-                combine_geometry(&[&l, &r], &self.cells[i])
-            };
-            let c = &mut self.cells[i];
-            c.com = com;
-            c.moments = shifted;
-            c.b_max = b_max;
-            c.eps_max = l.eps_max.max(r.eps_max);
+        // Parents from children, big subtrees in parallel: each parent is
+        // computed from its two finished children alone, so the bits do
+        // not depend on the order (or the thread count).
+        if !self.cells.is_empty() {
+            combine_subtree(&mut self.cells, 0, moments);
         }
     }
+}
+
+/// The parents of the subtree whose cells are `cells` (contiguous in
+/// preorder; `cells[0]` is cell `i0` of the tree), from their children,
+/// bottom-up.
+fn combine_subtree(cells: &mut [Cell], i0: usize, moments: bool) {
+    if cells[0].is_leaf() {
+        return;
+    }
+    let r = cells[0].right as usize - i0;
+    let (head, rest) = cells.split_at_mut(1);
+    let (left, right) = rest.split_at_mut(r - 1);
+    if head[0].count as usize >= PARALLEL_COMBINE {
+        rayon::join(
+            || combine_subtree(left, i0 + 1, moments),
+            || combine_subtree(right, i0 + r, moments),
+        );
+    } else {
+        combine_subtree(left, i0 + 1, moments);
+        combine_subtree(right, i0 + r, moments);
+    }
+    let (l, rc) = (&left[0], &right[0]);
+    let (com, shifted, b_max) = if moments {
+        combine_children(&[l, rc], &head[0])
+    } else {
+        combine_geometry(&[l, rc], &head[0])
+    };
+    let c = &mut head[0];
+    c.com = com;
+    c.moments = shifted;
+    c.b_max = b_max;
+    c.eps_max = l.eps_max.max(rc.eps_max);
 }
 
 /// The centre of mass, moments about it and `b_max` of a cell made of
@@ -407,6 +427,10 @@ fn bounding_box(s: &[Source]) -> ([f64; 3], [f64; 3]) {
 /// Subtrees this large are built in parallel with `rayon::join`; the
 /// result does not depend on it (the same cells in the same order).
 const PARALLEL_BUILD: usize = 1 << 14;
+
+/// Subtrees this large have their parents' moments combined in parallel
+/// (the same bits either way).
+const PARALLEL_COMBINE: usize = 1 << 12;
 
 /// Build the cells of `sources` (tree positions `first..first+len`) in
 /// preorder, with indices relative to the returned vector's start.
@@ -553,6 +577,26 @@ mod tests {
                 .sum::<u32>() as usize,
             p.len()
         );
+    }
+
+    /// The parents' moments are combined in parallel subtrees: the cells
+    /// are the same bits on 1 and 3 threads.
+    #[test]
+    fn tree_does_not_depend_on_thread_count() {
+        let p = plummer(20_000, 1.0, 1.0, 0.01, 3);
+        let build = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| Tree::build(&p.pos, &p.mass, &p.eps, 8))
+        };
+        let (a, b) = (build(1), build(3));
+        assert_eq!(a.order, b.order);
+        assert_eq!(a.cells.len(), b.cells.len());
+        for (x, y) in a.cells.iter().zip(&b.cells) {
+            assert_eq!(bytemuck::bytes_of(x), bytemuck::bytes_of(y));
+        }
     }
 
     #[test]
