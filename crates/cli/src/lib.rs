@@ -57,6 +57,16 @@ pub enum Layout {
     Interleaved,
 }
 
+/// The tree walk of `benzine forces` (`--walk`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum WalkArg {
+    /// Each bucket walks the tree (multipole-to-particle): the default.
+    ParticleCell,
+    /// Cell-cell interactions with local expansions (the fast multipole
+    /// method): open boundaries, one rank, no --rel-tol.
+    Fmm,
+}
+
 /// Options of `benzine ic cosmo` (defaults: Planck-like, as the Python
 /// `benzine.cosmological_ic`).
 #[derive(clap::Args, Debug)]
@@ -150,6 +160,10 @@ pub enum Command {
         /// Ranks of the threads backend (ignored under mpirun).
         #[arg(long, default_value_t = 1)]
         ranks: usize,
+        /// The tree walk: particle-cell, or fmm (cell-cell interactions;
+        /// open boundaries on one rank).
+        #[arg(long, value_enum, default_value_t = WalkArg::ParticleCell)]
+        walk: WalkArg,
     },
     /// Run a simulation from a parameter file (TOML, or GASOLINE `.param`).
     Run {
@@ -460,6 +474,7 @@ pub fn run(cli: Cli) -> Result<()> {
             periodic,
             rel_tol,
             ranks,
+            walk,
         }) => {
             let opts = GravityOptions {
                 theta,
@@ -468,6 +483,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 n_bucket,
                 periodic,
                 rel_tol,
+                walk: match walk {
+                    WalkArg::ParticleCell => benzine_tree::gravity::Walk::ParticleCell,
+                    WalkArg::Fmm => benzine_tree::gravity::Walk::CellCell,
+                },
                 ..GravityOptions::default()
             };
             with_threads(threads, || {

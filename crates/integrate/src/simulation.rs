@@ -166,6 +166,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         n_replicas: g.n_replicas,
         grav_step: params.run.grav_step,
         rel_tol: g.rel_tol_for(params.cosmology.comoving),
+        walk: g.walk,
         // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })

@@ -2,10 +2,17 @@
 //! (65,536 particles, G = M = a = 1, eps 0.005, order 4, theta 0.7) and
 //! report the interaction counts: `cargo run --release -p benzine-tree
 //! --example step65k`.
+//!
+//! Environment: `WALK=fmm` for the cell-cell walk (default the
+//! particle-cell walk), `THETA` and `ORDER` to change those, `NB` the
+//! bucket size, `RMS=1` to also print the RMS and maximum relative
+//! acceleration error against a direct sum over every source at 4096 of
+//! the particles (every 16th).
 
 use benzine_particles::plummer::plummer;
-use benzine_tree::gravity::{GravityOptions, gravity};
+use benzine_tree::gravity::{GravityOptions, Walk, gravity};
 use benzine_tree::kdtree::Tree;
+use benzine_tree::softening::{p2p, pair_eps};
 use std::time::Instant;
 
 fn main() {
@@ -15,6 +22,13 @@ fn main() {
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(8),
+        theta: env_or("THETA", 0.7),
+        order: env_or("ORDER", 4),
+        walk: if std::env::var("WALK").is_ok_and(|w| w == "fmm") {
+            Walk::CellCell
+        } else {
+            Walk::ParticleCell
+        },
         ..GravityOptions::default()
     };
     let _ = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
@@ -33,11 +47,51 @@ fn main() {
     let r = r.unwrap();
     let n = r.stats.targets as f64;
     println!(
-        "N = 65536, {} threads: build {:.4} s, build + moments + walk {:.4} s; per particle {:.1} pp + {:.1} pc interactions",
+        "N = 65536, {:?} theta {} order {}, {} threads: build {:.4} s, build + moments + walk {:.4} s; per particle {:.1} pp + {:.1} pc interactions",
+        opts.walk,
+        opts.theta,
+        opts.order,
         rayon::current_num_threads(),
         build,
         total,
         r.stats.pp as f64 / n,
         r.stats.pc as f64 / n
     );
+    if std::env::var("RMS").is_ok_and(|v| v == "1") {
+        let (mut s2, mut mx) = (0.0f64, 0.0f64);
+        let sample: Vec<usize> = (0..p.pos.len()).step_by(16).collect();
+        for &i in &sample {
+            let mut a = [0.0; 3];
+            for j in 0..p.pos.len() {
+                if j == i {
+                    continue;
+                }
+                let dx = [0, 1, 2].map(|k| p.pos[i][k] - p.pos[j][k]);
+                let r2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2];
+                let (_, g) = p2p(r2, p.mass[j], pair_eps(p.eps[i], p.eps[j]));
+                for k in 0..3 {
+                    a[k] -= g * dx[k];
+                }
+            }
+            let d = [0, 1, 2].map(|k| r.acc[i][k] - a[k]);
+            let e = ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                / (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+                .sqrt();
+            s2 += e * e;
+            mx = mx.max(e);
+        }
+        println!(
+            "against direct summation at {} particles: rms {:.3e}, max {:.3e}",
+            sample.len(),
+            (s2 / sample.len() as f64).sqrt(),
+            mx
+        );
+    }
+}
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }

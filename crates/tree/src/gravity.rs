@@ -81,6 +81,25 @@ pub struct GravityOptions {
     /// gives 5 times theta 0.7's accuracy for about its cost
     /// (docs/gravity.md).
     pub rel_tol: Option<f64>,
+    /// Which tree walk computes the forces: the particle-cell walk
+    /// (default) or the cell-cell walk ([`Walk::CellCell`], open
+    /// boundaries on one rank only).
+    pub walk: Walk,
+}
+
+/// The tree walk of a gravity calculation.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Walk {
+    /// Each bucket walks the tree, with multipole-to-particle evaluation
+    /// ([`crate::walk`]); the default, and the reference of the tests.
+    #[default]
+    ParticleCell,
+    /// A dual-tree walk with cell-cell interactions and local expansions
+    /// (the fast multipole method, [`crate::fmm`]). Its own acceptance
+    /// criterion on both cells' sizes, `r_A + r_B < theta d`; open
+    /// boundaries on one rank, without the relative criterion (refused
+    /// otherwise). Orders 1 to 6.
+    CellCell,
 }
 
 impl Default for GravityOptions {
@@ -96,6 +115,7 @@ impl Default for GravityOptions {
             ewald_k_cut: 2.8,
             grav_step: false,
             rel_tol: None,
+            walk: Walk::ParticleCell,
         }
     }
 }
@@ -134,6 +154,22 @@ impl GravityOptions {
             });
         }
         check_n_bucket(self.n_bucket)?;
+        if self.walk == Walk::CellCell {
+            if let Some(l) = self.periodic {
+                return Err(TreeError::BadOption {
+                    name: "walk",
+                    value: format!("cell-cell (fmm) with a periodic box of side {l}"),
+                    reason: "the cell-cell walk has open boundaries only; use the particle-cell walk for periodic boxes",
+                });
+            }
+            if let Some(a) = self.rel_tol {
+                return Err(TreeError::BadOption {
+                    name: "walk",
+                    value: format!("cell-cell (fmm) with rel_tol {a}"),
+                    reason: "the cell-cell walk has no relative opening criterion; unset rel_tol or use the particle-cell walk",
+                });
+            }
+        }
         if let Some(p) = self.ewald_params() {
             p.validate()?;
         }
@@ -393,6 +429,13 @@ pub fn gravity_on_tree<M: Mdl>(
             found: pos.len(),
         });
     }
+    if check.is_ok() && opts.walk == Walk::CellCell && mdl.size() > 1 {
+        check = Err(TreeError::BadOption {
+            name: "walk",
+            value: format!("cell-cell (fmm) on {} ranks", mdl.size()),
+            reason: "the cell-cell walk runs on one rank only (no remote cache); use the particle-cell walk with several ranks",
+        });
+    }
     if check.is_ok() && (!tree.moments || tree.periodic != want.periodic) {
         check = Err(TreeError::BadOption {
             name: "tree",
@@ -516,7 +559,18 @@ fn forces_on_tree<M: Mdl>(
         }
     };
     let me = mdl.rank();
-    let (inter, stats, cache) = if mdl.size() == 1 {
+    let (inter, stats, cache) = if opts.walk == Walk::CellCell {
+        // One rank, open boundaries, theta alone (checked above).
+        let (i, s) = crate::fmm::fmm(
+            tree,
+            &high_local,
+            opts.theta,
+            opts.order,
+            opts.grav_step,
+            active_tree.as_deref(),
+        );
+        (i, s, CacheStats::default())
+    } else if mdl.size() == 1 {
         let src = WalkSources {
             me,
             local: tree,

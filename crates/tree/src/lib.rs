@@ -5,6 +5,8 @@
 //! Modules are named after their algorithm:
 //! - [`kdtree`]: the tree of one rank's particles and its moments;
 //! - [`walk`]: interaction lists per bucket and their evaluation;
+//! - [`fmm`]: the cell-cell walk (local expansions, M2L, L2L, L2P), an
+//!   option beside [`walk`];
 //! - [`gravity`]: the entry points (`gravity` on plain arrays, and the
 //!   collective form over an [`benzine_mdl::Mdl`]);
 //! - [`moments`]: trace-free multipole moments, their shift and evaluation;
@@ -28,6 +30,7 @@ pub mod direct;
 pub mod domain;
 mod error;
 pub mod ewald;
+pub mod fmm;
 pub mod gather;
 pub mod global;
 pub mod gravity;

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::{Params, SnapshotFiles, SnapshotFormat};
 use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DensityForm, DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
+use benzine_tree::gravity::Walk;
 
 /// The TOML tables, in the order they are printed.
 pub const TABLES: [&str; 5] = ["run", "gravity", "cosmology", "gas", "analysis"];
@@ -781,6 +782,31 @@ pub(super) static META: &[ParamMeta] = &[
             set: |p, v| p.gravity.order = v as u8,
             min: 1,
             max: 6,
+        },
+    },
+    ParamMeta {
+        table: "gravity",
+        name: "walk",
+        unit: "name",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "tree walk: particle_cell (each bucket walks the tree, multipole-to-particle) or fmm \
+                      (cell-cell interactions with local expansions, accepted when r_A + r_B < theta d; \
+                      open boundaries on one rank, no rel_tol; docs/gravity.md, \"Cell-cell interactions\")",
+        kind: Kind::Choice {
+            get: |p| match p.gravity.walk {
+                Walk::ParticleCell => "particle_cell",
+                Walk::CellCell => "fmm",
+            },
+            set: |p, v| {
+                p.gravity.walk = if v == "fmm" {
+                    Walk::CellCell
+                } else {
+                    Walk::ParticleCell
+                }
+            },
+            choices: &["particle_cell", "fmm"],
         },
     },
     ParamMeta {

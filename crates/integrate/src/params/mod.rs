@@ -92,6 +92,7 @@ mod tests;
 
 use benzine_sph::cooling::UvBackground;
 use benzine_sph::{DensityForm, DiffusionForm, ForceForm, GasModel, Kernel, Viscosity};
+use benzine_tree::gravity::Walk;
 use std::path::{Path, PathBuf};
 
 pub use error::{Location, ParamError};
@@ -258,6 +259,10 @@ pub struct GravityParams {
     pub periodic: Option<f64>,
     /// Replica layers of the periodic walk; GASOLINE `nReplicas`.
     pub n_replicas: usize,
+    /// The tree walk: particle-cell (the default) or cell-cell (the fast
+    /// multipole method: open boundaries, one rank, no relative
+    /// criterion); TOML `"particle_cell"` or `"fmm"`.
+    pub walk: Walk,
 }
 
 /// The relative opening criterion of a comoving run that does not set
@@ -271,7 +276,9 @@ pub const COMOVING_REL_TOL: f64 = 0.01;
 impl GravityParams {
     /// The relative opening criterion a run uses: `rel_tol` when set (0
     /// meaning off), else [`COMOVING_REL_TOL`] in comoving runs and none
-    /// in physical ones.
+    /// in physical ones; never with the cell-cell walk, which has no
+    /// relative criterion (an explicit non-zero `rel_tol` with it is
+    /// refused by validation).
     ///
     /// ```
     /// use benzine_integrate::params::{COMOVING_REL_TOL, Params};
@@ -287,6 +294,7 @@ impl GravityParams {
         match self.rel_tol {
             Some(x) if x > 0.0 => Some(x),
             Some(_) => None,
+            None if self.walk == Walk::CellCell => None,
             None => comoving.then_some(COMOVING_REL_TOL),
         }
     }
@@ -443,6 +451,7 @@ impl Default for Params {
                 n_bucket: 8,
                 periodic: None,
                 n_replicas: 1,
+                walk: Walk::ParticleCell,
             },
             cosmology: CosmologyParams {
                 comoving: false,

@@ -92,6 +92,41 @@ pub(super) fn first_violation(p: &Params) -> Option<Violation> {
             ));
         }
     }
+    if p.gravity.walk == benzine_tree::gravity::Walk::CellCell {
+        if let Some(l) = p.gravity.periodic {
+            return Some(rule(
+                "gravity",
+                "walk",
+                format!(
+                    "\"fmm\" has open boundaries only, and gravity.periodic is {l}: use \
+                     \"particle_cell\" for periodic boxes"
+                ),
+            ));
+        }
+        if let Some(x) = p.gravity.rel_tol
+            && x > 0.0
+        {
+            return Some(rule(
+                "gravity",
+                "walk",
+                format!(
+                    "\"fmm\" has no relative opening criterion, and gravity.rel_tol is {x}: \
+                     set it to 0 or use \"particle_cell\""
+                ),
+            ));
+        }
+        if p.run.ranks > 1 {
+            return Some(rule(
+                "gravity",
+                "walk",
+                format!(
+                    "\"fmm\" runs on one rank, and run.ranks is {}: use \"particle_cell\" \
+                     with several ranks",
+                    p.run.ranks
+                ),
+            ));
+        }
+    }
     if p.gas.step_limiter > 0.0 && p.gas.step_limiter < 1.0 {
         return Some(rule(
             "gas",
