@@ -1262,7 +1262,7 @@ mod tests {
             assert!(e.to_string().contains("walk"), "{e}");
         }
         let errs = ThreadsMdl::run(2, |mdl| {
-            let r = mdl.rank().0 as usize;
+            let r = mdl.rank().0;
             gravity_collective(mdl, &pos[r..=r], &[1.0], &[0.0], None, &cell_cell(4))
                 .unwrap_err()
                 .to_string()

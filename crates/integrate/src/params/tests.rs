@@ -438,6 +438,10 @@ fn everything_changed() -> [Params; 2] {
     b.run.grav_step = false;
     b.gravity.enabled = false;
     b.gravity.periodic = None;
+    // The cell-cell walk: open boundaries, one rank, no relative criterion.
+    b.gravity.walk = benzine_tree::gravity::Walk::CellCell;
+    b.gravity.rel_tol = Some(0.0);
+    b.run.ranks = 1;
     b.analysis.enabled = false;
     b.gas.periodic_box = Some([30.0, 2.0, f64::MIN_POSITIVE]);
     [a, b]
@@ -1100,4 +1104,28 @@ fn set_from_the_command_line() {
     assert!(matches!(e, ParamError::UnknownTable { .. }), "{e}");
     // A value out of range is refused before it is assigned.
     assert_eq!(p.gravity.theta, 0.5);
+}
+
+#[test]
+fn the_cell_cell_walk_is_chosen_by_name_and_its_limits_are_rules() {
+    use benzine_tree::gravity::Walk;
+    let (p, _) = Params::from_toml_str("[gravity]\nwalk = \"fmm\"\n", "t.toml").unwrap();
+    assert_eq!(p.gravity.walk, Walk::CellCell);
+    // No relative criterion by default with it, even in comoving runs.
+    assert_eq!(p.gravity.rel_tol_for(true), None);
+    let (p, _) = Params::from_toml_str("[gravity]\nwalk = \"particle_cell\"\n", "t.toml").unwrap();
+    assert_eq!(p.gravity.walk, Walk::ParticleCell);
+    for (s, want) in [
+        ("[gravity]\nwalk = \"fmm\"\nperiodic = 10.0\n", "periodic"),
+        ("[gravity]\nwalk = \"fmm\"\nrel_tol = 0.01\n", "rel_tol"),
+        ("[run]\nranks = 2\n[gravity]\nwalk = \"fmm\"\n", "ranks"),
+    ] {
+        let e = toml_err(s);
+        let msg = e.to_string();
+        assert!(msg.contains("gravity.walk") && msg.contains(want), "{s}: {msg}");
+    }
+    let e = toml_err("[gravity]\nwalk = \"dual\"\n");
+    assert!(e.to_string().contains("fmm"), "{e}");
+    // rel_tol = 0 (off) is allowed with it.
+    Params::from_toml_str("[gravity]\nwalk = \"fmm\"\nrel_tol = 0\n", "t.toml").unwrap();
 }
