@@ -232,3 +232,63 @@ fn lambs_worst_particle_and_the_relative_criterion() {
     let (_, max2, worst2, _, _) = eval(1.0, Some(0.001));
     assert!(max2 <= 4.1e-3, "max {max2} (particle {worst2})");
 }
+
+/// The cell-cell walk (`Walk::CellCell`, the fast multipole method) on
+/// GASOLINE's lambs particles: its accuracy at theta 0.7 and at the theta
+/// that matches the particle-cell walk's, and its net momentum (mutual
+/// interactions: round-off) beside the particle-cell walk's.
+#[test]
+fn lambs_cell_cell_walk() {
+    use benzine_tree::gravity::Walk;
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let eval = |theta: f64, walk: Walk| {
+        let opts = GravityOptions {
+            theta,
+            walk,
+            ..GravityOptions::default()
+        };
+        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+        let e = summary(&relative_errors(&r.acc, &l.acc));
+        let mut sum = [0.0; 3];
+        let mut gross = 0.0;
+        for (a, m) in r.acc.iter().zip(&l.mass) {
+            for d in 0..3 {
+                sum[d] += m * a[d];
+            }
+            gross += m * (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+        }
+        let net = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / gross;
+        eprintln!(
+            "lambs np {walk:?} theta {theta} order 4: rms {:.3e} p99 {:.3e} max {:.3e}; net momentum {net:.2e}; {:.0} pp + {:.0} pc per particle",
+            e.0,
+            e.1,
+            e.2,
+            r.stats.pp as f64 / r.stats.targets as f64,
+            r.stats.pc as f64 / r.stats.targets as f64
+        );
+        (e, net)
+    };
+    let (e07, net07) = eval(0.7, Walk::CellCell);
+    let (e055, net055) = eval(0.55, Walk::CellCell);
+    let (e05, net05) = eval(0.5, Walk::CellCell);
+    let (_, net_pc) = eval(0.7, Walk::ParticleCell);
+    eprintln!("particle-cell net momentum {net_pc:.2e}");
+    // Theta means less in the cell-cell criterion (r_A + r_B < theta d,
+    // both cells' sizes) than in the particle-cell one: at theta 0.7 the
+    // issue's RMS bound 2e-3 is NOT met (measured rms 3.61e-3, max
+    // 9.68e-2); theta 0.55 meets it (1.19e-3, max 5.67e-2). Bounds 1.2
+    // times the measurements.
+    assert!(e07.0 <= 4.35e-3 && e07.2 <= 0.117, "theta 0.7: {e07:?}");
+    assert!(e055.0 <= 1.43e-3 && e055.2 <= 0.068, "theta 0.55: {e055:?}");
+    assert!(e055.0 <= 2e-3 && e055.2 <= 0.2, "theta 0.55: {e055:?}");
+    // Theta 0.5: measured rms 7.10e-4, max 3.22e-2: more accurate than
+    // the particle-cell walk at theta 0.7 (9.04e-4, max 7.37e-2), and its
+    // worst particle below GASOLINE's 4.2e-2.
+    assert!(e05.0 <= 8.5e-4 && e05.2 <= 3.9e-2, "theta 0.5: {e05:?}");
+    // Mutual interactions: issue 15's bound 1e-13 on the net momentum
+    // (measured 6.8e-17 to 2.0e-16; the particle-cell walk's 4.2e-6).
+    for net in [net07, net055, net05] {
+        assert!(net < 1e-13, "net momentum {net:e}");
+    }
+}
