@@ -155,3 +155,43 @@ fn bad_options_end_with_an_error_naming_the_option() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--walk fmm` gives the library's cell-cell forces, and refuses a
+/// periodic box naming the option.
+#[test]
+fn forces_with_the_cell_cell_walk() {
+    use benzine_tree::gravity::Walk;
+    let dir = scratch("fmm");
+    let input = small_input(&dir);
+    let out = dir.join("f");
+    let o = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .arg("forces")
+        .arg(&input)
+        .args(["--walk", "fmm", "--soft", "0.01", "-o"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (acc, _) = read_vector_array_with_layout(dir.join("f.acc")).unwrap();
+    let p = read_tipsy(&input, &TipsyReadOptions::default())
+        .unwrap()
+        .particles;
+    let opts = GravityOptions {
+        walk: Walk::CellCell,
+        ..GravityOptions::default()
+    };
+    let lib = gravity(&p.pos, &p.mass, &vec![0.01; p.len()], &opts).unwrap();
+    assert_eq!(acc, lib.acc, "CLI and library differ");
+    let o = Command::new(env!("CARGO_BIN_EXE_benzine"))
+        .arg("forces")
+        .arg(&input)
+        .args(["--walk", "fmm", "--periodic", "2", "-o"])
+        .arg(dir.join("x"))
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("option walk"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

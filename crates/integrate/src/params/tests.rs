@@ -1122,7 +1122,10 @@ fn the_cell_cell_walk_is_chosen_by_name_and_its_limits_are_rules() {
     ] {
         let e = toml_err(s);
         let msg = e.to_string();
-        assert!(msg.contains("gravity.walk") && msg.contains(want), "{s}: {msg}");
+        assert!(
+            msg.contains("gravity.walk") && msg.contains(want),
+            "{s}: {msg}"
+        );
     }
     let e = toml_err("[gravity]\nwalk = \"dual\"\n");
     assert!(e.to_string().contains("fmm"), "{e}");
