@@ -167,6 +167,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         grav_step: params.run.grav_step,
         rel_tol: g.rel_tol_for(params.cosmology.comoving),
         precision: g.precision,
+        walk: g.walk,
         // Options added to the tree later take their defaults.
         ..GravityOptions::default()
     })

@@ -4,11 +4,16 @@
 //! --example step65k`. `PRECISION=double` or `mixed` (the default) sets
 //! the particle–cell kernels' arithmetic ([`Precision`]), `N=1000000`
 //! takes another particle number (the same sphere), `NB` the bucket size
-//! and `REPS` the timed repetitions (5).
+//! and `REPS` the timed repetitions (5). `WALK=fmm` takes the cell-cell
+//! walk (default the particle-cell walk), `THETA` and `ORDER` change
+//! those, and `RMS=1` also prints the RMS and maximum relative
+//! acceleration error against a direct sum over every source at every
+//! 16th particle.
 
 use benzine_particles::plummer::plummer;
-use benzine_tree::gravity::{GravityOptions, Precision, gravity};
+use benzine_tree::gravity::{GravityOptions, Precision, Walk, gravity};
 use benzine_tree::kdtree::Tree;
+use benzine_tree::softening::{p2p, pair_eps};
 use std::time::Instant;
 
 fn main() {
@@ -23,6 +28,13 @@ fn main() {
     };
     let opts = GravityOptions {
         precision,
+        theta: env_or("THETA", 0.7),
+        order: env_or("ORDER", 4),
+        walk: if env("WALK").is_some_and(|w| w == "fmm") {
+            Walk::CellCell
+        } else {
+            Walk::ParticleCell
+        },
         n_bucket: std::env::var("NB")
             .ok()
             .and_then(|s| s.parse().ok())
@@ -62,7 +74,10 @@ fn main() {
         }
     }
     println!(
-        "N = {n}, {precision:?}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp ({:.1} of them Newtonian, of accepted small cells) + {:.1} pc interactions; bits {hash:016x}",
+        "N = {n}, {precision:?}, {:?} theta {} order {}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp ({:.1} of them Newtonian, of accepted small cells) + {:.1} pc interactions; bits {hash:016x}",
+        opts.walk,
+        opts.theta,
+        opts.order,
         rayon::current_num_threads(),
         build,
         total,
@@ -71,6 +86,43 @@ fn main() {
         r.stats.pp_far as f64 / targets,
         r.stats.pc as f64 / targets
     );
+    if std::env::var("RMS").is_ok_and(|v| v == "1") {
+        let (mut s2, mut mx) = (0.0f64, 0.0f64);
+        let sample: Vec<usize> = (0..p.pos.len()).step_by(16).collect();
+        for &i in &sample {
+            let mut a = [0.0; 3];
+            for j in 0..p.pos.len() {
+                if j == i {
+                    continue;
+                }
+                let dx = [0, 1, 2].map(|k| p.pos[i][k] - p.pos[j][k]);
+                let r2 = dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2];
+                let (_, g) = p2p(r2, p.mass[j], pair_eps(p.eps[i], p.eps[j]));
+                for k in 0..3 {
+                    a[k] -= g * dx[k];
+                }
+            }
+            let d = [0, 1, 2].map(|k| r.acc[i][k] - a[k]);
+            let e = ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                / (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]))
+                .sqrt();
+            s2 += e * e;
+            mx = mx.max(e);
+        }
+        println!(
+            "against direct summation at {} particles: rms {:.3e}, max {:.3e}",
+            sample.len(),
+            (s2 / sample.len() as f64).sqrt(),
+            mx
+        );
+    }
+}
+
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
 }
 
 /// This process's user + system CPU time so far (Linux: /proc/self/stat,
