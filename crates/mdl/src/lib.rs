@@ -128,6 +128,16 @@ pub trait ReadCache<T: Pod>: Sync {
     /// The element `index` of rank `rank`. Panics only on an index out of
     /// range, which is a bug in the caller, not bad input.
     fn get(&self, rank: Rank, index: usize) -> T;
+    /// A hint that element `index` of rank `rank` will be read soon: if its
+    /// line is neither cached nor on its way, start fetching it and return
+    /// at once (the MPI backend sends the request; the read that needs it
+    /// later waits only for what is left of the round trip). Not counted as
+    /// a request; the line's bytes are counted when it is fetched, and a
+    /// later [`ReadCache::get`] of it is a hit. Own elements and indices
+    /// out of range are ignored. The default does nothing.
+    fn prefetch(&self, rank: Rank, index: usize) {
+        let _ = (rank, index);
+    }
     /// The number of elements rank `rank` exposed.
     fn len_of(&self, rank: Rank) -> usize;
     /// Statistics so far.

@@ -28,7 +28,9 @@
 //!
 //! - the rank's own thread: collectives, opening and closing scopes;
 //! - one communication thread per open read-cache scope (so two during
-//!   the nested gravity walk), on a communicator of its own.
+//!   the nested gravity walk), on a communicator of its own. A scope in
+//!   which every rank exposed nothing (the walk's cache of order-5 and
+//!   order-6 moments at order 4) has neither.
 //!
 //! Rayon tasks never call MPI: a task that misses in the cache hands the
 //! fetch to the scope's communication thread through a channel and waits
@@ -87,6 +89,17 @@
 //!   so a per-owner FIFO pairs replies with slots; the byte count is
 //!   checked. When idle it yields, then sleeps in growing steps up to
 //!   `MAX_IDLE_SLEEP`, waking at once for a local fetch.
+//! - Why it polls instead of blocking in `MPI_Mprobe` (woken for its own
+//!   sends by a message to itself): OpenMPI 4.1's blocking calls spin.
+//!   Measured on this machine, a rank blocked 3 s in `MPI_Mprobe` used
+//!   2.7 CPU-s (2.1 CPU-s with `mpi_yield_when_idle`, which only turns the
+//!   spin into `sched_yield` calls), so a blocking communication thread
+//!   would take a core from the walk on a node with as many threads as
+//!   cores. The thread blocks on its channel between polls instead; and
+//!   the walk asks for lines ahead of need ([`ReadCache::prefetch`]: a
+//!   `Fetch` whose slot nobody waits for yet), so most round trips overlap
+//!   work and the polling interval rarely stalls it (docs/parallel.md,
+//!   "Scaling on this machine").
 //! - When the closure returns (or unwinds), the rank's own thread queues
 //!   `DONE`; the communication thread sends `DONE` to every other rank.
 //!   All of a rank's requests are answered before its closure returns, and
@@ -835,6 +848,18 @@ impl Mdl for MpiMdl {
             .into_iter()
             .map(|n| n as usize)
             .collect();
+        if lens.iter().all(|&n| n == 0) {
+            // Nothing on any rank to read (every rank sees the same
+            // lengths, so all agree): no communicator and no communication
+            // thread,
+            // whose polling would only take CPU from the walk (the gravity
+            // walk's cache of order-5 and order-6 moments is empty at
+            // order 4).
+            drop(busy);
+            let cache = MpiReadCache::new(self.rank, lens, local, line_len, None);
+            let out = f(&cache);
+            return (out, cache.stats());
+        }
         let comm = ScopeComm(self.world.duplicate());
         drop(busy);
 
@@ -1233,18 +1258,12 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
     }
 }
 
-impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
-    fn get(&self, rank: Rank, index: usize) -> T {
-        let len = self.len_of(rank);
-        assert!(
-            index < len,
-            "benzine-mdl: read cache of {}: index {index} out of range for {rank}, which exposed {len} elements",
-            Rank(self.me)
-        );
-        if rank.0 == self.me {
-            return self.local[index];
-        }
-        self.requests.fetch_add(1, Ordering::Relaxed);
+impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
+    /// The slot of the line holding element `index` of remote rank `rank`
+    /// (of `len` elements), and its first element; if the line was neither
+    /// cached nor asked for, it is asked for now (its bytes counted) and
+    /// `true` is returned with it.
+    fn slot_of(&self, rank: Rank, index: usize, len: usize) -> (Slot<T>, usize, bool) {
         let line = index / self.line_len;
         let start = line * self.line_len;
         let shard = line.wrapping_mul(self.lens.len()).wrapping_add(rank.0) % SHARDS;
@@ -1261,12 +1280,11 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         };
         if first {
             let end = (start + self.line_len).min(len);
-            self.misses.fetch_add(1, Ordering::Relaxed);
             self.bytes
                 .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
             self.tx
                 .as_ref()
-                .expect("a world of several ranks has a communication thread")
+                .expect("a scope with remote elements has a communication thread")
                 .send(Cmd::Fetch {
                     owner: rank.0,
                     start,
@@ -1274,10 +1292,39 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
                     slot: Arc::clone(&slot),
                 })
                 .expect("the communication thread outlives the closure");
+        }
+        (slot, start, first)
+    }
+}
+
+impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
+    fn get(&self, rank: Rank, index: usize) -> T {
+        let len = self.len_of(rank);
+        assert!(
+            index < len,
+            "benzine-mdl: read cache of {}: index {index} out of range for {rank}, which exposed {len} elements",
+            Rank(self.me)
+        );
+        if rank.0 == self.me {
+            return self.local[index];
+        }
+        self.requests.fetch_add(1, Ordering::Relaxed);
+        let (slot, start, first) = self.slot_of(rank, index, len);
+        if first {
+            self.misses.fetch_add(1, Ordering::Relaxed);
         } else {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
         slot.wait()[index - start]
+    }
+
+    fn prefetch(&self, rank: Rank, index: usize) {
+        let Some(&len) = self.lens.get(rank.0) else {
+            return;
+        };
+        if rank.0 != self.me && index < len {
+            self.slot_of(rank, index, len);
+        }
     }
 
     fn len_of(&self, rank: Rank) -> usize {

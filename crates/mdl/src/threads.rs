@@ -39,7 +39,9 @@
 //!   later reads of that line are served from the copy. The miss is filled
 //!   under the shard's lock, so every line is fetched at most once and
 //!   `hits + misses == requests` exactly once the readers have joined.
-//!   Reads of the calling rank's own elements go straight to its slice. At
+//!   Reads of the calling rank's own elements go straight to its slice.
+//!   `prefetch` copies a line in the same way without a request, so the
+//!   statistics match the MPI backend's for the same reads and hints. At
 //!   exit a *latch* holds every rank in the scope until all have finished
 //!   their closures, so a rank that finishes early "keeps serving" simply by
 //!   keeping its slice alive.
@@ -757,6 +759,30 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
         self.bytes
             .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
         value
+    }
+
+    fn prefetch(&self, rank: Rank, index: usize) {
+        // The MPI backend's accounting: the line is copied in (and its
+        // bytes counted) if absent; no request, no miss.
+        let Some(slice) = self.slices.get(rank.0).copied() else {
+            return;
+        };
+        if rank.0 == self.me || index >= slice.len() {
+            return;
+        }
+        let line = index / self.line_len;
+        let start = line * self.line_len;
+        let shard = line.wrapping_mul(self.slices.len()).wrapping_add(rank.0) % SHARDS;
+        let mut map = self.shards[shard]
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner);
+        if let std::collections::hash_map::Entry::Vacant(e) = map.entry((rank.0, line)) {
+            let end = (start + self.line_len).min(slice.len());
+            e.insert(slice[start..end].into());
+            drop(map);
+            self.bytes
+                .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
+        }
     }
 
     fn len_of(&self, rank: Rank) -> usize {

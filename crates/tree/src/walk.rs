@@ -408,6 +408,22 @@ impl<T: bytemuck::Pod> Memo<T> {
     /// been made enabled).
     #[inline]
     pub(crate) fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
+        *self.get_ref(cache, rank, index)
+    }
+
+    /// Whether the memo holds element `index` of rank `rank`.
+    #[inline]
+    pub(crate) fn contains(&self, rank: u32, index: u32) -> bool {
+        let key = (u64::from(rank) << 32) | u64::from(index);
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        self.keys[slot] == key
+    }
+
+    /// As [`Memo::get`], borrowing the memo's copy: a remote cell is about
+    /// 370 bytes, and copying it out on every visit was 9 % of a rank's
+    /// CPU time in the 10^6 Plummer walk on 2 ranks (docs/parallel.md).
+    #[inline]
+    pub(crate) fn get_ref(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> &T {
         let key = (u64::from(rank) << 32) | u64::from(index);
         // Fibonacci hashing of the key onto the table.
         let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
@@ -415,7 +431,7 @@ impl<T: bytemuck::Pod> Memo<T> {
             self.values[slot] = cache.get(Rank(rank as usize), index as usize);
             self.keys[slot] = key;
         }
-        self.values[slot]
+        &self.values[slot]
     }
 }
 
@@ -687,7 +703,6 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             ws.stack.push((Node::Top(0), oi));
         }
     }
-    let mut remote_cell;
     // GravStep's closest pairs must not depend on the relative criterion
     // (whose previous accelerations a restart does not have): they are
     // those theta alone would give. A cell theta accepts but the relative
@@ -705,8 +720,7 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             Node::Local(r, i) if r == me => (&tree.cells[i as usize], false),
             Node::Local(r, i) => {
                 let cache = src.remote_cells.expect("remote cell without a cache");
-                remote_cell = ws.memo_cells.get(cache, r, i);
-                (&remote_cell, false)
+                (ws.memo_cells.get_ref(cache, r, i), false)
             }
         };
         stats.cells_opened += 1;
@@ -799,8 +813,12 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
                         ws.pp_grav.resize(ws.pp.len(), w);
                     }
                 } else {
-                    ws.stack.push((Node::Local(r, c.right), oi));
+                    let (right, first, count) = (c.right, c.first, c.count);
+                    ws.stack.push((Node::Local(r, right), oi));
                     ws.stack.push((Node::Local(r, i + 1), oi));
+                    if r != me {
+                        prefetch_below(src, ws, r, right, first, count);
+                    }
                 }
             }
         }
@@ -907,6 +925,48 @@ pub const SMALL_CELL_ORDER4: u32 = 8;
 /// to 20 percent (1.63e-3 -> 1.46e-3, 1.86e-4 -> 1.57e-4); 32 is 3 percent
 /// slower.
 pub const SMALL_CELL_HIGH: u32 = 16;
+
+/// Remote cells of at most this many particles have their particles
+/// prefetched when the walk opens them: below such a cell every child
+/// either is opened down to its buckets or is a small cell summed as pairs,
+/// so its particles are read soon, and two lines of 32 hold them. Measured
+/// on the 10^6 Plummer sphere on 2 ranks: the demand misses (a round trip
+/// each, the walk waiting) fell from about 3,270 to 500 per rank, for 2.3
+/// percent more bytes (docs/parallel.md, "Scaling on this machine").
+const PREFETCH_PARTICLES_MAX: u32 = 64;
+
+/// Start fetching what the walk will read below remote cell `(r, right's
+/// parent)` that it just opened, without waiting (see
+/// [`ReadCache::prefetch`]): the line of its right child, which is visited
+/// only after the whole left subtree, so the round trip overlaps that walk;
+/// and, for a cell of at most [`PREFETCH_PARTICLES_MAX`] particles
+/// (`first..first + count`), the lines of its particles. Lines the memos
+/// hold are skipped (they were fetched already), which keeps the cache's
+/// lock and hash lookup off the common path. Results do not change: the
+/// cache only ever returns exact copies.
+#[inline]
+fn prefetch_below(
+    src: &WalkSources<'_>,
+    ws: &Workspace,
+    r: u32,
+    right: u32,
+    first: u32,
+    count: u32,
+) {
+    if !ws.memo_cells.contains(r, right)
+        && let Some(cache) = src.remote_cells
+    {
+        cache.prefetch(Rank(r as usize), right as usize);
+    }
+    let last = first + count - 1;
+    if count <= PREFETCH_PARTICLES_MAX
+        && !ws.memo_sources.contains(r, last)
+        && let Some(cache) = src.remote_sources
+    {
+        cache.prefetch(Rank(r as usize), first as usize);
+        cache.prefetch(Rank(r as usize), last as usize);
+    }
+}
 
 /// Append the particles of cell `c` of rank `r` to `pp`, shifted by the
 /// replica offset if there is one.

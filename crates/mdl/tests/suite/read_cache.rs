@@ -18,6 +18,8 @@ pub fn checks() -> Vec<Check> {
         check!(skewed_ranks_keep_serving),
         check!(a_late_rank_reads_in_parallel_from_finished_ranks),
         check!(own_reads_bypass_the_cache),
+        check!(prefetched_lines_are_hits_with_the_owners_data),
+        check!(a_scope_with_nothing_anywhere_opens_and_closes),
     ]
 }
 
@@ -144,6 +146,84 @@ pub fn reads_from_rayon_tasks<M: Mdl>(mdl: &M) -> Outcome {
         "hits + misses {stats:?}"
     );
     ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    Ok(())
+}
+
+/// Prefetch hints from rayon tasks, then reads: every read returns the
+/// owner's element, every line is fetched once, a read of a prefetched
+/// line is a hit, and the bytes are those of every distinct line hinted or
+/// read (the same model on both backends). Hints of own elements and of
+/// indices out of range do nothing.
+pub fn prefetched_lines_are_hits_with_the_owners_data<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let line_len = 16;
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    let (hinted, rest) = reads.split_at(reads.len() / 2);
+    let (wrong, stats) = mdl.with_read_cache(&local, line_len, |cache| {
+        hinted
+            .par_iter()
+            .for_each(|&(r, i)| cache.prefetch(Rank(r), i));
+        cache.prefetch(Rank(me), 0);
+        cache.prefetch(Rank((me + 1) % p), usize::MAX);
+        cache.prefetch(Rank(p), 0);
+        let after_hints = cache.stats();
+        let wrong = reads
+            .par_iter()
+            .filter(|&&(r, i)| cache.get(Rank(r), i) != tagged(r, i))
+            .count();
+        (wrong, after_hints)
+    });
+    let (wrong, after_hints) = wrong;
+    ensure!(wrong == 0, "{wrong} wrong reads");
+    // Hints alone: no request, no miss; the hinted lines' bytes.
+    let hint_model = expected_stats(me, line_len, hinted, len_of, size_of::<Tagged>());
+    ensure!(
+        after_hints
+            == CacheStats {
+                bytes: hint_model.bytes,
+                ..CacheStats::default()
+            },
+        "after the hints: {after_hints:?}, hinted lines {hint_model:?}"
+    );
+    // Then the reads: misses only on lines never hinted.
+    let all = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
+    let hinted_lines: BTreeSet<(usize, usize)> = hinted
+        .iter()
+        .filter(|(r, _)| *r != me)
+        .map(|&(r, i)| (r, i / line_len))
+        .collect();
+    let fresh: BTreeSet<(usize, usize)> = rest
+        .iter()
+        .filter(|(r, _)| *r != me)
+        .map(|&(r, i)| (r, i / line_len))
+        .filter(|l| !hinted_lines.contains(l))
+        .collect();
+    let want = CacheStats {
+        requests: all.requests,
+        hits: all.requests - fresh.len() as u64,
+        misses: fresh.len() as u64,
+        bytes: all.bytes,
+    };
+    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    Ok(())
+}
+
+/// A scope in which no rank exposes anything (so the MPI backend opens no
+/// communication thread) still opens, runs its closure and closes on every
+/// rank, with nothing counted.
+pub fn a_scope_with_nothing_anywhere_opens_and_closes<M: Mdl>(mdl: &M) -> Outcome {
+    let p = mdl.size();
+    let nothing: [Tagged; 0] = [];
+    let (lens, stats) = mdl.with_read_cache(&nothing, 8, |cache| {
+        cache.prefetch(Rank(0), 0);
+        (0..p).map(|r| cache.len_of(Rank(r))).collect::<Vec<_>>()
+    });
+    ensure!(lens == vec![0; p], "lengths {lens:?}");
+    ensure!(stats == CacheStats::default(), "stats {stats:?}");
+    // A collective right after must still match on every rank.
+    let n = mdl.sum_u64(1);
+    ensure!(n == p as u64, "sum after the scope: {n}");
     Ok(())
 }
 

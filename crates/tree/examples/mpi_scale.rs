@@ -1,0 +1,132 @@
+//! Where ranks lose time in one all-active force calculation of the 10^6
+//! Plummer sphere (G = M = a = 1, eps 0.005, theta 0.7, order 4):
+//! per rank the particles, interactions, gravity wall time, the CPU time
+//! of the walking threads and of the rest of the process (the read caches'
+//! communication threads), and the cache traffic. docs/parallel.md,
+//! "Scaling on this machine", has the figures and the commands:
+//!
+//! ```sh
+//! cargo build --release -p benzine-tree --features benzine-mdl/mpi --example mpi_scale
+//! RAYON_NUM_THREADS=2 target/release/examples/mpi_scale            # 1 rank x 2 threads
+//! mpirun -np 2 --bind-to none -x RAYON_NUM_THREADS=1 target/release/examples/mpi_scale
+//! ```
+//!
+//! `N` sets the particle count (default 10^6). The sphere is made on rank
+//! 0 and spread by ORB over the particle counts; a second calculation
+//! follows on domains cut by the first one's interactions (the run's ORB
+//! weight), and both are reported.
+
+use benzine_mdl::harness::{AnyMdl, run_ranks};
+use benzine_mdl::{Mdl, MdlExt, Rank};
+use benzine_particles::Particles;
+use benzine_particles::plummer::plummer;
+use benzine_tree::domain::{OrbOptions, decompose};
+use benzine_tree::gravity::{GravityOptions, gravity_collective};
+use std::time::Instant;
+
+/// CPU seconds (user + system) in a `/proc` `stat` file's fields 14 and 15.
+fn stat_cpu(path: &str) -> f64 {
+    let s = std::fs::read_to_string(path).unwrap_or_default();
+    // The name field (2) is in parentheses and may hold spaces.
+    let rest = s.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    // Fields 14 and 15 of the file are 12 and 13 after the name (3 is 0).
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// CPU seconds of the whole process (its ended threads included), and of
+/// its live threads other than the communication threads (the rank's own
+/// thread and the rayon workers), by name.
+fn cpu_now() -> (f64, f64) {
+    let process = stat_cpu("/proc/self/stat");
+    let mut compute = 0.0;
+    if let Ok(dir) = std::fs::read_dir("/proc/self/task") {
+        for t in dir.flatten() {
+            let base = t.path();
+            let name = std::fs::read_to_string(base.join("comm")).unwrap_or_default();
+            if !name.starts_with("benzine-cache") {
+                compute += stat_cpu(&base.join("stat").to_string_lossy());
+            }
+        }
+    }
+    (process, compute)
+}
+
+/// One measured force calculation on this rank's particles.
+fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) -> Vec<f64> {
+    mdl.barrier();
+    let (proc0, comp0) = cpu_now();
+    let t0 = Instant::now();
+    let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, opts).expect("gravity");
+    let wall = t0.elapsed().as_secs_f64();
+    let (proc1, comp1) = cpu_now();
+    let (cpu_compute, cpu_comm) = (comp1 - comp0, (proc1 - proc0) - (comp1 - comp0));
+    let inter: f64 = r.interactions.iter().sum();
+    let n_total = mdl.sum_u64(p.len() as u64) as f64;
+    let wall_max = mdl.max_f64(wall);
+    let c = &r.cache;
+    let mine = [
+        p.len() as f64,
+        inter,
+        wall,
+        cpu_compute,
+        cpu_comm,
+        c.requests as f64,
+        c.misses as f64,
+        c.bytes as f64,
+    ];
+    let all = mdl.all_gather(&mine);
+    if mdl.rank() == Rank(0) {
+        println!(
+            "{label}: N = {n_total}, {} ranks x {} threads: gravity {wall_max:.3} s (slowest rank)",
+            mdl.size(),
+            rayon::current_num_threads()
+        );
+        for (k, v) in all.iter().enumerate() {
+            println!(
+                "  rank {k}: {:.0} particles, {:.3e} interactions, wall {:.3} s, CPU walk+own {:.2} s, CPU comm threads {:.2} s, wait fraction {:.3}, remote reads {:.3e}, misses {:.0}, {:.2} MB ({:.1} B/particle)",
+                v[0],
+                v[1],
+                v[2],
+                v[3],
+                v[4],
+                1.0 - v[3] / (v[2] * rayon::current_num_threads() as f64),
+                v[5],
+                v[6],
+                v[7] / 1e6,
+                v[7] / v[0].max(1.0)
+            );
+        }
+    }
+    r.interactions
+}
+
+fn main() {
+    let n: usize = std::env::var("N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1_000_000);
+    run_ranks(1, |mdl| {
+        let mut p = if mdl.rank() == Rank(0) {
+            plummer(n, 1.0, 1.0, 0.005, 1)
+        } else {
+            Particles::new()
+        };
+        let opts = GravityOptions::default();
+        if mdl.size() > 1 {
+            decompose(mdl, &mut p, &OrbOptions::default()).expect("domains");
+        }
+        let work = measure(mdl, &p, &opts, "domains by count");
+        if mdl.size() > 1 {
+            p.work = work;
+            let t = Instant::now();
+            decompose(mdl, &mut p, &OrbOptions::default()).expect("domains");
+            let dt = mdl.max_f64(t.elapsed().as_secs_f64());
+            if mdl.rank() == Rank(0) {
+                println!("ORB by the interactions: {dt:.3} s");
+            }
+            measure(mdl, &p, &opts, "domains by interactions");
+        }
+    });
+}
