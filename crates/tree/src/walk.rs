@@ -929,21 +929,25 @@ pub const SMALL_CELL_HIGH: u32 = 16;
 /// Remote cells of at most this many particles have their particles
 /// prefetched when the walk opens them: below such a cell every child
 /// either is opened down to its buckets or is a small cell summed as pairs,
-/// so its particles are read soon, and two lines of 32 hold them. Measured
-/// on the 10^6 Plummer sphere on 2 ranks: the demand misses (a round trip
-/// each, the walk waiting) fell from about 3,270 to 500 per rank, for 2.3
-/// percent more bytes (docs/parallel.md, "Scaling on this machine").
+/// so its particles are read soon. The lines of its first and last
+/// particles are asked for (with the particle cache's lines of 32, a line
+/// in between, when 64 particles straddle three, is left to the read that
+/// needs it). Measured on the 10^6 Plummer sphere on 2 ranks, with the
+/// right children prefetched in both cases: the demand misses (a round
+/// trip each, the walk waiting) fell from about 3,270 to 500 per rank, for
+/// 2.3 percent more bytes (docs/parallel.md, "Where two ranks lose").
 const PREFETCH_PARTICLES_MAX: u32 = 64;
 
-/// Start fetching what the walk will read below remote cell `(r, right's
-/// parent)` that it just opened, without waiting (see
-/// [`ReadCache::prefetch`]): the line of its right child, which is visited
-/// only after the whole left subtree, so the round trip overlaps that walk;
-/// and, for a cell of at most [`PREFETCH_PARTICLES_MAX`] particles
-/// (`first..first + count`), the lines of its particles. Lines the memos
-/// hold are skipped (they were fetched already), which keeps the cache's
-/// lock and hash lookup off the common path. Results do not change: the
-/// cache only ever returns exact copies.
+/// Start fetching, without waiting (see [`ReadCache::prefetch`]), what the
+/// walk will read below the remote cell of rank `r` it just opened (right
+/// child `right`, particles `first..first + count`): the line of the right
+/// child, which is visited only after the whole left subtree, so the round
+/// trip overlaps that walk; and, for a cell of at most
+/// [`PREFETCH_PARTICLES_MAX`] particles, the lines of its first and last
+/// particles. Elements the memos hold are skipped (their lines were
+/// fetched already), which keeps the cache's lock and hash lookup off the
+/// common path. Results do not change: the cache only ever returns exact
+/// copies.
 #[inline]
 fn prefetch_below(
     src: &WalkSources<'_>,
