@@ -806,7 +806,7 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
                 _ => {
                     ws.pc_com.push(com);
                     if mixed {
-                        push_scaled(ws, &c.moments, c.b_max, d2);
+                        push_scaled(&mut ws.pc_mom32, &mut ws.pc_scale, &c.moments, c.b_max, d2);
                     } else {
                         ws.pc_mom.push(c.moments);
                     }
@@ -1209,11 +1209,17 @@ fn eval_pc_high<const ORDER: u8>(
 /// from the bucket (`d2`, positive). Stored beside them: `[1/h, m/h,
 /// m/h^2]`.
 #[inline]
-fn push_scaled(ws: &mut Workspace, m: &Moments, b_max: f64, d2: f64) {
+fn push_scaled(
+    mom32: &mut Vec<ScaledMoments32>,
+    scale: &mut Vec<[f64; 3]>,
+    m: &Moments,
+    b_max: f64,
+    d2: f64,
+) {
     let h = if b_max > 0.0 { b_max } else { d2.sqrt() };
     let ih = 1.0 / h;
-    ws.pc_mom32.push(ScaledMoments32::new(m, h));
-    ws.pc_scale.push([ih, m.m * ih, m.m * ih * ih]);
+    mom32.push(ScaledMoments32::new(m, h));
+    scale.push([ih, m.m * ih, m.m * ih * ih]);
 }
 
 /// [`eval_pc`] in mixed precision ([`Precision::Mixed`]): the offset in
