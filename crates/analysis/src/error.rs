@@ -47,6 +47,16 @@ pub enum AnalysisError {
     /// The tree or its neighbour search rejected the input.
     #[error(transparent)]
     Tree(#[from] TreeError),
+    /// Two particles (on any ranks) have the same id.
+    #[error("particle id {id} appears more than once")]
+    DuplicateId {
+        /// The id.
+        id: u64,
+    },
+    /// Another rank's input was rejected (that rank's error names it); a
+    /// collective analysis fails on every rank together.
+    #[error("another rank's input was rejected (its error names the particle or parameter)")]
+    OtherRank,
     /// Writing an output file failed.
     #[error(transparent)]
     Io(#[from] IoError),

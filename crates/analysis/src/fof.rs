@@ -18,23 +18,32 @@
 //! thread count.
 //!
 //! Groups with at least `min_members` particles are numbered by
-//! decreasing particle count, ties by increasing smallest particle index
-//! (both independent of the thread count). Their properties are summed
-//! sequentially in particle order (the same bits every time): mass, the
-//! centre of mass (in a periodic box each member's separation from the
-//! group's first particle is folded to the minimum image before averaging,
-//! so a group straddling a face gets its true centre, wrapped back into
-//! `[0, L)`; this needs every member within `L/2` of the first along each
-//! axis, true of any group much smaller than the box), the mass-weighted
-//! mean velocity, and the particle count.
+//! decreasing particle count, ties by increasing smallest particle id
+//! (for [`fof`], the input index). Their properties are summed
+//! sequentially in particle-id order by one rank (the same bits every
+//! time): mass, the centre of mass (in a periodic box each member's
+//! separation from the group's smallest-id particle is folded to the
+//! minimum image before averaging, so a group straddling a face gets its
+//! true centre, wrapped back into `[0, L)`; this needs every member within
+//! `L/2` of that particle along each axis, true of any group much smaller
+//! than the box), the mass-weighted mean velocity, and the particle count.
 //!
 //! The test `r < l` is strict (a pair at exactly `l` is not linked).
-//! One rank: the search runs on one threads-backend rank with rayon
-//! inside it. Cross-rank linking (merging classes that touch across a
-//! domain boundary) is not done; see `docs/analysis.md`.
+//!
+//! # Across ranks
+//!
+//! [`fof_on_ranks`] links particles spread over the ranks of any [`Mdl`]
+//! (thread ranks or MPI): the gather finds pairs across domain boundaries
+//! too (by global index); a class that crosses ranks is labelled by its
+//! smallest particle id, found by rounds of reading the labels at the far
+//! ends of cross-rank pairs until none changes; each group's sums are
+//! taken by the rank that holds its smallest-id particle. The catalogue
+//! and its bits do not depend on the rank count or the distribution.
+//! [`fof`] is the one-rank case. Measured in `docs/analysis.md`.
 
 use crate::error::{AnalysisError, check_box, check_particles};
 use benzine_mdl::threads::ThreadsMdl;
+use benzine_mdl::{Mdl, MdlExt, Rank};
 use benzine_tree::gather::gather_pairs;
 use benzine_tree::global::{FrameOrigin, GlobalTree, TreeOptions};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -145,7 +154,8 @@ pub struct Halo {
     /// Mass-weighted mean velocity (the velocities' unit; zero without
     /// velocities).
     pub vel: [f64; 3],
-    /// The smallest index of its particles.
+    /// The smallest particle id of its members: the smallest input index
+    /// for [`fof`], the smallest of the given ids for [`fof_on_ranks`].
     pub first: usize,
 }
 
@@ -162,41 +172,159 @@ pub struct FofResult {
 }
 
 /// Friends-of-friends groups of the particles at `pos` with masses `mass`
-/// and (optionally) velocities `vel`, all in input order; see the module
-/// docs. Errors: non-finite positions, masses or velocities, non-positive
-/// masses, arrays of different lengths, an option out of range.
+/// and (optionally) velocities `vel`, all in input order, on one rank; see
+/// the module docs. [`Halo::first`] is the smallest input index of a
+/// group's particles. The same as [`fof_on_ranks`] on one rank with the
+/// input indices as particle ids. Errors: non-finite positions, masses or
+/// velocities, non-positive masses, arrays of different lengths, an option
+/// out of range.
 pub fn fof(
     pos: &[[f64; 3]],
     mass: &[f64],
     vel: Option<&[[f64; 3]]>,
     opts: &FofOptions,
 ) -> Result<FofResult, AnalysisError> {
-    check_particles(pos, Some(mass), vel)?;
-    let n = pos.len();
-    let ll = opts.linking_length(n)?;
-    if n > u32::MAX as usize / 2 {
-        return Err(AnalysisError::bad(
-            "particles",
-            n,
-            "too many particles for one rank",
-        ));
-    }
-    let root = link(pos, mass, ll, opts.periodic)?;
-    Ok(groups(pos, mass, vel, &root, opts, ll))
+    let ids: Vec<u64> = (0..pos.len() as u64).collect();
+    fof_on_ranks(&ThreadsMdl::single(), pos, mass, vel, &ids, opts)
 }
 
-/// The class label (smallest member index) of every particle.
-fn link(
+/// A class's label: its smallest particle id, where that particle lives
+/// and its position (the reference of the periodic fold of the centre).
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct Label {
+    id: u64,
+    rank: u64,
+    index: u64,
+    x0: [f64; 3],
+}
+
+/// One member's share of its group's sums, sent to the group's owner.
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct Share {
+    group: u64,
+    id: u64,
+    m: f64,
+    /// Separation from the group's reference particle (minimum image).
+    dx: [f64; 3],
+    v: [f64; 3],
+}
+
+/// A group as its owner sends it to every rank.
+#[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct GroupRecord {
+    n: u64,
+    first: u64,
+    mass: f64,
+    com: [f64; 3],
+    vel: [f64; 3],
+}
+
+/// Friends-of-friends groups over every rank's particles (collective):
+/// each rank passes its own particles' positions, masses, velocities
+/// (optionally) and particle ids (unique over all ranks), in any
+/// distribution over the ranks (ORB domains keep the communication
+/// small). Returns, on every rank, [`FofResult::group`] for this rank's
+/// particles (input order) and the whole catalogue [`FofResult::halos`]
+/// (the same on every rank); [`Halo::first`] is the smallest particle id
+/// of a group. The mean spacing, when not given, comes from the total
+/// count.
+///
+/// Classes, catalogue and numbering do not depend on the number of ranks
+/// or threads, nor on how the particles are spread over the ranks; nor do
+/// the properties' bits: each group's sums are taken by its owner (the
+/// rank of its smallest id) over its members in particle-id order.
+///
+/// Algorithm: each rank links its particles over the global tree
+/// ([`gather_pairs`] finds the pairs within the linking length on every
+/// rank, by global index); pairs within the rank are merged into the local
+/// union-find, pairs with another rank's particle are kept as edges. Each
+/// local class is labelled by its smallest particle id; then, in rounds,
+/// each rank reads the labels at the far ends of its edges (a read cache)
+/// and lowers its classes' labels, until no rank changes one (one round
+/// per rank boundary a class crosses, plus one). Member counts, then
+/// members' shares, go to the owners (all-to-all), whose groups of at
+/// least `min_members` are gathered by every rank and numbered.
+///
+/// Errors, on every rank (the rank at fault names the particle, the others
+/// say another rank failed): as [`fof`], and a particle id that appears
+/// twice.
+pub fn fof_on_ranks<M: Mdl>(
+    mdl: &M,
     pos: &[[f64; 3]],
     mass: &[f64],
+    vel: Option<&[[f64; 3]]>,
+    ids: &[u64],
+    opts: &FofOptions,
+) -> Result<FofResult, AnalysisError> {
+    let n = pos.len();
+    let check = check_particles(pos, Some(mass), vel).and_then(|()| {
+        if ids.len() != n {
+            Err(AnalysisError::LengthMismatch {
+                field: "ids",
+                expected: n,
+                found: ids.len(),
+            })
+        } else if n > u32::MAX as usize / 2 {
+            Err(AnalysisError::bad(
+                "particles",
+                n,
+                "too many particles for one rank",
+            ))
+        } else {
+            Ok(())
+        }
+    });
+    if !mdl.all_ok(check.is_ok()) {
+        check?;
+        return Err(AnalysisError::OtherRank);
+    }
+    let n_total = mdl.sum_u64(n as u64);
+    let ll = opts.linking_length(n_total as usize)?;
+    check_unique_ids(mdl, ids)?;
+    if n_total == 0 {
+        return Ok(FofResult {
+            group: Vec::new(),
+            halos: Vec::new(),
+            linking_length: ll,
+        });
+    }
+    let labels = link(mdl, pos, mass, ids, ll, opts.periodic)?;
+    groups(mdl, pos, mass, vel, ids, &labels, opts, ll)
+}
+
+/// Fail on every rank if a particle id appears twice on any rank: each id
+/// is sent to rank `id mod P`, which sorts what it gets.
+fn check_unique_ids<M: Mdl>(mdl: &M, ids: &[u64]) -> Result<(), AnalysisError> {
+    let p = mdl.size() as u64;
+    let mut send = vec![Vec::new(); mdl.size()];
+    for &id in ids {
+        send[(id % p) as usize].push(id);
+    }
+    let mut got: Vec<u64> = mdl.all_to_all_v(&send).into_iter().flatten().collect();
+    got.sort_unstable();
+    let dup = got.windows(2).find(|w| w[0] == w[1]).map(|w| w[0]);
+    if !mdl.all_ok(dup.is_none()) {
+        return Err(match dup {
+            Some(id) => AnalysisError::DuplicateId { id },
+            None => AnalysisError::OtherRank,
+        });
+    }
+    Ok(())
+}
+
+/// The final label of every local particle's class (collective).
+fn link<M: Mdl>(
+    mdl: &M,
+    pos: &[[f64; 3]],
+    mass: &[f64],
+    ids: &[u64],
     ll: f64,
     periodic: Option<f64>,
-) -> Result<Vec<u32>, AnalysisError> {
+) -> Result<Vec<Label>, AnalysisError> {
     let n = pos.len();
-    if n == 0 {
-        return Ok(Vec::new());
-    }
-    let mdl = ThreadsMdl::single();
     let zeros = vec![0.0; n];
     let tree_opts = TreeOptions {
         n_bucket: 16,
@@ -204,24 +332,86 @@ fn link(
         origin: FrameOrigin::At([0.0; 3]),
         moments: false,
     };
-    let tree = GlobalTree::build(&mdl, pos, mass, &zeros, &tree_opts)?;
+    let tree = GlobalTree::build(mdl, pos, mass, &zeros, &tree_opts)?;
     let parent: Vec<AtomicU32> = (0..n as u32).map(AtomicU32::new).collect();
     let radius = vec![ll; n];
     let all = vec![true; n];
     let data = vec![0u8; n];
     let first = tree.first_global();
-    gather_pairs(&mdl, &tree, &radius, &all, &all, &data, |i, _, nb| {
+    let local = first..first + n as u64;
+    // Pairs within this rank are merged at once; those with another
+    // rank's particle come back as that particle's global index.
+    let (remote, _) = gather_pairs(mdl, &tree, &radius, &all, &all, &data, |i, _, nb| {
+        let mut far: Vec<u64> = Vec::new();
         for (hit, _) in nb.iter() {
-            let j = (hit.id - first) as u32;
-            if j != i as u32 {
-                union(&parent, i as u32, j);
+            if local.contains(&hit.id) {
+                let j = (hit.id - first) as u32;
+                if j != i as u32 {
+                    union(&parent, i as u32, j);
+                }
+            } else {
+                far.push(hit.id);
             }
         }
+        far
     })?;
-    Ok((0..n as u32).map(|i| find(&parent, i)).collect())
+    let root: Vec<u32> = (0..n as u32).map(|i| find(&parent, i)).collect();
+    // Each local class's label: its smallest particle id.
+    let me = mdl.rank().0 as u64;
+    let mut best: Vec<Label> = (0..n)
+        .map(|i| Label {
+            id: ids[i],
+            rank: me,
+            index: i as u64,
+            x0: pos[i],
+        })
+        .collect();
+    for i in 0..n {
+        let r = root[i] as usize;
+        if ids[i] < best[r].id {
+            best[r] = best[i];
+        }
+    }
+    let mut labels: Vec<Label> = (0..n).map(|i| best[root[i] as usize]).collect();
+    // Edges to other ranks' particles as (local index, rank, index).
+    let offsets = &tree.rank_offsets;
+    let edges: Vec<(usize, Rank, usize)> = remote
+        .iter()
+        .enumerate()
+        .flat_map(|(i, far)| {
+            far.iter().map(move |&g| {
+                let r = offsets.partition_point(|&o| o <= g) - 1;
+                (i, Rank(r), (g - offsets[r]) as usize)
+            })
+        })
+        .collect();
+    loop {
+        let (far, _) = mdl.with_read_cache(&labels, 16, |c| {
+            edges
+                .iter()
+                .map(|&(_, r, k)| c.get(r, k))
+                .collect::<Vec<Label>>()
+        });
+        let mut changed = false;
+        for (&(i, _, _), l) in edges.iter().zip(&far) {
+            let r = root[i] as usize;
+            if l.id < best[r].id {
+                best[r] = *l;
+                changed = true;
+            }
+        }
+        if mdl.all_ok(!changed) {
+            break;
+        }
+        for i in 0..n {
+            labels[i] = best[root[i] as usize];
+        }
+    }
+    Ok(labels)
 }
 
-/// The root of `x`, halving the path on the way.
+/// Find (path halving) and union (larger root under the smaller) of the
+/// lock-free union-find over one rank's particles.
 fn find(parent: &[AtomicU32], mut x: u32) -> u32 {
     loop {
         let p = parent[x as usize].load(Ordering::Acquire);
@@ -265,85 +455,141 @@ fn fold(d: f64, l: f64) -> f64 {
     d - l * (d / l).round()
 }
 
-fn groups(
+/// The catalogue from every particle's final label (collective).
+#[allow(clippy::too_many_arguments)]
+fn groups<M: Mdl>(
+    mdl: &M,
     pos: &[[f64; 3]],
     mass: &[f64],
     vel: Option<&[[f64; 3]]>,
-    root: &[u32],
+    ids: &[u64],
+    labels: &[Label],
     opts: &FofOptions,
     ll: f64,
-) -> FofResult {
+) -> Result<FofResult, AnalysisError> {
     let n = pos.len();
-    let mut count = vec![0u32; n];
-    for &r in root {
-        count[r as usize] += 1;
+    let size = mdl.size();
+    // Member counts per class, to the class's owner.
+    let mut counts: std::collections::BTreeMap<u64, (usize, u64)> = Default::default();
+    for l in labels {
+        counts.entry(l.id).or_insert((l.rank as usize, 0)).1 += 1;
     }
-    // Accumulators of the kept classes, by root.
-    const NONE: u32 = u32::MAX;
-    let mut slot = vec![NONE; n];
-    let mut acc: Vec<(usize, f64, [f64; 3], [f64; 3])> = Vec::new();
-    for (r, &c) in count.iter().enumerate() {
-        if c as usize >= opts.min_members {
-            slot[r] = acc.len() as u32;
-            acc.push((r, 0.0, [0.0; 3], [0.0; 3]));
-        }
+    let mut send = vec![Vec::new(); size];
+    for (&id, &(owner, c)) in &counts {
+        send[owner].push([id, c]);
     }
+    let mut total: std::collections::BTreeMap<u64, u64> = Default::default();
+    for [id, c] in mdl.all_to_all_v(&send).into_iter().flatten() {
+        *total.entry(id).or_insert(0) += c;
+    }
+    let kept_here: Vec<u64> = total
+        .iter()
+        .filter(|&(_, &c)| c as usize >= opts.min_members)
+        .map(|(&id, _)| id)
+        .collect();
+    let mut kept: Vec<u64> = mdl.all_gather(&kept_here).into_iter().flatten().collect();
+    kept.sort_unstable();
+    // Members' shares of the kept groups, to the owners.
+    let mut send = vec![Vec::new(); size];
     for i in 0..n {
-        let s = slot[root[i] as usize];
-        if s == NONE {
+        let l = &labels[i];
+        if kept.binary_search(&l.id).is_err() {
             continue;
         }
-        let a = &mut acc[s as usize];
-        let x0 = pos[a.0];
-        let m = mass[i];
-        a.1 += m;
+        let mut dx = [0.0; 3];
         for k in 0..3 {
-            let d = pos[i][k] - x0[k];
-            let d = opts.periodic.map_or(d, |l| fold(d, l));
-            a.2[k] += m * d;
-            if let Some(v) = vel {
-                a.3[k] += m * v[i][k];
+            let d = pos[i][k] - l.x0[k];
+            dx[k] = opts.periodic.map_or(d, |b| fold(d, b));
+        }
+        send[l.rank as usize].push(Share {
+            group: l.id,
+            id: ids[i],
+            m: mass[i],
+            dx,
+            v: vel.map_or([0.0; 3], |v| v[i]),
+        });
+    }
+    let mut shares: Vec<Share> = mdl.all_to_all_v(&send).into_iter().flatten().collect();
+    shares.sort_unstable_by_key(|s| (s.group, s.id));
+    // Each owned group summed in particle-id order: the same bits for any
+    // distribution over ranks. The reference of the fold is the group's
+    // smallest-id particle, which lives here.
+    let reference: std::collections::BTreeMap<u64, [f64; 3]> = (0..n)
+        .filter(|&i| labels[i].id == ids[i])
+        .map(|i| (ids[i], labels[i].x0))
+        .collect();
+    let mut mine: Vec<GroupRecord> = Vec::new();
+    // Sums of m, m dx and m v per group, turned into means below.
+    let mut sums: Vec<(f64, [f64; 3], [f64; 3])> = Vec::new();
+    for s in &shares {
+        if mine.last().is_none_or(|g| g.first != s.group) {
+            mine.push(GroupRecord {
+                n: 0,
+                first: s.group,
+                mass: 0.0,
+                com: [0.0; 3],
+                vel: [0.0; 3],
+            });
+            sums.push((0.0, [0.0; 3], [0.0; 3]));
+        }
+        let g = mine.last_mut().expect("pushed above");
+        let a = sums.last_mut().expect("pushed above");
+        g.n += 1;
+        a.0 += s.m;
+        for k in 0..3 {
+            a.1[k] += s.m * s.dx[k];
+            if vel.is_some() {
+                a.2[k] += s.m * s.v[k];
             }
         }
     }
-    let mut halos: Vec<Halo> = acc
-        .iter()
-        .map(|&(first, m, dx, mv)| {
-            let mut com = [0.0; 3];
-            let mut v = [0.0; 3];
-            for k in 0..3 {
-                com[k] = pos[first][k] + dx[k] / m;
-                if let Some(l) = opts.periodic {
-                    com[k] -= l * (com[k] / l).floor();
-                    // Rounding can give exactly l.
-                    if com[k] >= l {
-                        com[k] -= l;
-                    }
+    for (g, &(m, dx, mv)) in mine.iter_mut().zip(&sums) {
+        let x0 = reference[&g.first];
+        g.mass = m;
+        for k in 0..3 {
+            g.com[k] = x0[k] + dx[k] / m;
+            if let Some(l) = opts.periodic {
+                g.com[k] -= l * (g.com[k] / l).floor();
+                // Rounding can give exactly l.
+                if g.com[k] >= l {
+                    g.com[k] -= l;
                 }
-                v[k] = mv[k] / m;
             }
-            Halo {
-                id: 0,
-                n: count[first] as usize,
-                mass: m,
-                com,
-                vel: v,
-                first,
-            }
+            g.vel[k] = mv[k] / m;
+        }
+    }
+    let mut all: Vec<GroupRecord> = mdl.all_gather(&mine).into_iter().flatten().collect();
+    all.sort_by(|a, b| b.n.cmp(&a.n).then(a.first.cmp(&b.first)));
+    let halos: Vec<Halo> = all
+        .iter()
+        .enumerate()
+        .map(|(id, g)| Halo {
+            id,
+            n: g.n as usize,
+            mass: g.mass,
+            com: g.com,
+            vel: g.vel,
+            first: g.first as usize,
         })
         .collect();
-    halos.sort_by(|a, b| b.n.cmp(&a.n).then(a.first.cmp(&b.first)));
-    let mut id_of_root = vec![-1i64; n];
-    for (id, h) in halos.iter_mut().enumerate() {
-        h.id = id;
-        id_of_root[h.first] = id as i64;
-    }
-    let group = root.iter().map(|&r| id_of_root[r as usize]).collect();
-    FofResult {
+    // Group number by smallest id, for the per-particle ids.
+    let mut id_of: Vec<(u64, i64)> = halos
+        .iter()
+        .map(|h| (h.first as u64, h.id as i64))
+        .collect();
+    id_of.sort_unstable();
+    let group = labels
+        .iter()
+        .map(|l| match id_of.binary_search_by_key(&l.id, |&(f, _)| f) {
+            Ok(k) => id_of[k].1,
+            Err(_) => -1,
+        })
+        .collect();
+    Ok(FofResult {
         group,
         halos,
         linking_length: ll,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -547,6 +793,178 @@ mod tests {
                 assert_eq!(x.com[k].to_bits(), y.com[k].to_bits());
             }
         }
+    }
+
+    /// `pos[i]` etc. of the indices in `mine`, run on this rank.
+    fn on_rank<M: Mdl>(
+        mdl: &M,
+        mine: &[usize],
+        pos: &[[f64; 3]],
+        mass: &[f64],
+        vel: &[[f64; 3]],
+        ids: &[u64],
+        opts: &FofOptions,
+    ) -> Result<FofResult, AnalysisError> {
+        let p: Vec<[f64; 3]> = mine.iter().map(|&i| pos[i]).collect();
+        let m: Vec<f64> = mine.iter().map(|&i| mass[i]).collect();
+        let v: Vec<[f64; 3]> = mine.iter().map(|&i| vel[i]).collect();
+        let id: Vec<u64> = mine.iter().map(|&i| ids[i]).collect();
+        fof_on_ranks(mdl, &p, &m, Some(&v), &id, opts)
+    }
+
+    /// The particles of each of `ranks` ranks: slabs `[r/P, (r+1)/P)` in
+    /// x (spatial domains, whose faces groups straddle), or dealt out in
+    /// turn, or dealt out over all ranks but the last (which holds none).
+    fn split(pos: &[[f64; 3]], ranks: usize, how: &str) -> Vec<Vec<usize>> {
+        let mut parts = vec![Vec::new(); ranks];
+        for (i, x) in pos.iter().enumerate() {
+            let r = match how {
+                "slabs" => ((x[0] * ranks as f64) as usize).min(ranks - 1),
+                "dealt" => i % ranks,
+                _ => i % (ranks - 1).max(1),
+            };
+            parts[r].push(i);
+        }
+        parts
+    }
+
+    #[test]
+    fn the_catalogue_does_not_depend_on_the_rank_count() {
+        let mut pos = clumpy(7, 16, 200, 3000);
+        // Clumps on the slab faces of 2, 3 and 4 ranks.
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
+        for &x in &[0.25, 1.0 / 3.0, 0.5, 2.0 / 3.0, 0.75] {
+            let c: [f64; 3] = [x, rng.random(), rng.random()];
+            for _ in 0..60 {
+                pos.push(
+                    c.map(|v: f64| (v + 0.02 * rng.random_range(-1.0..1.0_f64)).rem_euclid(1.0)),
+                );
+            }
+        }
+        let n = pos.len();
+        let mass: Vec<f64> = (0..n).map(|i| 1.0 + (i % 5) as f64 * 0.25).collect();
+        let vel: Vec<[f64; 3]> = (0..n)
+            .map(|_| [rng.random(), rng.random(), rng.random()])
+            .collect();
+        // Ids: a permutation of 10 * index, so they are neither the input
+        // order nor the indices.
+        let mut ids: Vec<u64> = (0..n as u64).map(|i| 10 * i + 3).collect();
+        for i in (1..n).rev() {
+            ids.swap(i, rng.random_range(0..=i));
+        }
+        let opts = FofOptions {
+            periodic: Some(1.0),
+            min_members: 5,
+            ..FofOptions::default()
+        };
+        let all: Vec<usize> = (0..n).collect();
+        let one = on_rank(&ThreadsMdl::single(), &all, &pos, &mass, &vel, &ids, &opts).unwrap();
+        assert!(one.halos.len() >= 12, "only {} groups", one.halos.len());
+        // The one-rank partition is the brute-force one (checked in full
+        // above for `fof`); here, that `fof_on_ranks` agrees with `fof`.
+        let plain = fof(&pos, &mass, Some(&vel), &opts).unwrap();
+        for i in 0..n {
+            for j in [0, i / 2, n - 1] {
+                assert_eq!(
+                    one.group[i] == one.group[j],
+                    plain.group[i] == plain.group[j]
+                );
+            }
+        }
+        for ranks in 1..=4 {
+            for how in ["slabs", "dealt", "last-empty"] {
+                let parts = split(&pos, ranks, how);
+                let got = ThreadsMdl::run(ranks, |mdl| {
+                    on_rank(mdl, &parts[mdl.rank().0], &pos, &mass, &vel, &ids, &opts).unwrap()
+                });
+                let mut spanning = 0;
+                for h in &one.halos {
+                    let on: Vec<usize> = (0..ranks)
+                        .filter(|&r| parts[r].iter().any(|&i| one.group[i] == h.id as i64))
+                        .collect();
+                    spanning += usize::from(on.len() > 1);
+                }
+                println!("{ranks} ranks, {how}: {spanning} groups span ranks");
+                if parts.iter().filter(|p| !p.is_empty()).count() > 1 {
+                    // Groups do straddle the ranks' boundaries.
+                    assert!(spanning >= 3, "{ranks} {how}: {spanning} groups span ranks");
+                }
+                for (r, res) in got.iter().enumerate() {
+                    // The same catalogue, to the bit (Halo's PartialEq
+                    // compares the f64 values, none of them zero or NaN).
+                    assert_eq!(res.halos, one.halos, "{ranks} ranks, {how}, rank {r}");
+                    assert_eq!(res.linking_length, one.linking_length);
+                    for (k, &i) in parts[r].iter().enumerate() {
+                        assert_eq!(res.group[k], one.group[i], "{ranks} {how} particle {i}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_ring_through_every_rank_and_the_wrap_is_one_group() {
+        // 100 points along x through a unit box, spacing 0.01 < l = 0.015:
+        // one ring through every slab and across the face x = 0. Ids rise
+        // against x, so the smallest id is at the far end from rank 0.
+        let n = 100;
+        let pos: Vec<[f64; 3]> = (0..n)
+            .map(|k| [k as f64 * 0.01 + 0.005, 0.5, 0.5])
+            .collect();
+        let mass = vec![1.0; n];
+        let vel = vec![[0.0, 1.0, 0.0]; n];
+        let ids: Vec<u64> = (0..n as u64).rev().collect();
+        let opts = FofOptions {
+            b: 0.015,
+            mean_spacing: Some(1.0),
+            periodic: Some(1.0),
+            min_members: 3,
+        };
+        for ranks in 1..=4 {
+            let parts = split(&pos, ranks, "slabs");
+            let got = ThreadsMdl::run(ranks, |mdl| {
+                on_rank(mdl, &parts[mdl.rank().0], &pos, &mass, &vel, &ids, &opts).unwrap()
+            });
+            for res in &got {
+                assert_eq!(res.halos.len(), 1, "{ranks} ranks");
+                assert_eq!(res.halos[0].n, n);
+                assert_eq!(res.halos[0].first, 0);
+                assert!(res.group.iter().all(|&g| g == 0));
+            }
+        }
+    }
+
+    #[test]
+    fn a_particle_id_twice_is_an_error_on_every_rank() {
+        let pos: Vec<[f64; 3]> = (0..40).map(|k| [k as f64 / 40.0, 0.5, 0.5]).collect();
+        let mut ids: Vec<u64> = (0..40).collect();
+        ids[37] = 2;
+        let parts = split(&pos, 2, "slabs");
+        let opts = FofOptions {
+            periodic: Some(1.0),
+            ..FofOptions::default()
+        };
+        let got = ThreadsMdl::run(2, |mdl| {
+            let mine = &parts[mdl.rank().0];
+            on_rank(mdl, mine, &pos, &[1.0; 40], &[[0.0; 3]; 40], &ids, &opts)
+                .unwrap_err()
+                .to_string()
+        });
+        assert!(
+            got.iter().any(|e| e.contains("particle id 2 appears")),
+            "{got:?}"
+        );
+        // A NaN on rank 1 ends rank 0 too.
+        let mut bad = pos.clone();
+        bad[39][2] = f64::NAN;
+        let got = ThreadsMdl::run(2, |mdl| {
+            let mine = &parts[mdl.rank().0];
+            on_rank(mdl, mine, &bad, &[1.0; 40], &[[0.0; 3]; 40], &ids, &opts)
+                .unwrap_err()
+                .to_string()
+        });
+        assert!(got[0].contains("another rank"), "{}", got[0]);
+        assert!(got[1].contains("position z"), "{}", got[1]);
     }
 
     #[test]
