@@ -243,6 +243,34 @@ for np in $(seq 1 "$max_np"); do
     check_state "$name, $steps steps, np $np = threads $np" "$work/t$np$name/$base.chk" "$work/m$np$name/$base.chk"
   done
 done
+# --- Halos across ranks (issue 13) ---------------------------------------
+# A comoving box with the analysis at its last step: every rank links its
+# own particles and the classes are merged across ranks
+# (benzine_analysis::fof::fof_on_ranks), so the catalogue, the power
+# spectrum and the float64 state agree byte for byte with the threads
+# backend. 16^3 dark matter in 8 Mpc/h from z = 49 to 3 in 2 base steps
+# (rungs to 2): 17 groups of >= 5 particles, about 3 CPU-s a run.
+"$bin" ic cosmo --n-grid 16 --box 8 --z-start 49 --seed 1 -o "$work/halos.std" >/dev/null
+for np in $(seq 1 "$max_np"); do
+  for b in t m; do
+    d="$work/halos-$b$np"
+    mkdir -p "$d"
+    cp "$work/halos.std" "$d/"
+    sed -e 's/^n_steps = .*/n_steps = 2\noutput_interval = 2\ncheckpoint_interval = 2\nmax_rung = 2/' \
+      -e 's/^redshift_final = .*/redshift_final = 3.0/' -e 's/^output = .*/output = "h"/' \
+      "$work/halos.std.toml" >"$d/h.toml"
+    printf '\n[analysis]\nenabled = true\nmin_members = 5\nimage_pixels = 0\npk_grid = 16\n' >>"$d/h.toml"
+  done
+  (cd "$work/halos-t$np" && "$bin" run h.toml --ranks "$np" >/dev/null)
+  (cd "$work/halos-m$np" && timeout "$limit" mpirun "${mpirun_args[@]}" -np "$np" "$bin" run h.toml >/dev/null)
+  rows=$(($(wc -l <"$work/halos-t$np/h.000002.halos.csv") - 2))
+  if [ "$rows" -lt 5 ]; then
+    failed=$((failed + 1)); echo "FAILED: halos np $np: only $rows groups in the catalogue (want >= 5)"
+  fi
+  check "halos across ranks, np $np = threads $np (catalogue)" "$work/halos-t$np/h.000002.halos.csv" "$work/halos-m$np/h.000002.halos.csv"
+  check "halos across ranks, np $np = threads $np (P(k))" "$work/halos-t$np/h.000002.pk.csv" "$work/halos-m$np/h.000002.pk.csv"
+  check_state "halos across ranks, np $np = threads $np" "$work/halos-t$np/h.chk" "$work/halos-m$np/h.chk"
+done
 # --set took effect: ChaNGa's build is another calculation.
 if [ -f "$work/t1evrard/evrardcollapse.000002" ]; then
   if cmp -s "$work/t1evrard/evrardcollapse.000002" "$work/t1evrard-changa/evrardcollapse.000002"; then

@@ -76,6 +76,8 @@ pub struct PowerSpectrum {
     pub box_size: f64,
     /// The grid size `n`.
     pub n_grid: usize,
+    /// Whether the grid was interlaced ([`power_spectrum_interlaced`]).
+    pub interlaced: bool,
 }
 
 /// The CIC density contrast `rho / rho_mean - 1` on an `n^3` grid (layout
@@ -267,6 +269,7 @@ fn spectrum(
         shot_noise: 0.0,
         box_size: l,
         n_grid: n,
+        interlaced: interlace,
     };
     for b in 1..=nb {
         if count[b] > 0 {

@@ -37,9 +37,11 @@ pub fn halos_csv(halos: &[Halo], units: &str) -> String {
 #[must_use]
 pub fn power_csv(ps: &PowerSpectrum, units: &str) -> String {
     let mut s = format!(
-        "# benzine matter power spectrum, CIC on {}^3, window deconvolved, shot noise not \
+        "# benzine matter power spectrum, CIC on {}^3{}, window deconvolved, shot noise not \
          subtracted; box {:?}; {units}\nk,P,n_modes,shot_noise\n",
-        ps.n_grid, ps.box_size
+        ps.n_grid,
+        if ps.interlaced { " interlaced" } else { "" },
+        ps.box_size
     );
     for i in 0..ps.k.len() {
         let _ = writeln!(

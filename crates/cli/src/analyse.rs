@@ -6,7 +6,11 @@
 //! - Halos link the dark-matter particles (all particles if there are
 //!   none), `b` times their mean spacing `(L^3 / N_dark)^(1/3)`, periodic;
 //!   centres are wrapped into `[0, L)`.
-//! - The power spectrum is that of all the mass (every kind).
+//!   In `benzine run` every rank links its own particles and the classes
+//!   are merged across ranks (`benzine_analysis::fof::fof_on_ranks`);
+//!   the catalogue is the same for any rank count.
+//! - The power spectrum is that of all the mass (every kind), interlaced
+//!   unless `--interlace false` (`[analysis] power_interlace`).
 //! - The image shows gas and dark matter side by side (gas on the left)
 //!   when both exist, projected along the chosen axis through the whole
 //!   box, each particle spread by the column density of the SPH kernel of
@@ -26,11 +30,11 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use benzine_analysis::fof::{FofOptions, fof};
+use benzine_analysis::fof::{FofOptions, FofResult, fof_on_ranks};
 use benzine_analysis::image::{
     IMAGE_N_SMOOTH, Projection, project, project_smoothed, smoothing_lengths, write_png,
 };
-use benzine_analysis::power::power_spectrum;
+use benzine_analysis::power::{power_spectrum, power_spectrum_interlaced};
 use benzine_analysis::table::{halos_csv, power_csv, write_text};
 use benzine_io::units::MPC_CM;
 use benzine_particles::Kind;
@@ -46,6 +50,8 @@ pub struct AnalyseOptions {
     pub min_members: usize,
     /// Grid cells per axis of the power spectrum.
     pub pk_grid: usize,
+    /// Interlace the power spectrum's grid.
+    pub interlace: bool,
     /// Image side in pixels (per panel).
     pub image_pixels: usize,
     /// Projection axis: 0, 1, 2 for x, y, z.
@@ -127,8 +133,15 @@ pub fn analyse(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "snapshot".into());
-    let sum = analyse_particles(p, &frame, out_dir, &name, opts)
-        .with_context(|| snapshot.display().to_string())?;
+    let sum = link_halos(
+        &benzine_mdl::threads::ThreadsMdl::single(),
+        p,
+        &frame,
+        opts,
+        false,
+    )
+    .and_then(|halos| analyse_particles(p, &frame, out_dir, &name, opts, &halos))
+    .with_context(|| snapshot.display().to_string())?;
     let length_unit = sum.length_unit;
     println!("{}: {}", snapshot.display(), s.format);
     println!(
@@ -156,25 +169,90 @@ pub fn analyse(
     Ok(())
 }
 
+/// The length scale from code length to the tables' unit, and its name:
+/// Mpc/h for comoving snapshots whose code length and h are known.
+fn length_scale(frame: &SnapshotFrame) -> (f64, &'static str) {
+    match (frame.comoving, frame.length_cm, frame.hubble_h) {
+        (Some(true), Some(cm), Some(h)) if cm > 0.0 && h > 0.0 => (cm / MPC_CM * h, "Mpc/h"),
+        _ => (1.0, "code length"),
+    }
+}
+
+/// The halos of every rank's particles `p` (code units; this rank's in
+/// `p`), in the tables' length unit.
+pub(crate) struct Halos {
+    /// The catalogue (the same on every rank).
+    groups: FofResult,
+    /// Particles linked over all ranks.
+    n_linked: u64,
+    /// Whether only the dark matter was linked.
+    dark_only: bool,
+}
+
+/// Friends-of-friends halos of the dark matter (all particles if no rank
+/// has any) of every rank's particles `p`, linked across ranks
+/// (collective). Groups are numbered by size, then by their smallest
+/// particle id when `by_id` (a run's ids are unique), else by their
+/// smallest index in `p` (`benzine analyse`, one rank: a file's ids need
+/// not be unique).
+pub(crate) fn link_halos<M: benzine_mdl::Mdl>(
+    mdl: &M,
+    p: &benzine_particles::Particles,
+    frame: &SnapshotFrame,
+    opts: &AnalyseOptions,
+    by_id: bool,
+) -> Result<Halos> {
+    use benzine_mdl::MdlExt;
+    let (scale, _) = length_scale(frame);
+    let n_dark = p.kind.iter().filter(|&&k| k == Kind::Dark).count();
+    let dark_only = mdl.sum_u64(n_dark as u64) > 0;
+    let linked: Vec<usize> = (0..p.len())
+        .filter(|&i| !dark_only || p.kind[i] == Kind::Dark)
+        .collect();
+    let lpos: Vec<[f64; 3]> = linked
+        .iter()
+        .map(|&i| p.pos[i].map(|v| v * scale))
+        .collect();
+    let lmass: Vec<f64> = linked.iter().map(|&i| p.mass[i]).collect();
+    let lvel: Vec<[f64; 3]> = linked.iter().map(|&i| p.vel[i]).collect();
+    let ids: Vec<u64> = if by_id {
+        linked.iter().map(|&i| p.id[i]).collect()
+    } else {
+        (0..linked.len() as u64).collect()
+    };
+    let fof_opts = FofOptions {
+        b: opts.fof_b,
+        mean_spacing: None,
+        periodic: Some(frame.box_code * scale),
+        min_members: opts.min_members,
+    };
+    let groups = fof_on_ranks(mdl, &lpos, &lmass, Some(&lvel), &ids, &fof_opts)
+        .context("friends-of-friends")?;
+    Ok(Halos {
+        groups,
+        n_linked: mdl.sum_u64(linked.len() as u64),
+        dark_only,
+    })
+}
+
 /// The analysis of particles `p` (code units) into `out_dir` as
-/// `NAME.halos.csv`, `NAME.pk.csv` (unless `opts.pk_grid` is 0) and
-/// `NAME.png` (unless `opts.image_pixels` is 0): what `benzine analyse`
-/// and `benzine run` with `[analysis]` write.
+/// `NAME.halos.csv` (the catalogue `halos`, from [`link_halos`]),
+/// `NAME.pk.csv` (unless `opts.pk_grid` is 0) and `NAME.png` (unless
+/// `opts.image_pixels` is 0): what `benzine analyse` and `benzine run`
+/// with `[analysis]` write.
 pub(crate) fn analyse_particles(
     p: &benzine_particles::Particles,
     frame: &SnapshotFrame,
     out_dir: &Path,
     name: &str,
     opts: &AnalyseOptions,
+    halos: &Halos,
 ) -> Result<AnalysisSummary> {
     if p.is_empty() {
         bail!("no particles to analyse");
     }
     let box_code = frame.box_code;
-    let (scale, length_unit) = match (frame.comoving, frame.length_cm, frame.hubble_h) {
-        (Some(true), Some(cm), Some(h)) if cm > 0.0 && h > 0.0 => (cm / MPC_CM * h, "Mpc/h"),
-        _ => (1.0, "code length"),
-    };
+    let (scale, length_unit) = length_scale(frame);
     let box_size = box_code * scale;
     let pos: Vec<[f64; 3]> = p.pos.iter().map(|x| x.map(|v| v * scale)).collect();
     std::fs::create_dir_all(out_dir)
@@ -182,30 +260,15 @@ pub(crate) fn analyse_particles(
     let mut files = Vec::new();
 
     // Halos of the dark matter (all particles without any).
-    let dark: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] == Kind::Dark).collect();
-    let linked: Vec<usize> = if dark.is_empty() {
-        (0..p.len()).collect()
-    } else {
-        dark
-    };
-    let lpos: Vec<[f64; 3]> = linked.iter().map(|&i| pos[i]).collect();
-    let lmass: Vec<f64> = linked.iter().map(|&i| p.mass[i]).collect();
-    let lvel: Vec<[f64; 3]> = linked.iter().map(|&i| p.vel[i]).collect();
-    let fof_opts = FofOptions {
-        b: opts.fof_b,
-        mean_spacing: None,
-        periodic: Some(box_size),
-        min_members: opts.min_members,
-    };
-    let groups = fof(&lpos, &lmass, Some(&lvel), &fof_opts).context("friends-of-friends")?;
+    let groups = &halos.groups;
     let units = format!(
         "positions in {length_unit} (box {box_size:?}, centres wrapped into [0, box)), mass and \
          velocity in code units; linking length {:?} {length_unit} (b = {:?}); {} particles \
          linked ({})",
         groups.linking_length,
         opts.fof_b,
-        linked.len(),
-        if linked.len() < p.len() {
+        halos.n_linked,
+        if halos.dark_only {
             "dark matter"
         } else {
             "all"
@@ -217,7 +280,12 @@ pub(crate) fn analyse_particles(
 
     // The power spectrum of all the mass.
     let power = if opts.pk_grid > 0 {
-        let ps = power_spectrum(&pos, &p.mass, box_size, opts.pk_grid).context("power spectrum")?;
+        let ps = if opts.interlace {
+            power_spectrum_interlaced(&pos, &p.mass, box_size, opts.pk_grid)
+        } else {
+            power_spectrum(&pos, &p.mass, box_size, opts.pk_grid)
+        }
+        .context("power spectrum")?;
         let pk_units = format!("k in 1/({length_unit}), P and shot_noise in ({length_unit})^3");
         let pk_file = out_dir.join(format!("{name}.pk.csv"));
         write_text(&pk_file, &power_csv(&ps, &pk_units))?;
@@ -340,6 +408,7 @@ pub(crate) fn options_of(a: &benzine_integrate::params::AnalysisParams) -> Analy
         fof_b: a.fof_b,
         min_members: a.min_members,
         pk_grid: a.pk_grid,
+        interlace: a.power_interlace,
         image_pixels: a.image_pixels,
         axis: 2,
         box_size: None,
@@ -348,10 +417,13 @@ pub(crate) fn options_of(a: &benzine_integrate::params::AnalysisParams) -> Analy
 }
 
 /// `benzine run`'s hook at each snapshot `path` (with `[analysis]`
-/// enabled): every rank sends its particles to rank 0 (the friends-of-
-/// friends code is single-rank), which analyses them beside the snapshot
-/// as `benzine analyse` would the file. Collective; returns rank 0's
-/// summary (`None` on the other ranks and when the analysis is off).
+/// enabled): every rank links its own particles into halos, merged across
+/// ranks by particle id ([`link_halos`]; the catalogue does not depend on
+/// the rank count), then sends its particles to rank 0, which writes the
+/// catalogue and computes the power spectrum and the image (single-rank
+/// code) beside the snapshot as `benzine analyse` would the file.
+/// Collective; returns rank 0's summary (`None` on the other ranks and
+/// when the analysis is off).
 pub(crate) fn at_snapshot<M: benzine_mdl::Mdl>(
     mdl: &M,
     sim: &benzine_integrate::Simulation,
@@ -362,7 +434,13 @@ pub(crate) fn at_snapshot<M: benzine_mdl::Mdl>(
     if !params.analysis.enabled {
         return Ok(None);
     }
-    let mine = sim.particles_dx_dt()?.to_records();
+    // Validation guarantees the periodic box when the analysis is on.
+    let frame = frame_of(params).context("analysis.enabled needs gravity.periodic")?;
+    let opts = options_of(&params.analysis);
+    let local = sim.particles_dx_dt()?;
+    let halos = link_halos(mdl, &local, &frame, &opts, true)
+        .with_context(|| format!("analysis of {}", path.display()))?;
+    let mine = local.to_records();
     let mut send = vec![Vec::new(); mdl.size()];
     send[0] = mine;
     let recv = mdl.all_to_all_v(&send);
@@ -370,8 +448,6 @@ pub(crate) fn at_snapshot<M: benzine_mdl::Mdl>(
         let mut records: Vec<_> = recv.into_iter().flatten().collect();
         records.sort_by_key(|r| r.id);
         let p = benzine_particles::Particles::from_records(&records);
-        // Validation guarantees the periodic box when the analysis is on.
-        let frame = frame_of(params).context("analysis.enabled needs gravity.periodic")?;
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
@@ -380,7 +456,7 @@ pub(crate) fn at_snapshot<M: benzine_mdl::Mdl>(
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "snapshot".into());
-        analyse_particles(&p, &frame, dir, &name, &options_of(&params.analysis))
+        analyse_particles(&p, &frame, dir, &name, &opts, &halos)
             .with_context(|| format!("analysis of {}", path.display()))
             .map(Some)
     } else {

@@ -17,7 +17,7 @@
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use benzine_analysis::power::power_spectrum;
+use benzine_analysis::power::{power_spectrum, power_spectrum_interlaced};
 use benzine_ic::cosmo::{CosmologicalIc, MEAN_MOLECULAR_WEIGHT};
 use benzine_integrate::Simulation;
 use benzine_integrate::logger::{LogRecord, Logger, NullLogger, PlainLogger, auto_logger};
@@ -162,7 +162,12 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
     let pk_grid = params.analysis.pk_grid;
     let scale =
         frame.length_cm.unwrap_or(0.0) / benzine_io::units::MPC_CM * frame.hubble_h.unwrap_or(0.0);
-    let pk0 = power_spectrum(
+    // The same estimator as the snapshots' tables.
+    let pk0 = if params.analysis.power_interlace {
+        power_spectrum_interlaced
+    } else {
+        power_spectrum
+    }(
         &p.pos
             .iter()
             .map(|x| x.map(|v| v * scale))

@@ -262,6 +262,14 @@ pub enum Command {
         /// Grid cells per axis of the power spectrum (CIC, 2 to 1024).
         #[arg(long = "pk-grid", default_value_t = 64)]
         pk_grid: usize,
+        /// Interlace the power spectrum's grid (a second one shifted by
+        /// half a cell; less aliasing near the Nyquist wavenumber, twice
+        /// the assignment and FFT): `--interlace` or `--interlace true`
+        /// (the default, as `[analysis] power_interlace`), `--interlace
+        /// false` for plain CIC.
+        #[arg(long, default_value_t = true, num_args = 0..=1, default_missing_value = "true",
+              action = clap::ArgAction::Set)]
+        interlace: bool,
         /// Side of each image panel in pixels.
         #[arg(long = "image-pixels", default_value_t = 512)]
         image_pixels: usize,
@@ -396,6 +404,7 @@ pub fn run(cli: Cli) -> Result<()> {
             fof_b,
             min_members,
             pk_grid,
+            interlace,
             image_pixels,
             axis,
             box_size,
@@ -407,6 +416,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 fof_b,
                 min_members,
                 pk_grid,
+                interlace,
                 image_pixels,
                 axis: match axis.as_str() {
                     "x" => 0,

@@ -136,6 +136,62 @@ fn analyse_writes_halos_power_and_an_image() {
 }
 
 #[test]
+fn analyse_interlaces_the_power_spectrum_unless_told_not_to() {
+    use benzine_analysis::power::{power_spectrum, power_spectrum_interlaced};
+    let dir = scratch("interlace");
+    let file = snapshot(&dir);
+    let p = read_tipsy(&file, &TipsyReadOptions::default())
+        .unwrap()
+        .particles;
+    let table = |extra: &[&str]| -> (String, Vec<[f64; 2]>) {
+        let out = dir.join(format!("out{}", extra.len()));
+        let run = Command::new(env!("CARGO_BIN_EXE_benzine"))
+            .arg("analyse")
+            .arg(&file)
+            .arg("-o")
+            .arg(&out)
+            .args(["--box", "1", "--pk-grid", "16", "--image-pixels", "0"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            run.status.success(),
+            "{extra:?}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let text = std::fs::read_to_string(out.join("box.std.pk.csv")).unwrap();
+        let rows = text
+            .lines()
+            .skip(2)
+            .map(|row| {
+                let v: Vec<f64> = row.split(',').map(|x| x.parse().unwrap()).collect();
+                [v[0], v[1]]
+            })
+            .collect();
+        (text.lines().next().unwrap().to_string(), rows)
+    };
+    // The library's spectra of the particles as the file holds them; the
+    // table's values are the shortest round-trip form, so equal bits.
+    let lib = |ps: benzine_analysis::power::PowerSpectrum| -> Vec<[f64; 2]> {
+        ps.k.iter().zip(&ps.p).map(|(&k, &q)| [k, q]).collect()
+    };
+    let inter = lib(power_spectrum_interlaced(&p.pos, &p.mass, 1.0, 16).unwrap());
+    let plain = lib(power_spectrum(&p.pos, &p.mass, 1.0, 16).unwrap());
+    assert_ne!(inter, plain);
+    for (extra, want, word) in [
+        (&[][..], &inter, true),
+        (&["--interlace"][..], &inter, true),
+        (&["--interlace", "true"][..], &inter, true),
+        (&["--interlace", "false"][..], &plain, false),
+    ] {
+        let (head, rows) = table(extra);
+        assert_eq!(&rows, want, "{extra:?}");
+        assert_eq!(head.contains("interlaced"), word, "{extra:?}: {head}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn analyse_rejects_bad_options_naming_them() {
     let dir = scratch("bad");
     let file = snapshot(&dir);

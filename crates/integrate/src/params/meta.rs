@@ -1459,6 +1459,21 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "analysis",
+        name: "power_interlace",
+        unit: "on/off",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "interlace the power spectrum's CIC grid with one shifted by half a cell \
+                      (Sefusatti et al. 2016): the aliased excess of shot noise from k_N/2 to \
+                      k_N falls from 11 % to 0.6 %, for a second assignment and FFT",
+        kind: Kind::Bool {
+            get: |p| p.analysis.power_interlace,
+            set: |p, v| p.analysis.power_interlace = v,
+        },
+    },
+    ParamMeta {
+        table: "analysis",
         name: "image_pixels",
         unit: "pixels",
         gasoline: None,

@@ -126,6 +126,10 @@ pub struct AnalysisParams {
     pub min_members: usize,
     /// Cells per axis of the power spectrum's CIC grid (0: no spectrum).
     pub pk_grid: usize,
+    /// Interlace the power spectrum's grid (a second grid shifted by half
+    /// a cell), which removes most of the aliasing near the Nyquist
+    /// wavenumber for a second assignment and FFT.
+    pub power_interlace: bool,
     /// Side of each projection image panel in pixels (0: no image).
     pub image_pixels: usize,
 }
@@ -489,6 +493,10 @@ impl Default for Params {
                 fof_b: 0.2,
                 min_members: 20,
                 pk_grid: 64,
+                // docs/analysis.md, "Power spectrum": the aliased excess
+                // of Poisson power over k_N/2..k_N is 11 % plain, 0.6 %
+                // interlaced, for a cost that is small beside a run's.
+                power_interlace: true,
                 image_pixels: 512,
             },
         }

@@ -423,6 +423,7 @@ fn everything_changed() -> [Params; 2] {
     a.analysis.fof_b = 0.168;
     a.analysis.min_members = 32;
     a.analysis.pk_grid = 0;
+    a.analysis.power_interlace = false;
     a.analysis.image_pixels = 8192;
     let mut b = a.clone();
     // Cooling needs the adiabatic model (and the units `a` has).
