@@ -89,6 +89,7 @@ def power_spectrum(
     box: float,
     n_grid: int,
     *,
+    interlace: bool = False,
     threads: int | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.uint64]]:
     """The power spectrum of the mass in a periodic cube: cloud-in-cell
@@ -107,6 +108,17 @@ def power_spectrum(
         Side of the periodic cube, e.g. Mpc/h.
     n_grid : int
         Grid cells per axis, 2 to 1024.
+    interlace : bool
+        Interlace (Sefusatti et al. 2016): a second CIC grid of the
+        particles moved by ``-H/2`` along every axis, its modes multiplied
+        by ``exp(-i pi (m_x + m_y + m_z) / n_grid)`` (``m`` from ``-n/2 + 1``
+        to ``n/2`` per axis) and averaged with the first grid's before the
+        window is divided out. It cancels the aliased images of odd index
+        sum, the largest near the Nyquist wavenumber: for Poisson points
+        the excess over the shot noise from ``k_N / 2`` to ``k_N`` falls
+        from 11 % to 0.6 % (docs/analysis.md). Twice the assignment and
+        FFT. Default False (the plain estimator above); ``benzine
+        analyse`` and runs' ``[analysis]`` interlace by default.
     threads : int or None
         Threads; None uses every core. The result does not depend on it,
         bit for bit.
@@ -121,7 +133,8 @@ def power_spectrum(
         ((Mpc/h)^3). The Poisson shot noise ``box**3 * sum(m**2) /
         sum(m)**2`` (``box**3 / N`` for equal masses) is **not**
         subtracted, and aliasing is not corrected (it raises ``P`` towards
-        the Nyquist wavenumber ``pi n_grid / box``).
+        the Nyquist wavenumber ``pi n_grid / box``) beyond what
+        ``interlace`` removes.
     n_modes : ndarray, uint64
         Modes in each shell, ``k`` and ``-k`` counted apart. Empty shells
         are left out.
@@ -134,5 +147,9 @@ def power_spectrum(
     m = as_values("mass", mass, p.shape[0])
     b = _box(box)
     n = integer("n_grid", n_grid)
-    k, pk, n_modes, _shot = _benzine.power_spectrum(p, m, b, n, _threads(threads))
+    if not isinstance(interlace, (bool, np.bool_)):
+        raise ParameterError(f"parameter interlace = {interlace!r} must be True or False")
+    k, pk, n_modes, _shot = _benzine.power_spectrum(
+        p, m, b, n, _threads(threads), bool(interlace)
+    )
     return k, pk, n_modes

@@ -87,6 +87,7 @@ def power_spectrum(
     box_size: float,
     n_grid: int,
     threads: int | None,
+    interlace: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.uint64], float]: ...
 def sph_density(
     pos: NDArray[np.float64],

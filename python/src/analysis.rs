@@ -56,7 +56,7 @@ pub fn fof<'py>(
 /// `(k, P, n_modes, shot_noise)`. The Python wrapper
 /// `benzine.power_spectrum` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (pos, mass, box_size, n_grid, threads))]
+#[pyo3(signature = (pos, mass, box_size, n_grid, threads, interlace = false))]
 #[allow(clippy::type_complexity)]
 pub fn power_spectrum<'py>(
     py: Python<'py>,
@@ -65,6 +65,7 @@ pub fn power_spectrum<'py>(
     box_size: f64,
     n_grid: i64,
     threads: Option<i64>,
+    interlace: bool,
 ) -> PyResult<(
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyArray1<f64>>,
@@ -80,7 +81,11 @@ pub fn power_spectrum<'py>(
     let pos = rows3(py, "pos", &pos)?;
     let mass = values(py, "mass", pos.len(), &mass)?;
     let r = run_detached(py, threads, || {
-        benzine_analysis::power::power_spectrum(&pos, &mass, box_size, n_grid)
+        if interlace {
+            benzine_analysis::power::power_spectrum_interlaced(&pos, &mass, box_size, n_grid)
+        } else {
+            benzine_analysis::power::power_spectrum(&pos, &mass, box_size, n_grid)
+        }
     })?
     .map_err(|e| analysis_error(py, &e))?;
     Ok((

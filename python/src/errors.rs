@@ -138,9 +138,12 @@ pub fn analysis_error(py: Python<'_>, e: &AnalysisError) -> PyErr {
     let class = match e {
         AnalysisError::NonFinite { .. }
         | AnalysisError::NonPositiveMass { .. }
-        | AnalysisError::LengthMismatch { .. } => Class::Input,
+        | AnalysisError::LengthMismatch { .. }
+        | AnalysisError::DuplicateId { .. } => Class::Input,
         AnalysisError::BadParameter { .. } => Class::Parameter,
         AnalysisError::Tree(t) => tree_class(t),
+        // Python runs one rank: not met, but a BenzineError if it were.
+        AnalysisError::OtherRank => Class::Benzine,
         AnalysisError::Io(io) => return io_error(py, io, Direction::Write),
     };
     error(py, class, e.to_string())

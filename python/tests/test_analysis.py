@@ -129,6 +129,92 @@ def test_power_spectrum_matches_numpy():
     np.testing.assert_allclose(p, p_ref, rtol=1e-10)
 
 
+def numpy_power_interlaced(pos, mass, box, n):
+    """The interlaced estimator written again with numpy: a half spectrum
+    (``rfftn``), frequencies ``-n/2 + 1 .. n/2`` per axis, the second grid
+    of the points moved by ``-H/2`` phase-shifted by ``exp(-i pi sum m / n)``
+    and averaged with the first before the window is divided out."""
+
+    def grid(p):
+        u = np.mod(p / box * n, n)
+        i0 = np.floor(u).astype(int) % n
+        w1 = u - np.floor(u)
+        rho = np.zeros((n, n, n))
+        for dx in (0, 1):
+            for dy in (0, 1):
+                for dz in (0, 1):
+                    w = (
+                        np.where(dx, w1[:, 0], 1 - w1[:, 0])
+                        * np.where(dy, w1[:, 1], 1 - w1[:, 1])
+                        * np.where(dz, w1[:, 2], 1 - w1[:, 2])
+                    )
+                    np.add.at(
+                        rho,
+                        ((i0[:, 0] + dx) % n, (i0[:, 1] + dy) % n, (i0[:, 2] + dz) % n),
+                        mass * w,
+                    )
+        return np.fft.rfftn(rho / rho.mean() - 1.0)
+
+    a = grid(pos)
+    b = grid(pos - 0.5 * box / n)
+    i = np.arange(n)
+    m = np.where(i <= n // 2, i, i - n)
+    mz = np.arange(n // 2 + 1)
+    mx, my, mzz = np.meshgrid(m, m, mz, indexing="ij")
+    dk = 0.5 * (a + b * np.exp(-1j * np.pi * (mx + my + mzz) / n))
+    w = (np.sinc(mx / n) * np.sinc(my / n) * np.sinc(mzz / n)) ** 2
+    p = np.abs(dk) ** 2 * box**3 / n**6 / w**2
+    weight = np.where((mzz == 0) | (mzz == n // 2), 1, 2)
+    mag = np.sqrt(mx**2 + my**2 + mzz**2)
+    j = np.floor(mag + 0.5).astype(int)
+    keep = (mag > 0) & (j <= n // 2)
+    counts = np.bincount(j[keep], weights=weight[keep], minlength=n // 2 + 1)
+    psum = np.bincount(j[keep], weights=(weight * p)[keep], minlength=n // 2 + 1)
+    ksum = np.bincount(j[keep], weights=(weight * mag)[keep], minlength=n // 2 + 1)
+    ok = counts > 0
+    kf = 2 * np.pi / box
+    return ksum[ok] / counts[ok] * kf, psum[ok] / counts[ok], counts[ok].astype(np.uint64)
+
+
+def test_interlaced_power_spectrum_matches_numpy_and_reduces_aliasing():
+    box = 200.0
+    pos = clumpy(3, box)
+    mass = np.random.default_rng(4).uniform(0.5, 2.0, len(pos))
+    k, p, n_modes = benzine.power_spectrum(pos, mass, box, 16, interlace=True)
+    k_ref, p_ref, n_ref = numpy_power_interlaced(pos, mass, box, 16)
+    assert np.array_equal(n_modes, n_ref)
+    # As the plain test: double-precision rounding over different FFTs.
+    np.testing.assert_allclose(k, k_ref, rtol=1e-12)
+    np.testing.assert_allclose(p, p_ref, rtol=1e-10)
+    # The default is the plain estimator, and it differs.
+    _, p_plain, _ = benzine.power_spectrum(pos, mass, box, 16)
+    _, p_false, _ = benzine.power_spectrum(pos, mass, box, 16, interlace=False)
+    assert np.array_equal(p_plain, p_false)
+    assert not np.allclose(p_plain, p)
+    # Poisson points: interlacing brings the upper half of the k range
+    # (k_N / 2 to k_N) closer to the shot noise V / N (the Rust test
+    # checks it per shell against the predicted aliasing sums).
+    rng = np.random.default_rng(9)
+    pts = rng.uniform(0.0, box, size=(40000, 3))
+    ones = np.ones(len(pts))
+    shot = box**3 / len(pts)
+    kn = np.pi * 32 / box
+    kk, pp, _ = benzine.power_spectrum(pts, ones, box, 32)
+    _, pi, _ = benzine.power_spectrum(pts, ones, box, 32, interlace=True)
+    upper = kk > kn / 2
+    excess_plain = np.mean(pp[upper]) / shot - 1
+    excess_inter = np.mean(pi[upper]) / shot - 1
+    print(f"excess over V/N, k_N/2..k_N: plain {excess_plain:.4f}, interlaced {excess_inter:.4f}")
+    # Measured (seed 9): excess 0.118 plain, 0.0099 interlaced (Jing's
+    # aliasing sum predicts ~0.11 plain, docs/analysis.md). Bounds: plain
+    # above 0.05, interlaced below half of plain's and below 0.04 (the
+    # mean over ~15,000 modes scatters by ~0.01).
+    assert excess_plain > 0.05
+    assert abs(excess_inter) < min(0.5 * excess_plain, 0.04)
+    with pytest.raises(benzine.ParameterError, match="interlace"):
+        benzine.power_spectrum(pos, mass, box, 16, interlace="yes")
+
+
 def test_power_spectrum_plane_wave_and_shot_noise():
     # A 16^3 lattice at the cell centres of a 16^3 grid, displaced by
     # A sin(k x), k = 2 pi 2 / L: P n_modes = V (A k)^2 / 2 in the shell
