@@ -137,7 +137,10 @@ state() { # checkpoint, output: its state alone, without the parameter text
   {
     head -c 96 "$1" | tail -c +25
     head -c $((104 + 8 * r)) "$1" | tail -c +105
-    tail -c +$((at + 1)) "$1" | head -c $((size - at - 8))
+    # head first: tail reads all it is given, so no SIGPIPE under
+    # pipefail (tail | head killed tail when head stopped early, seen on
+    # a 1 MB checkpoint).
+    head -c $((size - 8)) "$1" | tail -c +$((at + 1))
   } >"$2"
 }
 check_state() { # name, then the two checkpoints whose states must be identical
