@@ -252,7 +252,8 @@ done
 # (benzine_analysis::fof::fof_on_ranks), so the catalogue, the power
 # spectrum and the float64 state agree byte for byte with the threads
 # backend. 16^3 dark matter in 8 Mpc/h from z = 49 to 3 in 2 base steps
-# (rungs to 2): 17 groups of >= 5 particles, about 3 CPU-s a run.
+# (rungs to 2): 15 to 17 groups of >= 5 particles (the run differs with the
+# rank count), about 3 CPU-s a run.
 "$bin" ic cosmo --n-grid 16 --box 8 --z-start 49 --seed 1 -o "$work/halos.std" >/dev/null
 for np in $(seq 1 "$max_np"); do
   for b in t m; do

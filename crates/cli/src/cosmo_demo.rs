@@ -55,9 +55,9 @@ pub struct CosmoDemo {
 
 impl Default for CosmoDemo {
     fn default() -> Self {
-        // 2 x 16^3: 2 x 32^3 costs about 3 times as much, beyond the few
-        // minutes the default run may take (docs/analysis.md, "The
-        // default run").
+        // 2 x 16^3: 2 x 32^3 costs about 8.7 times as much (measured
+        // 2026-12-24: ~1,650 CPU-s against 190), beyond the few minutes
+        // the default run may take (docs/analysis.md, "The default run").
         CosmoDemo {
             n_grid: 16,
             box_mpc_h: 64.0,
