@@ -35,7 +35,8 @@ fn kernel_named(py: Python<'_>, name: &str) -> PyResult<Kernel> {
 /// Python wrapper `benzine.sph_density` documents the arguments.
 #[pyfunction]
 #[pyo3(signature = (pos, mass, n_smooth, periodic, kernel, density_form, threads))]
-#[allow(clippy::type_complexity)]
+// The Python signature's arguments, one each.
+#[allow(clippy::type_complexity, clippy::too_many_arguments)]
 pub fn sph_density<'py>(
     py: Python<'py>,
     pos: PyReadonlyArray2<'py, f64>,
