@@ -304,6 +304,29 @@ mod tests {
         pos
     }
 
+    /// [`lattice`] of `n^3` in a box of `l`, moved by `shift` and then
+    /// displaced along x by `A sin(k x)`, `k = 2 pi mode / l`, `A` 1
+    /// percent of the spacing; with `k` and `A`.
+    fn sine_lattice(n: usize, l: f64, mode: usize, shift: [f64; 3]) -> (Vec<[f64; 3]>, f64, f64) {
+        let k = 2.0 * PI * mode as f64 / l;
+        let amp = 0.01 * l / n as f64;
+        let pos = lattice(n, l)
+            .into_iter()
+            .map(|x| {
+                let mut x = [x[0] + shift[0], x[1] + shift[1], x[2] + shift[2]];
+                x[0] += amp * (k * x[0]).sin();
+                x
+            })
+            .collect();
+        (pos, k, amp)
+    }
+
+    /// The amplitude recovered from bin `bin` of `ps`, `sqrt(2 P n_modes /
+    /// V) / k`, relative to `amp`, minus 1.
+    fn recovered(ps: &PowerSpectrum, bin: usize, l: f64, k: f64, amp: f64) -> f64 {
+        (2.0 * ps.p[bin] * ps.n_modes[bin] as f64 / l.powi(3)).sqrt() / k / amp - 1.0
+    }
+
     /// A lattice displaced by `A sin(k q_x)` along x, `k = 2 pi m / L` (a
     /// Zel'dovich plane wave, `delta = -A k cos(k x)` to first order), has
     /// the power `V (A k)^2 / 4` in each of the modes `+-k`: summed over the
@@ -323,24 +346,14 @@ mod tests {
         let l = 100.0;
         for (mode, n) in [(2usize, 32usize), (5, 32), (3, 16)] {
             let h = l / n as f64;
-            let k = 2.0 * PI * mode as f64 / l;
-            let amp = 0.01 * h; // 1 percent of the spacing
-            let pos: Vec<[f64; 3]> = lattice(n, l)
-                .into_iter()
-                .map(|mut x| {
-                    x[0] += 0.5 * h;
-                    x[0] += amp * (k * x[0]).sin();
-                    x
-                })
-                .collect();
+            let (pos, k, amp) = sine_lattice(n, l, mode, [0.5 * h, 0.0, 0.0]);
             let mass = vec![1.0; pos.len()];
             let ps = power_spectrum(&pos, &mass, l, n).unwrap();
             let bin =
                 ps.k.iter()
                     .position(|&kb| (kb / (2.0 * PI / l) - mode as f64).abs() < 0.5)
                     .unwrap();
-            let a_est = (2.0 * ps.p[bin] * ps.n_modes[bin] as f64 / l.powi(3)).sqrt() / k;
-            let rel = a_est / amp - 1.0;
+            let rel = recovered(&ps, bin, l, k, amp);
             let predicted = 1.0 / sinc(0.5 * k * h) - 1.0;
             eprintln!(
                 "mode {mode} grid {n}: A recovered to {rel:+.4e} (predicted {predicted:+.4e})"
@@ -375,76 +388,66 @@ mod tests {
     fn a_sine_mode_on_grid_nodes_recovers_its_amplitude_to_k_h() {
         let (l, n, mode) = (100.0, 32usize, 2usize);
         let h = l / n as f64;
-        let k = 2.0 * PI * mode as f64 / l;
-        let amp = 0.01 * h;
-        let pos: Vec<[f64; 3]> = lattice(n, l)
-            .into_iter()
-            .map(|mut x| {
-                x[0] += amp * (k * x[0]).sin();
-                x
-            })
-            .collect();
+        let (pos, k, amp) = sine_lattice(n, l, mode, [0.0; 3]);
         let ps = power_spectrum(&pos, &vec![1.0; pos.len()], l, n).unwrap();
-        let a_est = (2.0 * ps.p[mode - 1] * ps.n_modes[mode - 1] as f64 / l.powi(3)).sqrt() / k;
-        let rel = a_est / amp - 1.0;
+        let rel = recovered(&ps, mode - 1, l, k, amp);
         eprintln!("on nodes, mode {mode} grid {n}: A recovered to {rel:+.4e}");
         // Tolerance k H / 8 = 4.9e-2 (the kink's first-order effect is a
         // fraction of k H; measured 1.3e-2).
         assert!(rel.abs() < k * h / 8.0, "{rel}");
     }
 
-    /// Uniform random (Poisson) points: the power in every bin is the shot
-    /// noise `V/N` times the aliasing factor of CIC computed mode by mode
-    /// here (Jing 2005, eq. 20), within the bin's Gaussian scatter.
-    #[test]
-    fn a_poisson_set_has_the_shot_noise() {
-        let (n_part, l, grid) = (50_000usize, 1.0, 32usize);
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
-        let pos: Vec<[f64; 3]> = (0..n_part)
+    /// `n` uniform random points in the unit box.
+    fn poisson_set(n: usize, seed: u64) -> Vec<[f64; 3]> {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        (0..n)
             .map(|_| [rng.random(), rng.random(), rng.random()])
-            .collect();
-        let mass = vec![2.5; n_part];
-        let ps = power_spectrum(&pos, &mass, l, grid).unwrap();
-        assert!((ps.shot_noise - 1.0 / n_part as f64).abs() < 1e-15);
-        // The expected mean over each bin's modes of C(m) / W(m)^2,
-        // C = prod (1 - 2/3 sin^2(pi m_i / n)).
+            .collect()
+    }
+
+    /// The sum of `f(m)` over the integer wave vectors `m` of a grid of
+    /// `grid` (each component folded to -grid/2..=grid/2) in every shell
+    /// `round(|m|)` from 1 to grid/2, and the shells' mode counts (index 0
+    /// unused), as the estimator bins them.
+    fn shell_sums(grid: usize, f: impl Fn([f64; 3]) -> f64) -> (Vec<f64>, Vec<f64>) {
         let half = grid / 2;
-        let mut expect = vec![0.0; half + 1];
-        let mut count = vec![0.0; half + 1];
-        let f = |i: usize| {
+        let fold = |i: usize| {
             if i <= half {
                 i as f64
             } else {
                 i as f64 - grid as f64
             }
         };
+        let mut sum = vec![0.0; half + 1];
+        let mut count = vec![0.0; half + 1];
         for i in 0..grid {
             for j in 0..grid {
                 for k in 0..grid {
-                    let m = [f(i), f(j), f(k)];
+                    let m = [fold(i), fold(j), fold(k)];
                     let mag = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
                     let b = (mag + 0.5).floor() as usize;
                     if mag == 0.0 || b > half {
                         continue;
                     }
-                    let mut ratio = 1.0;
-                    for a in m {
-                        let x = PI * a / grid as f64;
-                        let s = if x == 0.0 { 1.0 } else { x.sin() / x };
-                        ratio *= (1.0 - 2.0 / 3.0 * x.sin().powi(2)) / s.powi(4);
-                    }
-                    expect[b] += ratio;
+                    sum[b] += f(m);
                     count[b] += 1.0;
                 }
             }
         }
+        (sum, count)
+    }
+
+    /// Holds each bin of `ps` to the shot noise times the mean factor over
+    /// its modes (`sum / count`, from [`shell_sums`]) within 5 of its
+    /// Gaussian sigmas, and the bins' chi^2 (returned) to 4 sigma above its
+    /// mean. `|delta|^2` of a Gaussian mode is exponential; a bin averages
+    /// n_modes / 2 independent ones: relative sigma sqrt(2 / n_modes).
+    fn check_shot_noise(ps: &PowerSpectrum, sum: &[f64], count: &[f64]) -> f64 {
         let mut chi2 = 0.0;
         for (b, (&p, &nm)) in ps.p.iter().zip(&ps.n_modes).enumerate() {
             let bin = b + 1;
             assert_eq!(nm as f64, count[bin], "bin {bin}");
-            let e = ps.shot_noise * expect[bin] / count[bin];
-            // |delta|^2 of a Gaussian mode is exponential; a bin averages
-            // n_modes / 2 independent ones: relative sigma sqrt(2 / n_modes).
+            let e = ps.shot_noise * sum[bin] / count[bin];
             let sigma = e * (2.0 / nm as f64).sqrt();
             let z = (p - e) / sigma;
             assert!(
@@ -453,14 +456,37 @@ mod tests {
             );
             chi2 += z * z;
         }
+        // chi2 with `dof` degrees of freedom: mean dof, sigma sqrt(2 dof).
         let dof = ps.p.len() as f64;
-        eprintln!("Poisson: chi2 {chi2:.1} for {dof} bins");
-        // chi2 with `dof` degrees of freedom: mean dof, sigma sqrt(2 dof);
-        // 4 sigma above.
         assert!(
             chi2 < dof + 4.0 * (2.0 * dof).sqrt(),
             "chi2 {chi2} for {dof}"
         );
+        chi2
+    }
+
+    /// Uniform random (Poisson) points: the power in every bin is the shot
+    /// noise `V/N` times the aliasing factor of CIC computed mode by mode
+    /// here (Jing 2005, eq. 20), within the bin's Gaussian scatter.
+    #[test]
+    fn a_poisson_set_has_the_shot_noise() {
+        let (n_part, l, grid) = (50_000usize, 1.0, 32usize);
+        let pos = poisson_set(n_part, 2);
+        let mass = vec![2.5; n_part];
+        let ps = power_spectrum(&pos, &mass, l, grid).unwrap();
+        assert!((ps.shot_noise - 1.0 / n_part as f64).abs() < 1e-15);
+        // Per mode C(m) / W(m)^2, C = prod (1 - 2/3 sin^2(pi m_i / n)).
+        let (sum, count) = shell_sums(grid, |m| {
+            let mut ratio = 1.0;
+            for a in m {
+                let x = PI * a / grid as f64;
+                let s = if x == 0.0 { 1.0 } else { x.sin() / x };
+                ratio *= (1.0 - 2.0 / 3.0 * x.sin().powi(2)) / s.powi(4);
+            }
+            ratio
+        });
+        let chi2 = check_shot_noise(&ps, &sum, &count);
+        eprintln!("Poisson: chi2 {chi2:.1} for {} bins", ps.p.len());
     }
 
     /// Interlaced, the Poisson set's power is the shot noise times the
@@ -474,22 +500,12 @@ mod tests {
     #[test]
     fn interlacing_brings_a_poisson_set_closer_to_the_shot_noise() {
         let (n_part, l, grid) = (50_000usize, 1.0, 32usize);
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(2);
-        let pos: Vec<[f64; 3]> = (0..n_part)
-            .map(|_| [rng.random(), rng.random(), rng.random()])
-            .collect();
+        let pos = poisson_set(n_part, 2);
         let mass = vec![1.0; n_part];
         let plain = power_spectrum(&pos, &mass, l, grid).unwrap();
         let inter = power_spectrum_interlaced(&pos, &mass, l, grid).unwrap();
         assert_eq!(plain.n_modes, inter.n_modes);
         let half = grid / 2;
-        let f = |i: usize| {
-            if i <= half {
-                i as f64
-            } else {
-                i as f64 - grid as f64
-            }
-        };
         let w2 = |x: f64| if x == 0.0 { 1.0 } else { (x.sin() / x).powi(4) };
         let ab = |m: f64| {
             let x = PI * m / grid as f64;
@@ -502,57 +518,29 @@ mod tests {
                 .sum();
             (a, b, w2(x))
         };
-        let mut expect = vec![0.0; half + 1];
-        let mut count = vec![0.0; half + 1];
-        for i in 0..grid {
-            for j in 0..grid {
-                for k in 0..grid {
-                    let m = [f(i), f(j), f(k)];
-                    let mag = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
-                    let b = (mag + 0.5).floor() as usize;
-                    if mag == 0.0 || b > half {
-                        continue;
-                    }
-                    let (mut pa, mut pb, mut pw) = (1.0, 1.0, 1.0);
-                    for a in m {
-                        let (x, y, w) = ab(a);
-                        pa *= x;
-                        pb *= y;
-                        pw *= w;
-                    }
-                    expect[b] += 0.5 * (pa + pb) / pw;
-                    count[b] += 1.0;
-                }
+        let (sum, count) = shell_sums(grid, |m| {
+            let (mut pa, mut pb, mut pw) = (1.0, 1.0, 1.0);
+            for a in m {
+                let (x, y, w) = ab(a);
+                pa *= x;
+                pb *= y;
+                pw *= w;
             }
+            0.5 * (pa + pb) / pw
+        });
+        let chi2 = check_shot_noise(&inter, &sum, &count);
+        let (mut ex_plain, mut ex_inter, mut shells) = (0.0, 0.0, 0.0);
+        for b in (half / 2 - 1)..inter.p.len() {
+            ex_plain += plain.p[b] / plain.shot_noise - 1.0;
+            ex_inter += inter.p[b] / inter.shot_noise - 1.0;
+            shells += 1.0;
         }
-        let (mut chi2, mut ex_plain, mut ex_inter, mut shells) = (0.0, 0.0, 0.0, 0.0);
-        for (b, (&p, &nm)) in inter.p.iter().zip(&inter.n_modes).enumerate() {
-            let bin = b + 1;
-            let e = inter.shot_noise * expect[bin] / count[bin];
-            let sigma = e * (2.0 / nm as f64).sqrt();
-            let z = (p - e) / sigma;
-            assert!(
-                z.abs() < 5.0,
-                "bin {bin} (n_modes {nm}): {p} vs {e}, z = {z}"
-            );
-            chi2 += z * z;
-            if bin >= half / 2 {
-                ex_plain += plain.p[b] / plain.shot_noise - 1.0;
-                ex_inter += p / inter.shot_noise - 1.0;
-                shells += 1.0;
-            }
-        }
-        let dof = inter.p.len() as f64;
         eprintln!(
-            "interlaced Poisson: chi2 {chi2:.1} for {dof} bins; mean excess over the shot noise from \
+            "interlaced Poisson: chi2 {chi2:.1} for {} bins; mean excess over the shot noise from \
              k_N/2 to k_N: {:.4} plain, {:.4} interlaced",
+            inter.p.len(),
             ex_plain / shells,
             ex_inter / shells
-        );
-        // As the plain test: 4 sigma above the mean of chi^2.
-        assert!(
-            chi2 < dof + 4.0 * (2.0 * dof).sqrt(),
-            "chi2 {chi2} for {dof}"
         );
         assert!(ex_inter.abs() < ex_plain.abs(), "{ex_inter} {ex_plain}");
     }
@@ -566,19 +554,8 @@ mod tests {
     fn interlacing_recovers_a_sine_mode_near_nyquist_better() {
         let (l, n, mode) = (100.0, 32usize, 12usize);
         let h = l / n as f64;
-        let k = 2.0 * PI * mode as f64 / l;
-        let amp = 0.01 * h;
-        let pos: Vec<[f64; 3]> = lattice(n, l)
-            .into_iter()
-            .map(|mut x| {
-                x = x.map(|v| v + 0.5 * h);
-                x[0] += amp * (k * x[0]).sin();
-                x
-            })
-            .collect();
-        let est = |ps: &PowerSpectrum| {
-            (2.0 * ps.p[mode - 1] * ps.n_modes[mode - 1] as f64 / l.powi(3)).sqrt() / k / amp - 1.0
-        };
+        let (pos, k, amp) = sine_lattice(n, l, mode, [0.5 * h; 3]);
+        let est = |ps: &PowerSpectrum| recovered(ps, mode - 1, l, k, amp);
         let mass = vec![1.0; pos.len()];
         let plain = est(&power_spectrum(&pos, &mass, l, n).unwrap());
         let inter = est(&power_spectrum_interlaced(&pos, &mass, l, n).unwrap());
