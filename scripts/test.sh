@@ -16,8 +16,48 @@ root=$(pwd)
 
 # Each step's header carries the seconds since the start, so a CI log
 # shows where the time goes (docs/ci.md).
+# With it, the share of both cores busy since the last header (from
+# /proc/stat): where it is low, there was room to overlap.
 t0=$(date +%s)
-step() { printf '\n==> [%4d s] %s\n' "$(($(date +%s) - t0))" "$*"; }
+cpu_busy() { awk '/^cpu / { print $2 + $3 + $4 + $7 + $8, $5 + $6 }' /proc/stat 2>/dev/null || echo "0 0"; }
+read -r last_busy last_idle < <(cpu_busy)
+step() {
+  local busy idle pct=""
+  read -r busy idle < <(cpu_busy)
+  if (( busy + idle > last_busy + last_idle )); then
+    pct=$(( 100 * (busy - last_busy) / (busy + idle - last_busy - last_idle) ))
+    pct=" (cpu ${pct}% busy since the last step)"
+  fi
+  last_busy=$busy last_idle=$idle
+  printf '\n==> [%4d s] %s%s\n' "$(($(date +%s) - t0))" "$*" "$pct"
+}
+
+# Background jobs: work that does not need the steps before it (the pip
+# installs, the portable build of the vector-width check, the wheel) runs
+# beside them at a lower priority, so it takes the cores' idle time and
+# the step that needs it waits for it (docs/ci.md). Each writes a log,
+# printed when it is joined.
+jobs_dir=$(mktemp -d)
+declare -A job_pid job_start
+# Each runs in its own process group (setsid: in a shell without job
+# control a background child is no group leader, so setsid does not fork
+# and the pid is the group's), so that a failure elsewhere stops it whole.
+bg_job() { # name, then the command (functions: exported, run by bash -c)
+  local name=$1
+  shift
+  job_start[$name]=$(date +%s)
+  nice -n 10 setsid "$@" >"$jobs_dir/$name.log" 2>&1 &
+  job_pid[$name]=$!
+}
+join_job() { # name: wait for it, print its log, fail if it failed
+  local name=$1 rc=0
+  [ -n "${job_pid[$name]:-}" ] || return 0
+  wait "${job_pid[$name]}" || rc=$?
+  echo "--- background job $name ($(($(date +%s) - ${job_start[$name]})) s since its start, exit $rc):"
+  cat "$jobs_dir/$name.log"
+  unset "job_pid[$name]"
+  [ "$rc" = 0 ] || { echo "background job $name failed" >&2; exit "$rc"; }
+}
 
 # --- system packages: a C compiler, Python's venv, OpenMPI and libclang
 # (for the MPI backend's bindings), HDF5 ----------------------------------
@@ -45,7 +85,13 @@ fi
 # the summary at the end; under CI a missing file fails them instead
 # (crates/testdata; scripts/mpi-tests.sh reads the same variables).
 skip_log=$(mktemp)
-trap 'rm -f "$skip_log"' EXIT
+# On the way out, failed or not: stop the background jobs still running.
+cleanup() {
+  local pid
+  for pid in "${job_pid[@]}"; do kill -- "-$pid" 2>/dev/null || true; done
+  rm -rf "$skip_log" "$jobs_dir"
+}
+trap cleanup EXIT
 export BENZINE_SKIP_LOG="$skip_log"
 if [ -n "${CI:-}" ]; then
   export BENZINE_REQUIRE_REFERENCE=1
@@ -73,44 +119,15 @@ fi
 step "cargo fmt --check"
 cargo fmt --all -- --check
 
-step "cargo clippy (all targets, -D warnings)"
-cargo clippy --workspace --all-targets "${features[@]}" -- -D warnings
-# and the default build's code paths (no HDF5), which only that checks:
-# a re-check of benzine-io and the crates above it, about a minute.
-cargo clippy --workspace --all-targets -- -D warnings
-
-step "cargo test (release-optimised test profile)"
-cargo test --workspace "${features[@]}"
-
-step "cargo doc (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
-
-if [ "${features[*]}" = "--features benzine-cli/hdf5,benzine-cli/mpi" ]; then
-  export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/debug/benzine" BENZINE_PROFILE=dev
-  [ -x "$BENZINE_BIN" ] || { echo "the test build made no $BENZINE_BIN" >&2; exit 1; }
-  # The MDL suite's binary from the same build (cargo lists it; nothing
-  # is rebuilt).
-  MPI_SUITE_BIN=$(cargo test --workspace "${features[@]}" --no-run --message-format=json 2>/dev/null \
-    | python3 -c '
-import json, sys
-for line in sys.stdin:
-    m = json.loads(line)
-    t = m.get("target", {})
-    if m.get("reason") == "compiler-artifact" and t.get("name") == "suite" \
-            and "benzine-mdl" in m.get("package_id", "") and m.get("executable"):
-        print(m["executable"])')
-  export MPI_SUITE_BIN
-  [ -x "$MPI_SUITE_BIN" ] || { echo "the test build made no MDL suite binary" >&2; exit 1; }
-fi
-
-step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
-bash scripts/mpi-tests.sh
-
-step "the same bits for any vector width: native and portable builds"
-bash scripts/vector-width.sh
-
+# The Python step's installs (network and disk, little CPU) and the
+# vector-width check's portable build (its own target directory) need
+# nothing of the steps below: they start now, in the background.
+python_wanted=0
 if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
-  step "Python package: build into .venv and run pytest"
+  python_wanted=1
+fi
+python_deps() {
+  set -euo pipefail
   if [ ! -x .venv/bin/python ]; then
     python3 -m venv .venv
   fi
@@ -130,14 +147,86 @@ if [ "${SKIP_PYTHON:-0}" != 1 ] && [ -d python/benzine ]; then
   # benzine's HDF5 snapshots in tests/test_yt.py and tests/test_hdf5.py
   # (pynbody's HDF5 loader needs h5py too). Wheels only, as above.
   .venv/bin/python -m pip install -q --only-binary=:all: scipy colossus yt h5py
-  # The wheel with HDF5 (the python crate's feature hdf5; HDF5_DIR above
-  # picks the serial library), so the HDF5 tests run; the default
-  # `pip install ./python` stays without it.
-  # In the dev profile (the test profile's settings: opt-level 3, with
-  # debug assertions; Cargo.toml), so that it reuses the test build's
-  # dependencies rather than building them all again in release.
-  step "Python: build and install the wheel (with HDF5, the dev profile)"
+  echo "pip installs done"
+}
+if [ "$python_wanted" = 1 ]; then
+  export -f python_deps
+  bg_job pydeps bash -c python_deps
+fi
+# The native side of the vector-width check is the test build's binary
+# where MPI is installed (below), built in the dev profile; the portable
+# side is then built in the same profile (scripts/vector-width.sh).
+if [ "${features[*]}" = "--features benzine-cli/hdf5,benzine-cli/mpi" ]; then
+  export BENZINE_PROFILE=dev
+fi
+bg_job portable bash scripts/vector-width.sh --build-portable
+
+step "cargo clippy (all targets, -D warnings)"
+cargo clippy --workspace --all-targets "${features[@]}" -- -D warnings
+# and the default build's code paths (no HDF5), which only that checks:
+# a re-check of benzine-io and the crates above it, about a minute.
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo test: the build (release-optimised test profile)"
+# Its artifact list names the MDL suite's binary for the MPI step.
+cargo test --workspace "${features[@]}" --no-run --message-format=json-render-diagnostics \
+  >"$jobs_dir/test-build.json"
+
+# The wheel (with HDF5: the python crate's feature hdf5; HDF5_DIR above
+# picks the serial library, so the HDF5 tests run; the default `pip
+# install ./python` stays without it), in the dev profile (the test
+# profile's settings: opt-level 3, with debug assertions; Cargo.toml), so
+# that it reuses the test build's dependencies rather than building them
+# all again in release. It is built beside the tests, once their cargo
+# has started running them: cargo holds the build directory's lock only
+# while it builds.
+wheel() {
+  set -euo pipefail
+  until grep -q '^ *Running ' "$jobs_dir/tests.log" 2>/dev/null; do sleep 1; done
   MATURIN_PEP517_ARGS="--features hdf5 --profile dev" .venv/bin/python -m pip install -q "$root/python"
+  echo "wheel built and installed"
+}
+if [ "$python_wanted" = 1 ]; then
+  join_job pydeps
+  export -f wheel
+  export jobs_dir root
+  bg_job wheel bash -c wheel
+fi
+
+step "cargo test: the tests"
+cargo test --workspace "${features[@]}" 2>&1 | tee "$jobs_dir/tests.log"
+
+step "cargo doc (warnings are errors)"
+RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+
+if [ "${features[*]}" = "--features benzine-cli/hdf5,benzine-cli/mpi" ]; then
+  export BENZINE_BIN="${CARGO_TARGET_DIR:-$root/target}/debug/benzine"
+  [ -x "$BENZINE_BIN" ] || { echo "the test build made no $BENZINE_BIN" >&2; exit 1; }
+  # The MDL suite's binary from the same build.
+  MPI_SUITE_BIN=$(python3 -c '
+import json, sys
+for line in open(sys.argv[1]):
+    m = json.loads(line)
+    t = m.get("target", {})
+    if m.get("reason") == "compiler-artifact" and t.get("name") == "suite" \
+            and "benzine-mdl" in m.get("package_id", "") and m.get("executable"):
+        print(m["executable"])' "$jobs_dir/test-build.json")
+  export MPI_SUITE_BIN
+  [ -x "$MPI_SUITE_BIN" ] || { echo "the test build made no MDL suite binary" >&2; exit 1; }
+fi
+
+# The MPI step's ranks spin while they wait: nothing runs beside them.
+step "waiting for the background jobs"
+join_job portable
+join_job wheel
+
+step "MPI: the MDL suite and physics parity under mpirun -np 1..4"
+bash scripts/mpi-tests.sh
+
+step "the same bits for any vector width: native and portable builds"
+bash scripts/vector-width.sh
+
+if [ "$python_wanted" = 1 ]; then
   # The CLI-equality tests use the test build's binary (above); without
   # MPI there is none yet, so a release build.
   if [ -z "${BENZINE_BIN:-}" ]; then

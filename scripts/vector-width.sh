@@ -10,6 +10,9 @@
 # breaks that.
 #
 #   scripts/vector-width.sh
+#   scripts/vector-width.sh --build-portable   the portable build alone
+#                                              (scripts/test.sh runs it in
+#                                              the background, early)
 #
 # The portable build goes to $CARGO_TARGET_DIR/portable (default
 # target/portable), so it does not disturb the native one; it is a full
@@ -22,6 +25,13 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
 fail() { printf 'vector-width: FAILED: %s\n' "$*" >&2; exit 1; }
+
+build_only=0
+case "${1:-}" in
+  "") ;;
+  --build-portable) build_only=1 ;;
+  *) fail "unknown option $1 (the only one is --build-portable)" ;;
+esac
 
 target=${CARGO_TARGET_DIR:-target}
 features=()
@@ -45,7 +55,9 @@ case $profile in
   dev) profile_dir=debug ;;
   *) fail "BENZINE_PROFILE=$profile: must be release or dev" ;;
 esac
-if [ -n "${BENZINE_BIN:-}" ]; then
+if [ "$build_only" = 1 ]; then
+  : # the native side is not needed yet
+elif [ -n "${BENZINE_BIN:-}" ]; then
   native=$(realpath "$BENZINE_BIN")
 else
   [ "$profile" = release ] || fail "BENZINE_PROFILE=$profile needs BENZINE_BIN"
@@ -66,6 +78,7 @@ CARGO_ENCODED_RUSTFLAGS="" CARGO_TARGET_DIR="$target/portable" \
   cargo build --profile "$profile" -p benzine-cli "${portable_features[@]}"
 echo "portable build: $(($(date +%s) - start)) s"
 portable=$(realpath "$target/portable/$profile_dir/benzine")
+[ "$build_only" = 0 ] || exit 0
 
 if cmp -s "$native" "$portable"; then
   # Nothing to compare: this CPU's native target is the baseline.
