@@ -79,8 +79,8 @@ def test_fof_thread_count_and_bad_input():
             benzine.fof(pos, box, ll, min_members=mm)
 
 
-def numpy_power(pos, mass, box, n):
-    """The estimator of benzine.power_spectrum written again with numpy."""
+def numpy_cic(pos, mass, box, n):
+    """Cloud-in-cell mass on a periodic ``n^3`` grid of the box, with numpy."""
     u = np.mod(pos / box * n, n)
     i0 = np.floor(u).astype(int) % n
     w1 = u - np.floor(u)
@@ -98,6 +98,12 @@ def numpy_power(pos, mass, box, n):
                     ((i0[:, 0] + dx) % n, (i0[:, 1] + dy) % n, (i0[:, 2] + dz) % n),
                     mass * w,
                 )
+    return rho
+
+
+def numpy_power(pos, mass, box, n):
+    """The estimator of benzine.power_spectrum written again with numpy."""
+    rho = numpy_cic(pos, mass, box, n)
     delta = rho / rho.mean() - 1.0
     dk = np.fft.fftn(delta)
     m = np.fft.fftfreq(n, 1.0 / n)
@@ -136,23 +142,7 @@ def numpy_power_interlaced(pos, mass, box, n):
     and averaged with the first before the window is divided out."""
 
     def grid(p):
-        u = np.mod(p / box * n, n)
-        i0 = np.floor(u).astype(int) % n
-        w1 = u - np.floor(u)
-        rho = np.zeros((n, n, n))
-        for dx in (0, 1):
-            for dy in (0, 1):
-                for dz in (0, 1):
-                    w = (
-                        np.where(dx, w1[:, 0], 1 - w1[:, 0])
-                        * np.where(dy, w1[:, 1], 1 - w1[:, 1])
-                        * np.where(dz, w1[:, 2], 1 - w1[:, 2])
-                    )
-                    np.add.at(
-                        rho,
-                        ((i0[:, 0] + dx) % n, (i0[:, 1] + dy) % n, (i0[:, 2] + dz) % n),
-                        mass * w,
-                    )
+        rho = numpy_cic(p, mass, box, n)
         return np.fft.rfftn(rho / rho.mean() - 1.0)
 
     a = grid(pos)
