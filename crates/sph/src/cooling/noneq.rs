@@ -54,8 +54,8 @@
 //! [`Cooling::advance_species`] use the fits (the tests' references).
 
 use super::rates::{self, K_B, T_MAX, T_MIN};
-use super::solver::{bad, check_step};
-use super::{Cooling, CoolingError, HYDROGEN_FRACTION, Ionisation, M_H, helium_ratio, illinois};
+use super::solver::{BackwardEuler, backward_euler_energy, bad, check_step};
+use super::{Cooling, CoolingError, HYDROGEN_FRACTION, Ionisation, M_H, helium_ratio};
 
 /// Fractions below this take part in the substep control as if they were
 /// this large (dimensionless): a species at 1e-6 may change by 10 % of
@@ -408,51 +408,25 @@ pub fn integrate_energy_species(
         Ok(t.max(T_MIN))
     };
     let energy_step = |u_start: f64, sp: &Species, h: f64| -> Result<f64, CoolingError> {
-        let u_floor = sp.energy(opts.t_floor);
         let u_start = u_start * (-decay_rate * h).exp();
-        let residual = |u: f64| -> Result<f64, CoolingError> {
-            let t = temperature(u, sp)?;
-            let r = cooling.du_dt_unchecked(n_h, t, &table.at(t).1, sp) + du_dt_ext;
-            Ok(u - u_start - h * r)
-        };
-        if residual(u_floor)? >= 0.0 {
-            return Ok(u_floor);
-        }
-        let mut u_hi = u_start.max(u_start + h * du_dt_ext).max(u_floor) * 1.5;
-        let mut doublings = 0;
-        while residual(u_hi)? <= 0.0 {
-            u_hi *= 2.0;
-            doublings += 1;
-            if doublings > 100 {
-                return Err(CoolingError::NoConvergence {
-                    what: "backward Euler bracket (non-equilibrium)",
-                    n_h,
-                    value: format!("u = {u_start} erg/g, h = {h} s"),
-                });
-            }
-        }
-        let mut failed = None;
-        let root = illinois(
-            |s| match residual(s.exp()) {
-                Ok(r) => r,
-                Err(e) => {
-                    failed = Some(e);
-                    f64::NAN
-                }
+        backward_euler_energy(
+            |u| {
+                let t = temperature(u, sp)?;
+                let r = cooling.du_dt_unchecked(n_h, t, &table.at(t).1, sp) + du_dt_ext;
+                Ok(u - u_start - h * r)
             },
-            u_floor.ln(),
-            u_hi.ln(),
-            1e-12,
-        );
-        if let Some(e) = failed {
-            return Err(e);
-        }
-        root.map(f64::exp)
-            .ok_or_else(|| CoolingError::NoConvergence {
-                what: "backward Euler (non-equilibrium)",
+            BackwardEuler {
+                u_start,
+                u_floor: sp.energy(opts.t_floor),
+                h,
+                du_dt_ext,
                 n_h,
-                value: format!("u = {u_start} erg/g, h = {h} s"),
-            })
+                what: [
+                    "backward Euler bracket (non-equilibrium)",
+                    "backward Euler (non-equilibrium)",
+                ],
+            },
+        )
     };
     // One split backward-Euler substep of length h from (u, sp).
     let split = |u: f64, sp: &Species, h: f64| -> Result<(f64, Species), CoolingError> {

@@ -67,6 +67,65 @@ pub struct Integrated {
     pub substeps: usize,
 }
 
+/// What [`backward_euler_energy`] solves for: one step of length `h` (s)
+/// from `u_start` (erg/g, after the expansion's exact share), at or above
+/// `u_floor`, with the external heating `du_dt_ext` (erg/g/s) at `n_h`
+/// (cm^-3, for the errors), and the names of its bracket and its root for
+/// a [`CoolingError::NoConvergence`].
+pub(crate) struct BackwardEuler {
+    pub(crate) u_start: f64,
+    pub(crate) u_floor: f64,
+    pub(crate) h: f64,
+    pub(crate) du_dt_ext: f64,
+    pub(crate) n_h: f64,
+    pub(crate) what: [&'static str; 2],
+}
+
+/// The backward-Euler energy of one step: the root of `residual(u) = u -
+/// u_start - h du/dt(u)` (increasing in u) at or above the floor (the
+/// floor itself when its residual is not negative), bracketed by doubling
+/// from above the start and found by Illinois steps in ln u. Shared by the
+/// equilibrium solver and the non-equilibrium energy step.
+pub(crate) fn backward_euler_energy(
+    residual: impl Fn(f64) -> Result<f64, CoolingError>,
+    s: BackwardEuler,
+) -> Result<f64, CoolingError> {
+    let no_convergence = |what| CoolingError::NoConvergence {
+        what,
+        n_h: s.n_h,
+        value: format!("u = {} erg/g, h = {} s", s.u_start, s.h),
+    };
+    if residual(s.u_floor)? >= 0.0 {
+        return Ok(s.u_floor);
+    }
+    let mut u_hi = s.u_start.max(s.u_start + s.h * s.du_dt_ext).max(s.u_floor) * 1.5;
+    let mut doublings = 0;
+    while residual(u_hi)? <= 0.0 {
+        u_hi *= 2.0;
+        doublings += 1;
+        if doublings > 100 {
+            return Err(no_convergence(s.what[0]));
+        }
+    }
+    let mut failed = None;
+    let root = super::illinois(
+        |x| match residual(x.exp()) {
+            Ok(r) => r,
+            Err(e) => {
+                failed = Some(e);
+                f64::NAN
+            }
+        },
+        s.u_floor.ln(),
+        u_hi.ln(),
+        1e-12,
+    );
+    if let Some(e) = failed {
+        return Err(e);
+    }
+    root.map(f64::exp).ok_or_else(|| no_convergence(s.what[1]))
+}
+
 /// A [`CoolingError::BadInput`] naming the input, its value and the rule.
 pub(crate) fn bad(name: &'static str, value: f64, reason: &'static str) -> CoolingError {
     CoolingError::BadInput {
@@ -135,45 +194,17 @@ pub fn integrate_energy(
     let backward_euler = |u_start: f64, h: f64| -> Result<f64, CoolingError> {
         // The expansion's share, exact; the rest backward Euler.
         let u_start = u_start * (-decay_rate * h).exp();
-        let residual = |u: f64| rate(u).map(|r| u - u_start - h * r);
-        if residual(u_floor)? >= 0.0 {
-            return Ok(u_floor);
-        }
-        let mut u_hi = u_start.max(u_start + h * du_dt_ext).max(u_floor) * 1.5;
-        let mut doublings = 0;
-        while residual(u_hi)? <= 0.0 {
-            u_hi *= 2.0;
-            doublings += 1;
-            if doublings > 100 {
-                return Err(CoolingError::NoConvergence {
-                    what: "backward Euler bracket",
-                    n_h,
-                    value: format!("u = {u_start} erg/g, h = {h} s"),
-                });
-            }
-        }
-        let mut failed = None;
-        let root = super::illinois(
-            |s| match residual(s.exp()) {
-                Ok(r) => r,
-                Err(e) => {
-                    failed = Some(e);
-                    f64::NAN
-                }
-            },
-            u_floor.ln(),
-            u_hi.ln(),
-            1e-12,
-        );
-        if let Some(e) = failed {
-            return Err(e);
-        }
-        root.map(f64::exp)
-            .ok_or_else(|| CoolingError::NoConvergence {
-                what: "backward Euler",
+        backward_euler_energy(
+            |u| rate(u).map(|r| u - u_start - h * r),
+            BackwardEuler {
+                u_start,
+                u_floor,
+                h,
+                du_dt_ext,
                 n_h,
-                value: format!("u = {u_start} erg/g, h = {h} s"),
-            })
+                what: ["backward Euler bracket", "backward Euler"],
+            },
+        )
     };
     let mut u = u0.max(u_floor);
     let mut t = 0.0;
