@@ -437,15 +437,15 @@ impl Moments {
     #[must_use]
     pub fn shift_to(&self, d: [f64; 3]) -> Moments {
         let p = powers(d);
-        let m = [self.m];
-        let src: [&[f64]; 7] = [&m, &[], &self.q2, &self.q3, &self.q4, &[], &[]];
+        let mut flat = [0.0; SHIFT_SRC_LEN];
+        flat[..SHIFT_SRC_OFFSET[5]].copy_from_slice(bytemuck::cast_ref::<Moments, [f64; 32]>(self));
         let mut out = Moments {
             m: self.m,
             ..Moments::default()
         };
-        shift_rank::<2>(&src, &p, &mut out.q2);
-        shift_rank::<3>(&src, &p, &mut out.q3);
-        shift_rank::<4>(&src, &p, &mut out.q4);
+        shift_rank::<2>(&flat, &p, &mut out.q2);
+        shift_rank::<3>(&flat, &p, &mut out.q3);
+        shift_rank::<4>(&flat, &p, &mut out.q4);
         out
     }
 
@@ -454,11 +454,13 @@ impl Moments {
     #[must_use]
     pub fn shift_high_to(&self, high: &HighMoments, d: [f64; 3]) -> HighMoments {
         let p = powers(d);
-        let m = [self.m];
-        let src: [&[f64]; 7] = [&m, &[], &self.q2, &self.q3, &self.q4, &high.q5, &high.q6];
+        let mut flat = [0.0; SHIFT_SRC_LEN];
+        flat[..SHIFT_SRC_OFFSET[5]].copy_from_slice(bytemuck::cast_ref::<Moments, [f64; 32]>(self));
+        flat[SHIFT_SRC_OFFSET[5]..SHIFT_SRC_OFFSET[6]].copy_from_slice(&high.q5);
+        flat[SHIFT_SRC_OFFSET[6]..].copy_from_slice(&high.q6);
         let mut out = HighMoments::ZERO;
-        shift_rank::<5>(&src, &p, &mut out.q5);
-        shift_rank::<6>(&src, &p, &mut out.q6);
+        shift_rank::<5>(&flat, &p, &mut out.q5);
+        shift_rank::<6>(&flat, &p, &mut out.q6);
         out
     }
 }
@@ -512,12 +514,160 @@ impl HighMoments {
     }
 }
 
-/// The rank-`n` trace-free moment about a new centre (M2M, see the module
+/// Where each rank's components start in the flat source array of a
+/// shift, `[m, q2, q3, q4, q5, q6]` (rank 1, the dipole, has none): the
+/// first 32 values are [`Moments`]' own layout.
+const SHIFT_SRC_OFFSET: [usize; 7] = [0, 1, 1, 7, 17, 32, 53];
+
+/// Length of the flat source array of a shift (mass and ranks 2 to 6).
+const SHIFT_SRC_LEN: usize = 81;
+
+/// One term `coef * src[src] * d^e` of component `out` of a shifted
+/// rank-n moment ([`shift_rank`]).
+#[derive(Clone, Copy, Debug)]
+struct ShiftTerm {
+    /// The output component.
+    out: u8,
+    /// The source component, in the flat layout of [`SHIFT_SRC_OFFSET`].
+    src: u8,
+    /// The powers of `d` per axis.
+    e: [u8; 3],
+    /// `C(alpha, beta)`, a product of three binomials (an exact integer).
+    coef: f64,
+}
+
+/// The number of terms of a rank-`n` shift: every `beta <= alpha` but
+/// those of rank 1, over the components `alpha`.
+const fn shift_term_count(n: usize) -> usize {
+    let mut total = 0;
+    let mut s = 0;
+    while s <= n {
+        let mut c = 0;
+        while c <= s {
+            let alpha = [n - s, s - c, c];
+            // Every beta with 0 <= beta_i <= alpha_i, less the rank-1 ones
+            // (one per axis with alpha_i > 0).
+            total += (alpha[0] + 1) * (alpha[1] + 1) * (alpha[2] + 1);
+            let mut k = 0;
+            while k < 3 {
+                if alpha[k] > 0 {
+                    total -= 1;
+                }
+                k += 1;
+            }
+            c += 1;
+        }
+        s += 1;
+    }
+    total
+}
+
+/// The terms of a rank-`n` shift in the order of [`shift_rank_loops`]'
+/// loops (`alpha` in storage order, then `beta_x`, `beta_y`, `beta_z`
+/// ascending), with the same coefficient products.
+const fn shift_terms<const T: usize>(n: usize) -> [ShiftTerm; T] {
+    let mut out = [ShiftTerm {
+        out: 0,
+        src: 0,
+        e: [0; 3],
+        coef: 0.0,
+    }; T];
+    let mut t = 0;
+    let mut k = 0;
+    let mut s = 0;
+    while s <= n {
+        let mut c = 0;
+        while c <= s {
+            let alpha = [n - s, s - c, c];
+            let mut b0 = 0;
+            while b0 <= alpha[0] {
+                let mut b1 = 0;
+                while b1 <= alpha[1] {
+                    let mut b2 = 0;
+                    while b2 <= alpha[2] {
+                        let rank = b0 + b1 + b2;
+                        if rank != 1 {
+                            out[t] = ShiftTerm {
+                                out: k as u8,
+                                src: (SHIFT_SRC_OFFSET[rank] + comp_index(b1, b2)) as u8,
+                                e: [
+                                    (alpha[0] - b0) as u8,
+                                    (alpha[1] - b1) as u8,
+                                    (alpha[2] - b2) as u8,
+                                ],
+                                coef: binom(alpha[0], b0)
+                                    * binom(alpha[1], b1)
+                                    * binom(alpha[2], b2),
+                            };
+                            t += 1;
+                        }
+                        b2 += 1;
+                    }
+                    b1 += 1;
+                }
+                b0 += 1;
+            }
+            k += 1;
+            c += 1;
+        }
+        s += 1;
+    }
+    assert!(t == T, "shift_terms: the term count is wrong");
+    out
+}
+
+const SHIFT_TERMS_2: [ShiftTerm; shift_term_count(2)] = shift_terms(2);
+const SHIFT_TERMS_3: [ShiftTerm; shift_term_count(3)] = shift_terms(3);
+const SHIFT_TERMS_4: [ShiftTerm; shift_term_count(4)] = shift_terms(4);
+const SHIFT_TERMS_5: [ShiftTerm; shift_term_count(5)] = shift_terms(5);
+const SHIFT_TERMS_6: [ShiftTerm; shift_term_count(6)] = shift_terms(6);
+
+/// The rank-`N` trace-free moment about a new centre (M2M, see the module
+/// docs): `S'_alpha = sum_(beta <= alpha) C(alpha, beta) Q_beta
+/// d^(alpha - beta)` over the source moments `flat` (mass and ranks 2 to
+/// 6 in the layout of [`SHIFT_SRC_OFFSET`]; the dipole, rank 1, is zero
+/// about the centre of mass and skipped), then the traces removed; `p`
+/// holds the powers of `d = old - new`.
+///
+/// The terms come from tables made at compile time ([`shift_terms`]), in
+/// the order of the nested loops of [`shift_rank_loops`], with the same
+/// products in the same order: the same bits as those loops (a test checks
+/// it), without their index arithmetic, which made M2M shifts 11 percent
+/// of the 32^3 box run (docs/gravity.md, "The box run outside the walk").
+#[inline]
+fn shift_rank<const N: usize>(flat: &[f64; SHIFT_SRC_LEN], p: &[[f64; 7]; 3], out: &mut [f64]) {
+    let terms: &[ShiftTerm] = match N {
+        2 => &SHIFT_TERMS_2,
+        3 => &SHIFT_TERMS_3,
+        4 => &SHIFT_TERMS_4,
+        5 => &SHIFT_TERMS_5,
+        _ => &SHIFT_TERMS_6,
+    };
+    // Each component's terms are contiguous: sum them in a register (a
+    // sum through memory would wait on its own store at every term).
+    let mut rest = terms;
+    for (k, o) in out.iter_mut().enumerate() {
+        let len = rest.iter().take_while(|t| t.out as usize == k).count();
+        let (mine, tail) = rest.split_at(len);
+        rest = tail;
+        let mut v = 0.0;
+        for t in mine {
+            let dpow = p[0][t.e[0] as usize] * p[1][t.e[1] as usize] * p[2][t.e[2] as usize];
+            v += t.coef * flat[t.src as usize] * dpow;
+        }
+        *o = v;
+    }
+    remove_traces::<N>(out);
+}
+
+/// [`shift_rank`] as the nested loops it was written as (the reference of
+/// its test): the rank-`n` trace-free moment about a new centre (M2M, see the module
 /// docs): `S'_alpha = sum_(beta <= alpha) C(alpha, beta) Q_beta
 /// d^(alpha - beta)` over the source moments `src[rank][index]` (the
 /// dipole, rank 1, is zero about the centre of mass and skipped), then the
 /// traces removed; `p` holds the powers of `d = old - new`.
-fn shift_rank<const N: usize>(src: &[&[f64]; 7], p: &[[f64; 7]; 3], out: &mut [f64]) {
+#[cfg(test)]
+fn shift_rank_loops<const N: usize>(src: &[&[f64]; 7], p: &[[f64; 7]; 3], out: &mut [f64]) {
     let n = N;
     let mut k = 0;
     for s in 0..=n {
@@ -1163,6 +1313,41 @@ mod tests {
                 // wrong binomial coefficient would be O(1).
                 assert!((g - e).abs() < 1e-12 * scale, "{got:?} vs {exp:?}");
             }
+        }
+    }
+
+    /// The table-driven shift gives the bits of the nested loops it
+    /// replaced, at every rank, for moments and offsets of any size.
+    #[test]
+    fn shift_tables_give_the_loops_bits() {
+        let (pos, mass, com) = cluster(5, 40);
+        let mom = Moments::from_particles(com, &pos, &mass);
+        let high = HighMoments::from_particles(com, &pos, &mass);
+        let m = [mom.m];
+        let src: [&[f64]; 7] = [&m, &[], &mom.q2, &mom.q3, &mom.q4, &high.q5, &high.q6];
+        for (i, d) in unit_dirs(6, 50).into_iter().enumerate() {
+            let d = d.map(|v| v * 10f64.powi(i as i32 % 7 - 3));
+            let got = mom.shift_to(d);
+            let got_high = mom.shift_high_to(&high, d);
+            let p = powers(d);
+            let mut want = Moments {
+                m: mom.m,
+                ..Moments::default()
+            };
+            let mut want_high = HighMoments::ZERO;
+            shift_rank_loops::<2>(&src, &p, &mut want.q2);
+            shift_rank_loops::<3>(&src, &p, &mut want.q3);
+            shift_rank_loops::<4>(&src, &p, &mut want.q4);
+            shift_rank_loops::<5>(&src, &p, &mut want_high.q5);
+            shift_rank_loops::<6>(&src, &p, &mut want_high.q6);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(bytemuck::cast_ref::<Moments, [f64; 32]>(&got)),
+                bits(bytemuck::cast_ref::<Moments, [f64; 32]>(&want)),
+                "d = {d:?}"
+            );
+            assert_eq!(bits(&got_high.q5), bits(&want_high.q5), "d = {d:?}");
+            assert_eq!(bits(&got_high.q6), bits(&want_high.q6), "d = {d:?}");
         }
     }
 
