@@ -172,7 +172,9 @@ impl Tree {
                 n_bucket,
             };
         }
-        let cells = build_range(&mut sources, &mut order, 0, 0, n_bucket);
+        let mut cells = build_range(&mut sources, &mut order, 0, 0, n_bucket);
+        // No more than the tree holds ([`Tree::bytes_per_particle`]).
+        cells.shrink_to_fit();
         let mut tree = Tree {
             cells,
             sources,
@@ -441,8 +443,31 @@ fn build_range(
     depth: u32,
     n_bucket: usize,
 ) -> Vec<Cell> {
+    // About 2 n / n_bucket to 4 n / n_bucket cells (buckets full to half
+    // full); the vector grows if needed.
+    let mut cells = Vec::with_capacity(2 * sources.len() / n_bucket + 1);
+    build_into(&mut cells, sources, order, first, depth, n_bucket);
+    cells
+}
+
+/// Append the cells of `sources` to `cells` in preorder, with indices
+/// into `cells`. Serial subtrees are written in place, so a cell is
+/// copied once, not once per level as when every subtree returned its own
+/// vector (the copies were 3 percent of the 32^3 box run: docs/gravity.md,
+/// "The box run outside the walk"); only subtrees of at least
+/// [`PARALLEL_BUILD`] particles are built apart, in parallel, and
+/// appended. The same cells in the same order either way.
+fn build_into(
+    cells: &mut Vec<Cell>,
+    sources: &mut [Source],
+    order: &mut [u32],
+    first: u32,
+    depth: u32,
+    n_bucket: usize,
+) {
     let n = sources.len();
     let (lo, hi) = bounding_box(sources);
+    let me = cells.len();
     let mut cell = Cell {
         lo,
         hi,
@@ -453,7 +478,8 @@ fn build_range(
         ..Cell::default()
     };
     if n <= n_bucket {
-        return vec![cell];
+        cells.push(cell);
+        return;
     }
     let mut axis = 0;
     for k in 1..3 {
@@ -476,35 +502,31 @@ fn build_range(
     };
     let (s_l, s_r) = sources.split_at_mut(n_left);
     let (o_l, o_r) = order.split_at_mut(n_left);
-    let (left, right) = if n >= PARALLEL_BUILD {
-        rayon::join(
+    let first_r = first + n_left as u32;
+    if n >= PARALLEL_BUILD {
+        let (left, right) = rayon::join(
             || build_range(s_l, o_l, first, depth + 1, n_bucket),
-            || build_range(s_r, o_r, first + n_left as u32, depth + 1, n_bucket),
-        )
+            || build_range(s_r, o_r, first_r, depth + 1, n_bucket),
+        );
+        let offset_l = (me + 1) as u32;
+        let offset_r = offset_l + left.len() as u32;
+        cell.right = offset_r;
+        cells.reserve(1 + left.len() + right.len());
+        cells.push(cell);
+        for (sub, offset) in [(left, offset_l), (right, offset_r)] {
+            cells.extend(sub.into_iter().map(|mut c| {
+                if c.right != LEAF {
+                    c.right += offset;
+                }
+                c
+            }));
+        }
     } else {
-        (
-            build_range(s_l, o_l, first, depth + 1, n_bucket),
-            build_range(s_r, o_r, first + n_left as u32, depth + 1, n_bucket),
-        )
-    };
-    let offset_l = 1u32;
-    let offset_r = 1 + left.len() as u32;
-    cell.right = offset_r;
-    let mut cells = Vec::with_capacity(1 + left.len() + right.len());
-    cells.push(cell);
-    cells.extend(left.into_iter().map(|mut c| {
-        if c.right != LEAF {
-            c.right += offset_l;
-        }
-        c
-    }));
-    cells.extend(right.into_iter().map(|mut c| {
-        if c.right != LEAF {
-            c.right += offset_r;
-        }
-        c
-    }));
-    cells
+        cells.push(cell);
+        build_into(cells, s_l, o_l, first, depth + 1, n_bucket);
+        cells[me].right = cells.len() as u32;
+        build_into(cells, s_r, o_r, first_r, depth + 1, n_bucket);
+    }
 }
 
 /// Hoare-style partition: particles with `pos[axis] < mid` first; returns
