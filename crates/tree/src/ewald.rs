@@ -1848,6 +1848,54 @@ mod tests {
         assert!(rms(&ep) < 1e-8 && max(&ep) < 1e-7, "potential error");
     }
 
+    /// The grid cubes' moments are, bit for bit, each lane's sum of
+    /// `((m u_x^a) u_y^b) u_z^c` over its particles (lane `l` holding the
+    /// cube's particles `l, l + 8, ...` in index order; powers by repeated
+    /// multiplication), the lanes then added in order and divided by
+    /// `a! b! c!`: the sum written out per particle here.
+    #[test]
+    fn source_moments_are_the_lane_sums() {
+        let l = 1.5;
+        let (pos, mass) = random_box(11, 700, l);
+        let params = EwaldParams {
+            origin: [-0.75; 3],
+            ..EwaldParams::new(l)
+        };
+        let got = Ewald::source_moments(&params, &pos, &mass).unwrap();
+        let mi = MultiIndex::new(params.order as usize);
+        let n = mi.len();
+        let g = params.grid;
+        let unit = |x: [f64; 3]| -> [f64; 3] {
+            std::array::from_fn(|k| wrap_unit((x[k] - params.origin[k]) / l))
+        };
+        for c in 0..g * g * g {
+            let members: Vec<usize> = (0..pos.len())
+                .filter(|&i| params.cube_index(pos[i]) == c)
+                .collect();
+            let mut lanes = vec![[0.0; DOT_LANES]; n];
+            for (j, &i) in members.iter().enumerate() {
+                let (_, u) = cube_of(unit(pos[i]), g);
+                let mut pw = [[1.0; MAX_EWALD_ORDER as usize + 1]; 3];
+                for k in 0..3 {
+                    for e in 1..=mi.order {
+                        pw[k][e] = pw[k][e - 1] * -u[k];
+                    }
+                }
+                for (a, e) in lanes.iter_mut().zip(&mi.list) {
+                    a[j % DOT_LANES] += mass[i] * pw[0][e[0]] * pw[1][e[1]] * pw[2][e[2]];
+                }
+            }
+            for k in 0..n {
+                let want = sum_lanes(&lanes[k]) / mi.fact[k];
+                assert_eq!(
+                    got[c * n + k].to_bits(),
+                    want.to_bits(),
+                    "cube {c}, moment {k}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn results_do_not_depend_on_thread_count() {
         let (pos, mass) = random_box(4, 5000, 1.0);
