@@ -229,6 +229,177 @@ fn index_of(alpha: [usize; 3]) -> usize {
     comp_index(alpha[1], alpha[2])
 }
 
+/// One term `ways * (tr^kk S)_gamma` of a component's trace correction
+/// ([`remove_traces`]).
+#[derive(Clone, Copy, Debug)]
+struct TraceTerm {
+    /// The component.
+    k: u8,
+    /// How many traces, 1 to 3.
+    kk: u8,
+    /// `gamma`'s storage index at rank `n - 2 kk`.
+    g: u8,
+    /// `prod_i C(alpha_i, 2 k_i) (2 k_i - 1)!!` (an exact integer).
+    ways: f64,
+}
+
+/// The number of trace terms of rank `n`.
+const fn trace_term_count(n: usize) -> usize {
+    let mut total = 0;
+    let mut s = 0;
+    while s <= n {
+        let mut c = 0;
+        while c <= s {
+            let alpha = [n - s, s - c, c];
+            let mut kk = 1;
+            while kk <= n / 2 {
+                let mut kx = kk + 1;
+                while kx > 0 {
+                    kx -= 1;
+                    let mut ky = kk - kx + 1;
+                    while ky > 0 {
+                        ky -= 1;
+                        let kz = kk - kx - ky;
+                        if 2 * kx <= alpha[0] && 2 * ky <= alpha[1] && 2 * kz <= alpha[2] {
+                            total += 1;
+                        }
+                    }
+                }
+                kk += 1;
+            }
+            c += 1;
+        }
+        s += 1;
+    }
+    total
+}
+
+/// The trace terms of rank `n` in [`remove_traces_loops`]' order:
+/// components in storage order, then `kk` ascending, then `k_x`, `k_y`
+/// descending, with the same `ways` products.
+const fn trace_terms<const T: usize>(n: usize) -> [TraceTerm; T] {
+    let mut out = [TraceTerm {
+        k: 0,
+        kk: 0,
+        g: 0,
+        ways: 0.0,
+    }; T];
+    let mut t = 0;
+    let mut k = 0;
+    let mut s = 0;
+    while s <= n {
+        let mut c = 0;
+        while c <= s {
+            let alpha = [n - s, s - c, c];
+            let mut kk = 1;
+            while kk <= n / 2 {
+                let mut kx = kk + 1;
+                while kx > 0 {
+                    kx -= 1;
+                    let mut ky = kk - kx + 1;
+                    while ky > 0 {
+                        ky -= 1;
+                        let kz = kk - kx - ky;
+                        let kv = [kx, ky, kz];
+                        if 2 * kx <= alpha[0] && 2 * ky <= alpha[1] && 2 * kz <= alpha[2] {
+                            // As `.product()` over the axes: 1 times each.
+                            let mut ways = 1.0;
+                            let mut i = 0;
+                            while i < 3 {
+                                ways *= binom(alpha[i], 2 * kv[i]) * pairings(kv[i]);
+                                i += 1;
+                            }
+                            out[t] = TraceTerm {
+                                k: k as u8,
+                                kk: kk as u8,
+                                g: comp_index(alpha[1] - 2 * ky, alpha[2] - 2 * kz) as u8,
+                                ways,
+                            };
+                            t += 1;
+                        }
+                    }
+                }
+                kk += 1;
+            }
+            k += 1;
+            c += 1;
+        }
+        s += 1;
+    }
+    assert!(t == T, "trace_terms: the term count is wrong");
+    out
+}
+
+const TRACE_TERMS_2: [TraceTerm; trace_term_count(2)] = trace_terms(2);
+const TRACE_TERMS_3: [TraceTerm; trace_term_count(3)] = trace_terms(3);
+const TRACE_TERMS_4: [TraceTerm; trace_term_count(4)] = trace_terms(4);
+const TRACE_TERMS_5: [TraceTerm; trace_term_count(5)] = trace_terms(5);
+const TRACE_TERMS_6: [TraceTerm; trace_term_count(6)] = trace_terms(6);
+
+/// Remove the traces of a symmetric tensor of rank `N` (2..=6) given by
+/// its components `s`, in place: [`remove_traces_loops`]' formula and
+/// bits (a test checks them), with the `kk`-fold traces made once per
+/// multi-index rather than once per use, and the terms from tables made at
+/// compile time (docs/gravity.md, "The box run outside the walk").
+#[inline]
+fn remove_traces<const N: usize>(s: &mut [f64]) {
+    let n = N;
+    debug_assert!((2..=6).contains(&n) && s.len() == (n + 1) * (n + 2) / 2);
+    let mut orig = [0.0; 28];
+    orig[..s.len()].copy_from_slice(s);
+    // tr[kk][gamma]: (tr^kk S) at every multi-index gamma of rank n - 2 kk,
+    // each a trace of the level above, as `((x + y) + z)`.
+    let mut tr = [[0.0; 28]; 4];
+    tr[0] = orig;
+    for kk in 1..=n / 2 {
+        let r = n - 2 * kk;
+        let mut g = 0;
+        for sum in 0..=r {
+            for c in 0..=sum {
+                let (b, cz) = (sum - c, c);
+                let up = &tr[kk - 1];
+                tr[kk][g] =
+                    up[comp_index(b, cz)] + up[comp_index(b + 2, cz)] + up[comp_index(b, cz + 2)];
+                g += 1;
+            }
+        }
+    }
+    let terms: &[TraceTerm] = match N {
+        2 => &TRACE_TERMS_2,
+        3 => &TRACE_TERMS_3,
+        4 => &TRACE_TERMS_4,
+        5 => &TRACE_TERMS_5,
+        _ => &TRACE_TERMS_6,
+    };
+    let inv = 1.0 / (2 * n - 1) as f64;
+    let mut rest = terms;
+    for (k, out) in s.iter_mut().enumerate() {
+        let mut t = orig[k];
+        let mut den = 1.0;
+        for kk in 1..=n / 2 {
+            den *= (2 * n - 2 * kk + 1) as f64;
+            let len = rest
+                .iter()
+                .take_while(|x| x.k as usize == k && x.kk as usize == kk)
+                .count();
+            let (mine, tail) = rest.split_at(len);
+            rest = tail;
+            let mut corr = 0.0;
+            for x in mine {
+                corr += x.ways * tr[kk][x.g as usize];
+            }
+            if kk == 1 {
+                t -= inv * corr;
+            } else if kk % 2 == 0 {
+                t += corr / den;
+            } else {
+                t -= corr / den;
+            }
+        }
+        *out = t;
+    }
+}
+
 /// Remove the traces of a symmetric tensor of rank `n` (2..=6) given by its
 /// components `s`, in place.
 ///
@@ -240,11 +411,8 @@ fn index_of(alpha: [usize; 3]) -> usize {
 /// and leave `(tr^k S)` at `alpha - 2 k`. For `n = 2, 3, 4` this is
 /// `S - 1/(2n-1) sum_i C(alpha_i, 2) (tr S)_(alpha - 2 e_i)`, plus
 /// `prod_i (alpha_i - 1)!! tr tr S / 35` at rank 4.
-// The rank is a constant so that every loop bound and coefficient is
-// known at compile time: this runs three times per cell in every tree
-// build.
-#[inline(always)]
-fn remove_traces<const N: usize>(s: &mut [f64]) {
+#[cfg(test)]
+fn remove_traces_loops<const N: usize>(s: &mut [f64]) {
     let n = N;
     debug_assert!((2..=6).contains(&n) && s.len() == (n + 1) * (n + 2) / 2);
     let mut orig = [0.0; 28];
@@ -1313,6 +1481,32 @@ mod tests {
                 // wrong binomial coefficient would be O(1).
                 assert!((g - e).abs() < 1e-12 * scale, "{got:?} vs {exp:?}");
             }
+        }
+    }
+
+    /// The table-driven trace removal gives the bits of the nested loops
+    /// it replaced, at every rank.
+    #[test]
+    fn trace_tables_give_the_loops_bits() {
+        let dirs = unit_dirs(8, 40);
+        for (i, d) in dirs.iter().enumerate() {
+            let scale = 10f64.powi(i as i32 % 9 - 4);
+            let v: Vec<f64> = (0..28)
+                .map(|k| scale * (d[k % 3] * (k as f64 + 1.0)).sin())
+                .collect();
+            fn check<const N: usize>(v: &[f64]) {
+                let len = (N + 1) * (N + 2) / 2;
+                let (mut a, mut b) = (v[..len].to_vec(), v[..len].to_vec());
+                remove_traces::<N>(&mut a);
+                remove_traces_loops::<N>(&mut b);
+                let bits = |x: &[f64]| x.iter().map(|y| y.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "rank {N}");
+            }
+            check::<2>(&v);
+            check::<3>(&v);
+            check::<4>(&v);
+            check::<5>(&v);
+            check::<6>(&v);
         }
     }
 
