@@ -225,6 +225,7 @@ fn powers(v: [f64; 3]) -> [[f64; 7]; 3] {
     })
 }
 
+#[cfg(test)]
 fn index_of(alpha: [usize; 3]) -> usize {
     comp_index(alpha[1], alpha[2])
 }
