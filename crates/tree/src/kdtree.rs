@@ -453,7 +453,7 @@ fn build_range(
 /// Append the cells of `sources` to `cells` in preorder, with indices
 /// into `cells`. Serial subtrees are written in place, so a cell is
 /// copied once, not once per level as when every subtree returned its own
-/// vector (the copies were 3 percent of the 32^3 box run: docs/gravity.md,
+/// vector (part of the 3 percent of copies in the 32^3 box run: docs/gravity.md,
 /// "The box run outside the walk"); only subtrees of at least
 /// [`PARALLEL_BUILD`] particles are built apart, in parallel, and
 /// appended. The same cells in the same order either way.
