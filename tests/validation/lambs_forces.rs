@@ -10,10 +10,17 @@ fn lambs() -> Option<Lambs> {
 }
 
 fn run(l: &Lambs, theta: f64, order: u8) -> ((f64, f64, f64), f64) {
+    run_grouped(l, theta, order, GravityOptions::default().n_group)
+}
+
+/// [`run`] with walk groups of at most `n_group` particles (8: the walk
+/// per bucket of before walk groups).
+fn run_grouped(l: &Lambs, theta: f64, order: u8, n_group: usize) -> ((f64, f64, f64), f64) {
     let eps = vec![0.0; l.pos.len()];
     let opts = GravityOptions {
         theta,
         order,
+        n_group,
         ..GravityOptions::default()
     };
     let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
@@ -27,7 +34,7 @@ fn run(l: &Lambs, theta: f64, order: u8) -> ((f64, f64, f64), f64) {
     )
     .0;
     eprintln!(
-        "lambs np theta {theta} order {order}: rms {:.3e} p99 {:.3e} max {:.3e}; potential rms {pot:.3e}; {:.0} interactions/particle",
+        "lambs np theta {theta} order {order} n_group {n_group}: rms {:.3e} p99 {:.3e} max {:.3e}; potential rms {pot:.3e}; {:.0} interactions/particle",
         e.0,
         e.1,
         e.2,
@@ -45,15 +52,24 @@ fn lambs_hexadecapole_theta_07_meets_gasoline() {
     assert!(rms <= 2e-3, "rms {rms}");
     assert!(max <= 0.2, "max {max}");
     assert!(p99 <= 1e-2, "p99 {p99}");
-    // Ours measured: RMS 9.04e-4, p99 2.70e-3, max 7.37e-2 (1.46e-3 /
-    // 5.4e-3 / 9.5e-2 before accepted buckets became pairs); the measured
-    // values plus 10-20 percent, against regressions of the walk.
-    assert!(rms <= 1e-3 && p99 <= 3e-3, "rms {rms} p99 {p99}");
-    assert!(max <= 8.8e-2, "max {max}");
+    // Ours measured, walk groups of 64 (the default): RMS 3.368e-4, p99
+    // 1.118e-3, max 2.270e-2, below GASOLINE's maximum; bounds 1.2 times.
+    assert!(rms <= 4.05e-4 && p99 <= 1.35e-3, "rms {rms} p99 {p99}");
+    assert!(max <= 2.73e-2 && max <= 4.2e-2, "max {max}");
     // direct.pot is written with 7-8 significant digits, far below the tree
-    // potential's error: measured rms 4.26e-5 (bound 1.2 times; 1e-3
-    // before).
-    assert!(pot < 5.1e-5, "potential rms {pot}");
+    // potential's error: measured rms 3.06e-5 (bound 1.2 times; 4.26e-5
+    // per bucket, 1e-3 before).
+    assert!(pot < 3.7e-5, "potential rms {pot}");
+    // The walk per bucket (n_group 8, an option): measured RMS 9.04e-4,
+    // p99 2.70e-3, max 7.37e-2 (1.46e-3 / 5.4e-3 / 9.5e-2 before accepted
+    // buckets became pairs); the measured values plus 10-20 percent.
+    let ((rms, p99, max), pot) = run_grouped(&l, 0.7, 4, 8);
+    assert!(
+        rms <= 1e-3 && p99 <= 3e-3,
+        "per bucket: rms {rms} p99 {p99}"
+    );
+    assert!(max <= 8.8e-2, "per bucket: max {max}");
+    assert!(pot < 5.1e-5, "per bucket: potential rms {pot}");
 }
 
 #[test]
@@ -62,6 +78,39 @@ fn lambs_theta_scan() {
     let Some(l) = lambs() else { return };
     for t in [0.4, 0.5, 0.55, 0.6, 0.7] {
         run(&l, t, 4);
+    }
+}
+
+/// Walk groups (`GravityOptions::n_group`) against theta at order 4: the
+/// errors and interactions of each pair, and the CPU time of one force
+/// calculation (docs/gravity.md, "Walk groups"). A measurement, not a check.
+#[test]
+#[ignore]
+fn lambs_group_scan() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    for n_group in [8, 16, 32, 64] {
+        for theta in [0.7, 0.75, 0.8, 0.85, 0.9] {
+            let opts = GravityOptions {
+                theta,
+                n_group,
+                ..GravityOptions::default()
+            };
+            let _ = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+            let t = std::time::Instant::now();
+            let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+            let wall = t.elapsed().as_secs_f64();
+            let e = summary(&relative_errors(&r.acc, &l.acc));
+            let n = r.stats.targets as f64;
+            eprintln!(
+                "lambs np n_group {n_group} theta {theta}: rms {:.3e} p99 {:.3e} max {:.3e}; per particle {:.0} pp {:.0} pc; wall {wall:.4} s",
+                e.0,
+                e.1,
+                e.2,
+                r.stats.pp as f64 / n,
+                r.stats.pc as f64 / n
+            );
+        }
     }
 }
 
@@ -83,18 +132,20 @@ fn lambs_errors_fall_with_order_and_theta() {
         "theta 1.0, 0.7, 0.5: {t10} {o4} {t05}"
     );
     // Each figure of docs/gravity.md's table, bounded at 1.2 times its
-    // measurement (RMS, theta 0.7): order 1 1.788e-2, order 2 6.364e-3,
-    // order 4 9.042e-4 (the issue's bound 2e-3), order 6 1.125e-4 (so a
-    // regression of order 6 to order 5's or 4's accuracy fails here; with
-    // the walk loosened to theta 0.75 at order 6 it measured 2.127e-4).
+    // measurement (RMS, theta 0.7, walk groups of 64, the default): order
+    // 1 9.370e-3, order 2 2.536e-3, order 4 3.368e-4 (the issue's bound
+    // 2e-3), order 6 5.385e-5 (so a regression of order 6 to order 5's or
+    // 4's accuracy fails here). Per bucket (n_group 8) they were 1.788e-2,
+    // 6.364e-3, 9.042e-4 and 1.125e-4.
     for (what, rms, bound) in [
-        ("order 1", o1, 2.15e-2),
-        ("order 2", o2, 7.6e-3),
-        ("order 4", o4, 1.08e-3),
-        ("order 6", o6, 1.35e-4),
-        // Order 4 at theta 1.0: 7.580e-3; at theta 0.5: 9.909e-5.
-        ("theta 1.0", t10, 9.1e-3),
-        ("theta 0.5", t05, 1.19e-4),
+        ("order 1", o1, 1.13e-2),
+        ("order 2", o2, 3.05e-3),
+        ("order 4", o4, 4.05e-4),
+        ("order 6", o6, 6.5e-5),
+        // Order 4 at theta 1.0: 3.405e-3; at theta 0.5: 3.791e-5 (per
+        // bucket 7.580e-3 and 9.909e-5).
+        ("theta 1.0", t10, 4.1e-3),
+        ("theta 0.5", t05, 4.55e-5),
     ] {
         assert!(rms <= bound, "{what}: rms {rms} above {bound}");
     }
@@ -112,6 +163,7 @@ fn lambs_relative_criterion_beats_theta_at_equal_cost() {
         let opts = GravityOptions {
             theta: 1.0,
             rel_tol: Some(alpha),
+            n_group: 8,
             ..GravityOptions::default()
         };
         let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
@@ -129,13 +181,16 @@ fn lambs_relative_criterion_beats_theta_at_equal_cost() {
     let interactions = |theta: f64| {
         let opts = GravityOptions {
             theta,
+            n_group: 8,
             ..GravityOptions::default()
         };
         let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
         (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64
     };
-    let (e07, n07) = (run(&l, 0.7, 4).0, interactions(0.7));
-    let (e05, n05) = (run(&l, 0.5, 4).0, interactions(0.5));
+    // The walk per bucket (n_group 8), where these were measured: walk
+    // groups change what theta costs (docs/gravity.md, "Walk groups").
+    let (e07, n07) = (run_grouped(&l, 0.7, 4, 8).0, interactions(0.7));
+    let (e05, n05) = (run_grouped(&l, 0.5, 4, 8).0, interactions(0.5));
     let (e1, n1) = run_rel(0.001);
     let (e2, n2) = run_rel(0.0005);
     // Measured (prototype, previous |a| from theta 0.7): alpha 0.001 rms
@@ -172,10 +227,13 @@ fn lambs_relative_criterion_beats_theta_at_equal_cost() {
 fn lambs_worst_particle_and_the_relative_criterion() {
     let Some(l) = lambs() else { return };
     let eps = vec![0.0; l.pos.len()];
-    let eval = |theta: f64, rel_tol: Option<f64>| {
+    // The walk per bucket (n_group 8), where the figures below were
+    // measured; walk groups at the end.
+    let eval_grouped = |theta: f64, rel_tol: Option<f64>, n_group: usize| {
         let opts = GravityOptions {
             theta,
             rel_tol,
+            n_group,
             ..GravityOptions::default()
         };
         let t = std::time::Instant::now();
@@ -201,6 +259,7 @@ fn lambs_worst_particle_and_the_relative_criterion() {
         );
         (rms, max, worst, n, net)
     };
+    let eval = |theta: f64, rel_tol: Option<f64>| eval_grouped(theta, rel_tol, 8);
     let (rms0, max0, worst0, n0, net0) = eval(0.7, None);
     // Measured 7.365e-2 on particle 11544 (the next, 7353, 3.2e-2).
     assert_eq!(worst0, 11544, "the worst particle moved: max {max0}");
@@ -231,6 +290,17 @@ fn lambs_worst_particle_and_the_relative_criterion() {
     // measured max 3.451e-3.
     let (_, max2, worst2, _, _) = eval(1.0, Some(0.001));
     assert!(max2 <= 4.1e-3, "max {max2} (particle {worst2})");
+    // Walk groups of 64 (the default) at theta 0.7 alone: every bucket of
+    // a group is opened against the group's box, which opens the cells
+    // inside 11544's clump further. Measured max 2.270e-2 (now on
+    // particle 14807), below GASOLINE's 4.2e-2; net momentum 1.94e-6.
+    // Bounds 1.2 times.
+    let (_, max3, worst3, _, net3) = eval_grouped(0.7, None, GravityOptions::default().n_group);
+    assert!(
+        max3 <= 2.73e-2 && max3 <= 4.2e-2,
+        "groups: max {max3} (particle {worst3})"
+    );
+    assert!(net3 <= 2.35e-6, "groups: net momentum {net3}");
 }
 
 /// Issue 15's single-precision particle–cell kernels
@@ -251,14 +321,16 @@ fn lambs_mixed_precision_keeps_the_accuracy() {
         let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
         (summary(&relative_errors(&r.acc, &l.acc)), r)
     };
-    // Measured RMS / max, Double and Mixed the same to 5 digits: order 2
-    // 6.3640e-3 / 0.42865, order 3 3.2704e-3 / 0.21343, order 4 9.0419e-4
-    // / 7.3648e-2; bounds 1.2 times, and the issue's RMS bound 2e-3 at
-    // order 4. (GASOLINE's max, 4.2e-2, is not met at theta 0.7 in
-    // either precision: `lambs_worst_particle_and_the_relative_criterion`.)
-    for (order, rms_bound, max_bound) in
-        [(2, 7.6e-3, 0.51), (3, 3.9e-3, 0.26), (4, 1.08e-3, 8.8e-2)]
-    {
+    // Measured RMS / max with walk groups of 64 (the default), Double and
+    // Mixed the same to 5 digits: order 2 2.5360e-3 / 0.12303, order 3
+    // 1.2027e-3 / 3.4476e-2, order 4 3.3679e-4 / 2.2695e-2; bounds 1.2
+    // times, and the issue's RMS bound 2e-3 at order 4. (Per bucket:
+    // 6.3640e-3 / 0.42865, 3.2704e-3 / 0.21343, 9.0419e-4 / 7.3648e-2.)
+    for (order, rms_bound, max_bound) in [
+        (2, 3.05e-3, 0.148),
+        (3, 1.45e-3, 4.14e-2),
+        (4, 4.05e-4, 2.73e-2),
+    ] {
         let ((rd, _, md), double) = eval(order, Precision::Double);
         let ((rm, pm, mm), mixed) = eval(order, Precision::Mixed);
         // How far the two are apart (the f32 rounding alone).
@@ -273,10 +345,12 @@ fn lambs_mixed_precision_keeps_the_accuracy() {
             assert!(rm <= 2e-3, "the issue's bound: rms {rm}");
         }
         // The f32 kernels' own error, the relative difference of the two:
-        // measured RMS 3.46e-8 / 3.62e-8 / 3.54e-8 and max 5.4e-7 / 8.6e-7
-        // / 1.05e-6 at orders 2 / 3 / 4; bounds 1.2 times the largest.
+        // measured with groups RMS 2.62e-8 / 2.73e-8 / 2.75e-8 and max
+        // 5.4e-7 / 8.1e-7 / 6.1e-7 at orders 2 / 3 / 4 (per bucket 3.46e-8
+        // / 3.62e-8 / 3.54e-8, max up to 1.05e-6); bounds 1.2 times the
+        // largest.
         assert!(
-            diff.0 <= 4.4e-8 && diff.2 <= 1.3e-6,
+            diff.0 <= 3.3e-8 && diff.2 <= 9.8e-7,
             "Mixed vs Double {diff:?}"
         );
     }
@@ -332,11 +406,13 @@ fn lambs_cell_cell_walk() {
     assert!(e055.0 <= 1.43e-3 && e055.2 <= 0.068, "theta 0.55: {e055:?}");
     assert!(e055.0 <= 2e-3 && e055.2 <= 0.2, "theta 0.55: {e055:?}");
     // Theta 0.5: measured rms 7.10e-4, max 3.22e-2: more accurate than
-    // the particle-cell walk at theta 0.7 (9.04e-4, max 7.37e-2), and its
-    // worst particle below GASOLINE's 4.2e-2.
+    // the particle-cell walk per bucket at theta 0.7 (9.04e-4, max
+    // 7.37e-2; with walk groups of 64, the default, 3.37e-4 and 2.27e-2),
+    // and its worst particle below GASOLINE's 4.2e-2.
     assert!(e05.0 <= 8.5e-4 && e05.2 <= 3.9e-2, "theta 0.5: {e05:?}");
     // Mutual interactions: issue 15's bound 1e-13 on the net momentum
-    // (measured 6.8e-17 to 2.0e-16; the particle-cell walk's 4.2e-6).
+    // (measured 6.8e-17 to 2.0e-16; the particle-cell walk's 4.2e-6 per
+    // bucket, 1.9e-6 with walk groups).
     for net in [net07, net055, net05] {
         assert!(net < 1e-13, "net momentum {net:e}");
     }

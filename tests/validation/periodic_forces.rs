@@ -721,10 +721,11 @@ fn bad_periodic_input_is_an_error() {
     assert!(e.to_string().contains("particle 1"), "{e}");
 }
 
-/// Where the remaining lambs error comes from: the periodic walk's
-/// *absolute* error is that of the open-box walk on the same particles
-/// (the relative rms is larger only because periodic forces on void
-/// particles are smaller), and a second replica layer changes nothing.
+/// Where the remaining lambs error comes from: per bucket, the periodic
+/// walk's *absolute* error is that of the open-box walk on the same
+/// particles (the relative rms is larger only because periodic forces on
+/// void particles are smaller), and a second replica layer changes
+/// nothing; walk groups lower both, the open one more.
 #[test]
 fn lambs_periodic_error_is_the_walks() {
     let Some(l) = lambs() else { return };
@@ -740,33 +741,56 @@ fn lambs_periodic_error_is_the_walks() {
             .map(|(x, y)| norm([0, 1, 2].map(|k| x[k] - y[k])))
             .collect::<Vec<_>>())
     };
-    let open = gravity(&l.pos, &l.mass, &eps, &GravityOptions::default()).unwrap();
-    let e_open = abs_rms(&open.acc, &np_acc);
-    let mut e_per = Vec::new();
-    for n_replicas in [1, 2] {
-        let opts = GravityOptions {
-            periodic: Some(1.0),
-            n_replicas,
+    // The walk per bucket (n_group 8), where this was measured, then walk
+    // groups of 64 (the default).
+    let mut e_group = [0.0; 2];
+    for (gi, n_group) in [8, GravityOptions::default().n_group]
+        .into_iter()
+        .enumerate()
+    {
+        let base = GravityOptions {
+            n_group,
             ..GravityOptions::default()
         };
-        let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
-        e_per.push(abs_rms(&r.acc, &l.acc));
+        let open = gravity(&l.pos, &l.mass, &eps, &base).unwrap();
+        let e_open = abs_rms(&open.acc, &np_acc);
+        let mut e_per = Vec::new();
+        for n_replicas in [1, 2] {
+            let opts = GravityOptions {
+                periodic: Some(1.0),
+                n_replicas,
+                ..base
+            };
+            let r = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+            e_per.push(abs_rms(&r.acc, &l.acc));
+        }
+        eprintln!(
+            "lambs rms |a - a_ref|, n_group {n_group}: open box {e_open:.3e}; periodic R = 1 {:.3e}, R = 2 {:.3e} (rms |a| {:.1})",
+            e_per[0],
+            e_per[1],
+            rms(&l.acc.iter().map(|a| norm(*a)).collect::<Vec<_>>())
+        );
+        assert!((e_per[1] / e_per[0] - 1.0).abs() < 0.05, "{e_per:?}");
+        e_group[gi] = e_per[0];
+        if n_group == 8 {
+            // Measured: 9.97e-3 open, 9.34e-3 periodic (both layers).
+            // (Before accepted buckets became pairs and big replica cells
+            // were opened further: 5.26e-2 open, 3.52e-2 periodic.)
+            assert!(
+                e_per[0] < 1.1 * e_open,
+                "periodic {} vs open {e_open}",
+                e_per[0]
+            );
+        } else {
+            // Walk groups take the open walk's error down 4 times
+            // (measured 2.43e-3) but the periodic one only 2.4 times
+            // (3.95e-3): what is left there is the replicas' cells
+            // (docs/gravity.md, "Walk groups"). Bounds 1.2 times.
+            assert!(e_open <= 2.92e-3, "groups: open {e_open}");
+            assert!(e_per[0] <= 4.75e-3, "groups: periodic {}", e_per[0]);
+        }
     }
-    eprintln!(
-        "lambs rms |a - a_ref|: open box {e_open:.3e}; periodic R = 1 {:.3e}, R = 2 {:.3e} (rms |a| {:.1})",
-        e_per[0],
-        e_per[1],
-        rms(&l.acc.iter().map(|a| norm(*a)).collect::<Vec<_>>())
-    );
-    // Measured: 9.97e-3 open, 9.34e-3 periodic (both layers). (Before
-    // accepted buckets became pairs and big replica cells were opened
-    // further: 5.26e-2 open, 3.52e-2 periodic.)
-    assert!(
-        e_per[0] < 1.1 * e_open,
-        "periodic {} vs open {e_open}",
-        e_per[0]
-    );
-    assert!((e_per[1] / e_per[0] - 1.0).abs() < 0.05, "{e_per:?}");
+    assert!(e_group[1] < e_group[0], "groups vs per bucket: {e_group:?}");
 }
 
 /// The periodic path gives the same bits on any number of threads.

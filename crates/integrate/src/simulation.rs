@@ -162,6 +162,7 @@ pub fn gravity_options(params: &Params) -> Result<GravityOptions, IntegrateError
         order: g.order,
         g: g.g,
         n_bucket: g.n_bucket,
+        n_group: g.n_group,
         periodic: g.periodic,
         n_replicas: g.n_replicas,
         grav_step: params.run.grav_step,

@@ -4,7 +4,7 @@
 //! --example step65k`. `PRECISION=double` or `mixed` (the default) sets
 //! the particle–cell kernels' arithmetic ([`Precision`]), `N=1000000`
 //! takes another particle number (the same sphere), `NB` the bucket size
-//! and `REPS` the timed repetitions (5). `WALK=fmm` takes the cell-cell
+//! `NG` the walk group size and `REPS` the timed repetitions (5). `WALK=fmm` takes the cell-cell
 //! walk (default the particle-cell walk), `THETA` and `ORDER` change
 //! those, and `RMS=1` also prints the RMS and maximum relative
 //! acceleration error against a direct sum over every source at every
@@ -39,6 +39,7 @@ fn main() {
             .ok()
             .and_then(|s| s.parse().ok())
             .unwrap_or(8),
+        n_group: env_or("NG", GravityOptions::default().n_group),
         ..GravityOptions::default()
     };
     let _ = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();

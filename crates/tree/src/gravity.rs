@@ -92,7 +92,16 @@ pub struct GravityOptions {
     /// (default) or the cell-cell walk ([`Walk::CellCell`], open
     /// boundaries on one rank only).
     pub walk: Walk,
+    /// The particle-cell walk's group size: one traversal serves every
+    /// bucket of a cell of at most this many particles, opened against
+    /// the group's box ([`crate::walk::walk_groups`]; 1 to 4096). At or
+    /// below `n_bucket` each bucket walks alone (the walk of before).
+    /// Default [`DEFAULT_N_GROUP`] (docs/gravity.md, "Walk groups").
+    pub n_group: usize,
 }
+
+/// The default [`GravityOptions::n_group`].
+pub const DEFAULT_N_GROUP: usize = 64;
 
 /// The tree walk of a gravity calculation.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -124,6 +133,7 @@ impl Default for GravityOptions {
             rel_tol: None,
             precision: Precision::Mixed,
             walk: Walk::ParticleCell,
+            n_group: DEFAULT_N_GROUP,
         }
     }
 }
@@ -162,6 +172,13 @@ impl GravityOptions {
             });
         }
         check_n_bucket(self.n_bucket)?;
+        if !(1..=4096).contains(&self.n_group) {
+            return Err(TreeError::BadOption {
+                name: "n_group",
+                value: self.n_group.to_string(),
+                reason: "the walk group size must be between 1 and 4096 particles",
+            });
+        }
         if self.walk == Walk::CellCell {
             if let Some(l) = self.periodic {
                 return Err(TreeError::BadOption {
@@ -517,6 +534,7 @@ fn forces_on_tree<M: Mdl>(
         grav_step: opts.grav_step,
         rel_tol: opts.rel_tol,
         precision: opts.precision,
+        n_group: opts.n_group,
     };
     // |a_old| / G in tree order, for the relative criterion.
     let a_old_tree: Option<Vec<f64>> = opts
@@ -720,21 +738,26 @@ mod tests {
             assert!(rms < last, "order {order}: rms {rms} not below {last}");
             last = rms;
             if order == 4 {
-                // theta 0.7 hexadecapole on a small (4000-particle) sphere:
-                // measured rms 4.9e-4, max 1.05e-2, potential 1.2e-4 (2.6e-3,
-                // 4.6e-2, 4.5e-4 before accepted cells of up to 8 particles
-                // were summed as pairs). The bounds leave 15 percent over
-                // that for platform round-off only.
+                // theta 0.7 hexadecapole on a small (4000-particle) sphere,
+                // walk groups of 64 (the default): measured rms 1.72e-4,
+                // max 2.94e-3, potential 5.09e-5 (per bucket 4.9e-4,
+                // 1.05e-2, 1.2e-4; 2.6e-3, 4.6e-2, 4.5e-4 before accepted
+                // cells of up to 8 particles were summed as pairs). The
+                // bounds leave 15 percent over that.
                 assert!(
-                    rms < 5.6e-4 && max < 0.0122 && pot_err < 1.4e-4,
+                    rms < 1.98e-4 && max < 3.4e-3 && pot_err < 5.9e-5,
                     "rms {rms} max {max} pot {pot_err}"
                 );
             }
             if order == 6 {
-                // Measured rms 1.05e-4, max 2.0e-3 (order 5: 2.1e-4): each
+                // Measured with groups rms 2.88e-5, max 9.6e-4 (order 5:
+                // 6.2e-5; per bucket 1.05e-4, 2.0e-3, order 5 2.1e-4): each
                 // order takes off the next term of the series. Bound 15
                 // percent over.
-                assert!(rms < 1.2e-4 && max < 2.3e-3, "order 6: rms {rms} max {max}");
+                assert!(
+                    rms < 3.3e-5 && max < 1.11e-3,
+                    "order 6: rms {rms} max {max}"
+                );
             }
         }
     }
@@ -755,11 +778,13 @@ mod tests {
         let (rms, max) = errors(&r.acc, &acc_d);
         let pot_err = max_pot_error(&r.pot, &pot_d);
         eprintln!("eps 0.05-0.30: rms {rms:.3e} max {max:.3e} pot {pot_err:.3e}");
-        // Measured rms 1.3e-4, max 8.4e-4, potential 8.7e-5 (the multipole
-        // error only). Without the softening term in the criterion (pairs
-        // inside the kernel summed as Newtonian) it was rms 2.1e-2, max 0.47.
+        // Measured with walk groups of 64 (the default) rms 5.9e-5, max
+        // 4.7e-4, potential 4.6e-5 (per bucket 1.3e-4, 8.4e-4, 8.7e-5: the
+        // multipole error only); bounds 1.2 times. Without the softening
+        // term in the criterion (pairs inside the kernel summed as
+        // Newtonian) it was rms 2.1e-2, max 0.47.
         assert!(
-            rms < 3e-4 && max < 2e-3 && pot_err < 1e-4,
+            rms < 7.1e-5 && max < 5.7e-4 && pot_err < 5.6e-5,
             "rms {rms} max {max} pot {pot_err}"
         );
     }
@@ -895,6 +920,109 @@ mod tests {
                 assert_ne!(full.acc, first.acc);
             }
         }
+    }
+
+    /// Walk groups ([`GravityOptions::n_group`]): against the direct sum,
+    /// at least as accurate as the walk per bucket (a group's criterion
+    /// holds for each of its buckets), open and periodic, all active or
+    /// some; the same bits on 1 and 3 threads; and at a group size at most
+    /// the bucket's, the walk per bucket to the bit.
+    #[test]
+    fn walk_groups_against_direct_summation_and_the_bucket_walk() {
+        let mut p = plummer(3000, 1.0, 1.0, 0.01, 31);
+        for (i, e) in p.eps.iter_mut().enumerate() {
+            *e = 0.005 + 0.02 * ((i * 7919) % 1000) as f64 / 1000.0;
+        }
+        let (acc_d, _) = direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
+        let n = p.pos.len();
+        let some: Vec<bool> = (0..n).map(|i| i % 5 != 0 || i % 7 == 0).collect();
+        let sparse: Vec<bool> = (0..n).map(|i| i % 11 == 0).collect();
+        let mdl = ThreadsMdl::single();
+        let run = |threads: usize, o: &GravityOptions, active: Option<&[bool]>| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    gravity_collective_from(&mdl, &p.pos, &p.mass, &p.eps, active, None, o).unwrap()
+                })
+        };
+        let per_bucket = GravityOptions {
+            n_group: 8,
+            ..GravityOptions::default()
+        };
+        let plain = run(2, &per_bucket, None);
+        for n_group in [1, 4] {
+            let r = run(
+                2,
+                &GravityOptions {
+                    n_group,
+                    ..per_bucket
+                },
+                None,
+            );
+            assert_eq!(r.acc, plain.acc, "n_group {n_group}");
+            assert_eq!(r.pot, plain.pot);
+        }
+        let (rms_b, max_b) = errors(&plain.acc, &acc_d);
+        for n_group in [32, 64] {
+            let grouped = GravityOptions {
+                n_group,
+                grav_step: true,
+                ..GravityOptions::default()
+            };
+            let r = run(2, &grouped, None);
+            let (rms, max) = errors(&r.acc, &acc_d);
+            eprintln!(
+                "n_group {n_group}: rms {rms:.3e} max {max:.3e}; per bucket rms {rms_b:.3e} max {max_b:.3e}"
+            );
+            // Every cell a group accepts its buckets accept: the group's
+            // lists refine the bucket's, so the errors do not grow.
+            assert!(rms <= rms_b && max <= max_b, "n_group {n_group}");
+            assert!(r.stats.buckets < plain.stats.buckets);
+            // GravStep's pairs: the closest pair per particle, at least
+            // the per-bucket walk's (whose pairs are a subset).
+            for periodic in [None, Some(8.0)] {
+                for active in [None, Some(&some[..]), Some(&sparse[..])] {
+                    let o = GravityOptions {
+                        periodic,
+                        ..grouped
+                    };
+                    let two = run(2, &o, active);
+                    for threads in [1, 3] {
+                        let other = run(threads, &o, active);
+                        assert_eq!(other.acc, two.acc, "{periodic:?} {threads} threads");
+                        assert_eq!(other.pot, two.pot);
+                        assert_eq!(other.min_r3_over_m, two.min_r3_over_m);
+                    }
+                    if periodic.is_none()
+                        && let Some(a) = active
+                    {
+                        // Only targets get forces, and theirs are as
+                        // accurate as all-active ones.
+                        let pick = |v: &[[f64; 3]]| -> Vec<[f64; 3]> {
+                            (0..n).filter(|&i| a[i]).map(|i| v[i]).collect()
+                        };
+                        let (rms_a, _) = errors(&pick(&two.acc), &pick(&acc_d));
+                        let (rms_ab, _) = errors(&pick(&plain.acc), &pick(&acc_d));
+                        assert!(rms_a <= rms_ab, "active: {rms_a} vs {rms_ab}");
+                        assert!((0..n).all(|i| a[i] || two.acc[i] == [0.0; 3]));
+                    }
+                }
+            }
+        }
+        let bad = GravityOptions {
+            n_group: 0,
+            ..GravityOptions::default()
+        };
+        let e = gravity(&p.pos, &p.mass, &p.eps, &bad).unwrap_err();
+        assert!(matches!(
+            e,
+            TreeError::BadOption {
+                name: "n_group",
+                ..
+            }
+        ));
     }
 
     #[test]

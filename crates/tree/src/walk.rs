@@ -299,6 +299,11 @@ pub struct WalkParams {
     pub rel_tol: Option<f64>,
     /// The particle–cell kernels' arithmetic.
     pub precision: Precision,
+    /// The most particles in a walk group: one traversal serves every
+    /// bucket of a cell of at most this many particles (see
+    /// [`walk_groups`]); at or below the tree's bucket size each bucket is
+    /// its own group.
+    pub n_group: usize,
 }
 
 /// What the walk produces per target particle, in local tree order.
@@ -333,9 +338,10 @@ pub struct WalkStats {
     pub pc: u64,
     /// Cells examined by the opening test.
     pub cells_opened: u64,
-    /// Target buckets walked.
+    /// Target groups walked (buckets when [`WalkParams::n_group`] is at
+    /// most the bucket size).
     pub buckets: u64,
-    /// Of those, the buckets walked a second time by [`walk_refined`] (0
+    /// Of those, the groups walked a second time by [`walk_refined`] (0
     /// otherwise).
     pub refined_buckets: u64,
 }
@@ -495,6 +501,8 @@ struct Workspace {
     /// cell's `b_max` (see [`push_scaled`]), parallel to `pc_com`.
     pc_mom32: Vec<ScaledMoments32>,
     pc_scale: Vec<[f64; 3]>,
+    /// The group's active targets, as offsets from its first particle.
+    targets: Vec<u32>,
 }
 
 impl Workspace {
@@ -516,6 +524,7 @@ impl Workspace {
             pc_high: Vec::new(),
             pc_mom32: Vec::new(),
             pc_scale: Vec::new(),
+            targets: Vec::new(),
         }
     }
 }
@@ -528,8 +537,8 @@ pub fn walk(
     params: &WalkParams,
     active: Option<&[bool]>,
 ) -> (Vec<Interaction>, WalkStats) {
-    let buckets = target_buckets(src.local, active);
-    let per_bucket = walk_list::<false>(src, params, active, &buckets);
+    let groups = walk_groups(src.local, active, params.n_group);
+    let per_bucket = walk_list::<false>(src, params, active, &groups);
     assemble(src.local, per_bucket)
 }
 
@@ -554,7 +563,7 @@ pub fn walk_refined(
         return walk(src, params, active);
     };
     let tree = src.local;
-    let buckets = target_buckets(tree, active);
+    let buckets = walk_groups(tree, active, params.n_group);
     let theta_only = WalkParams {
         rel_tol: None,
         ..*params
@@ -605,8 +614,9 @@ pub fn walk_refined(
     assemble(tree, per_bucket)
 }
 
-/// One bucket's walk.
+/// One group's walk.
 struct BucketWalk {
+    /// The group's cell.
     bucket: u32,
     /// Its particles' interactions.
     out: Vec<Interaction>,
@@ -616,20 +626,45 @@ struct BucketWalk {
     term_max: f64,
 }
 
-/// The leaves of `tree` holding at least one target.
-fn target_buckets(tree: &Tree, active: Option<&[bool]>) -> Vec<u32> {
-    (0..tree.cells.len() as u32)
-        .filter(|&i| {
-            let c = &tree.cells[i as usize];
-            c.is_leaf()
-                && match active {
-                    None => true,
-                    Some(a) => a[c.first as usize..(c.first + c.count) as usize]
-                        .iter()
-                        .any(|&x| x),
-                }
-        })
-        .collect()
+/// The walk groups of `tree` holding at least one target, in tree order:
+/// the highest cells of at most `n_group` particles at least half of
+/// them targets, else buckets. One traversal, opened against the group's
+/// bounding box, serves all of a group's targets (as PKDGRAV and GADGET-4
+/// walk per group): the criterion then holds for every one of its
+/// buckets, so the forces are at least as accurate as per bucket, with
+/// fewer traversals and longer lists (docs/gravity.md, "Walk groups").
+/// A cell with fewer targets is split further, so that a few active
+/// particles do not pay a big group's longer lists. With `n_group` at
+/// most the bucket size every bucket is a group: the walk per bucket.
+pub fn walk_groups(tree: &Tree, active: Option<&[bool]>, n_group: usize) -> Vec<u32> {
+    let mut groups = Vec::new();
+    let mut stack: Vec<u32> = if tree.cells.is_empty() {
+        Vec::new()
+    } else {
+        vec![0]
+    };
+    // Preorder (left child first), so the groups come out in tree order.
+    while let Some(i) = stack.pop() {
+        let c = &tree.cells[i as usize];
+        let targets = || match active {
+            None => c.count as usize,
+            Some(a) => a[c.first as usize..(c.first + c.count) as usize]
+                .iter()
+                .filter(|&&x| x)
+                .count(),
+        };
+        if c.is_leaf() {
+            if targets() > 0 {
+                groups.push(i);
+            }
+        } else if c.count as usize <= n_group && 2 * targets() >= c.count as usize {
+            groups.push(i);
+        } else {
+            stack.push(c.right);
+            stack.push(i + 1);
+        }
+    }
+    groups
 }
 
 /// Walk `buckets` in parallel (`TRACK`: also find each one's largest
@@ -728,9 +763,11 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
         ..WalkStats::default()
     };
     let mut term_max = 0.0_f64;
-    // Where the bucket's own particles start in the pp list (self-pairs are
-    // skipped there).
+    // Where the group's own particles start in the pp list (self-pairs are
+    // skipped there): its buckets are opened one after another (each
+    // holds its own centre of mass, at distance 0), in tree order.
     let mut own_start = usize::MAX;
+    let group_end = b.first + b.count;
     let offsets: &[[f64; 3]] = if src.replicas.is_empty() {
         &[[0.0; 3]]
     } else {
@@ -840,7 +877,13 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             Node::Local(r, i) => {
                 let _ = is_top;
                 if c.is_leaf() {
-                    if r == me && i == bucket && !shifted {
+                    if r == me
+                        && !shifted
+                        && c.first >= b.first
+                        && c.first < group_end
+                        && own_start == usize::MAX
+                    {
+                        debug_assert_eq!(c.first, b.first, "a group's first bucket first");
                         own_start = ws.pp.len();
                     }
                     push_particles(
@@ -866,21 +909,34 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             }
         }
     }
-    debug_assert!(own_start != usize::MAX, "a bucket always opens itself");
+    debug_assert!(own_start != usize::MAX, "a group always opens itself");
+    debug_assert!(
+        ws.pp.len() >= own_start + b.count as usize
+            && ws.pp[own_start..own_start + b.count as usize]
+                == tree.sources[b.first as usize..group_end as usize],
+        "a group's particles are contiguous in its pp list"
+    );
 
     let mut out = vec![Interaction::default(); b.count as usize];
     let n_pp = (ws.pp.len() - 1 + ws.pp_far.len()) as u32;
     let n_pc = ws.pc_com.len() as u32;
-    // Targets in chunks of LANES: each lane is one target particle, so the
-    // lane loops below are independent per lane (no reassociated sums) and
-    // vectorise; the bits do not depend on the vector width.
-    for chunk in (0..b.count as usize).step_by(LANES) {
-        let n = (b.count as usize - chunk).min(LANES);
+    ws.targets.clear();
+    ws.targets
+        .extend((0..b.count).filter(|&k| active.is_none_or(|a| a[(b.first + k) as usize])));
+    // The active targets in chunks of LANES: each lane is one target
+    // particle, so the lane loops below are independent per lane (no
+    // reassociated sums) and vectorise; the bits do not depend on the
+    // vector width, nor on which other targets share the chunk.
+    for chunk in (0..ws.targets.len()).step_by(LANES) {
+        let n = (ws.targets.len() - chunk).min(LANES);
         let mut t = Lanes::default();
+        let mut skip = [0usize; LANES];
         for l in 0..LANES {
             // Padding lanes repeat the chunk's last particle; their results
             // are discarded.
-            let s = &tree.sources[b.first as usize + chunk + l.min(n - 1)];
+            let k = ws.targets[chunk + l.min(n - 1)] as usize;
+            skip[l] = own_start + k;
+            let s = &tree.sources[b.first as usize + k];
             t.x[l] = s.pos[0];
             t.y[l] = s.pos[1];
             t.z[l] = s.pos[2];
@@ -889,16 +945,10 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
         }
         let mut acc = Accumulators::default();
         if params.grav_step {
-            eval_pp::<true>(
-                &t,
-                &ws.pp,
-                &ws.pp_grav,
-                own_start.wrapping_add(chunk),
-                &mut acc,
-            );
+            eval_pp::<true>(&t, &ws.pp, &ws.pp_grav, &skip, &mut acc);
             eval_pp_far::<true>(&t, &ws.pp_far, &ws.pp_far_grav, &mut acc);
         } else {
-            eval_pp::<false>(&t, &ws.pp, &[], own_start.wrapping_add(chunk), &mut acc);
+            eval_pp::<false>(&t, &ws.pp, &[], &skip, &mut acc);
             eval_pp_far::<false>(&t, &ws.pp_far, &[], &mut acc);
         }
         match params.order {
@@ -914,12 +964,7 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
             _ => eval_pc_high::<6>(&t, &ws.pc_com, &ws.pc_mom, &ws.pc_high, &mut acc),
         }
         for l in 0..n {
-            let k = chunk + l;
-            if let Some(a) = active
-                && !a[b.first as usize + k]
-            {
-                continue;
-            }
+            let k = ws.targets[chunk + l] as usize;
             out[k] = Interaction {
                 acc: [
                     acc.pp_x[l] + acc.pc_x[l],
@@ -1083,7 +1128,7 @@ struct Accumulators {
 }
 
 /// Particle–particle sums over `pp` for every lane; the pair
-/// `(lane l, pp[skip + l])` is the target itself and is masked out. With
+/// `(lane l, pp[skip[l]])` is the target itself and is masked out. With
 /// `GRAV`, also the largest `(m_i + m_j) / r^3` per lane, over the sources
 /// whose `grav_w` is 1 (all of them when `grav_w` is empty).
 // Not inlined into the walk: compiled on its own, the lane loop keeps its
@@ -1093,7 +1138,7 @@ fn eval_pp<const GRAV: bool>(
     t: &Lanes,
     pp: &[Source],
     grav_w: &[f64],
-    skip: usize,
+    skip: &[usize; LANES],
     acc: &mut Accumulators,
 ) {
     for (j, s) in pp.iter().enumerate() {
@@ -1105,7 +1150,7 @@ fn eval_pp<const GRAV: bool>(
             let r2 = dx * dx + dy * dy + dz * dz;
             let (p, g) = p2p_select(r2, s.mass, pair_eps(t.eps[l], s.eps));
             // A mask, not a branch, so the lane loop stays straight-line.
-            let w = if j == skip.wrapping_add(l) { 0.0 } else { 1.0 };
+            let w = if j == skip[l] { 0.0 } else { 1.0 };
             acc.pp_phi[l] += w * p;
             acc.pp_x[l] -= w * g * dx;
             acc.pp_y[l] -= w * g * dy;

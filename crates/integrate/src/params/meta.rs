@@ -856,6 +856,21 @@ pub(super) static META: &[ParamMeta] = &[
     },
     ParamMeta {
         table: "gravity",
+        name: "n_group",
+        unit: "particles",
+        gasoline: None,
+        gasoline_note: None,
+        gasoline_default: None,
+        description: "particle-cell walk: one traversal serves every bucket of a cell of at most this many particles with at least half of them active (at or below n_bucket: one walk per bucket; docs/gravity.md, Walk groups)",
+        kind: Kind::Uint {
+            get: |p| p.gravity.n_group as u64,
+            set: |p, v| p.gravity.n_group = v as usize,
+            min: 1,
+            max: 4096,
+        },
+    },
+    ParamMeta {
+        table: "gravity",
         name: "periodic",
         unit: "code length (comoving)",
         gasoline: Some("bPeriodic"),

@@ -258,6 +258,9 @@ pub struct GravityParams {
     pub g: f64,
     /// Bucket size.
     pub n_bucket: usize,
+    /// The particle-cell walk's group size: one traversal per cell of at
+    /// most this many particles (`benzine_tree::gravity::GravityOptions::n_group`).
+    pub n_group: usize,
     /// Periodic box side (code length), `None` for open boundaries;
     /// GASOLINE `bPeriodic` with `dPeriod`/`dxPeriod`.
     pub periodic: Option<f64>,
@@ -457,6 +460,7 @@ impl Default for Params {
                 softening: None,
                 g: 1.0,
                 n_bucket: 8,
+                n_group: benzine_tree::gravity::DEFAULT_N_GROUP,
                 periodic: None,
                 n_replicas: 1,
                 precision: benzine_tree::gravity::Precision::Mixed,
