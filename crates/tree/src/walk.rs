@@ -1,13 +1,16 @@
 //! The gravity walk: interaction lists per bucket, evaluated in tight loops.
 //!
-//! For every target bucket B (a leaf of the local tree holding at least one
-//! active particle) the walk descends the global tree — the top tree over
+//! For every target group B (a cell of the local tree of at most
+//! [`WalkParams::n_group`] particles, at least half of them active, or a
+//! bucket: [`walk_groups`]; docs/gravity.md, "Walk groups") the walk
+//! descends the global tree — the top tree over
 //! ranks ([`TopTree`]), then each rank's local tree, reading other ranks'
 //! cells and particles through the MDL read-only cache — and sorts every
 //! cell C it meets into one of three bins:
 //!
 //! - **accepted** (particle–cell list): C is far enough that its multipole
-//!   expansion is used for every particle of B;
+//!   expansion is used for every particle of B (below, "bucket" B means
+//!   the group);
 //! - **opened**: C's children are visited instead;
 //! - **particle–particle list**: C is an opened bucket; its particles
 //!   interact with B's directly, softened.
