@@ -55,7 +55,8 @@ fn lambs_hexadecapole_theta_07_meets_gasoline() {
     // Ours measured, walk groups of 64 (the default): RMS 3.368e-4, p99
     // 1.118e-3, max 2.270e-2, below GASOLINE's maximum; bounds 1.2 times.
     assert!(rms <= 4.05e-4 && p99 <= 1.35e-3, "rms {rms} p99 {p99}");
-    assert!(max <= 2.73e-2 && max <= 4.2e-2, "max {max}");
+    // (The 1.2-times bound is below GASOLINE's 4.2e-2, so it holds too.)
+    assert!(max <= 2.73e-2, "max {max}");
     // direct.pot is written with 7-8 significant digits, far below the tree
     // potential's error: measured rms 3.06e-5 (bound 1.2 times; 4.26e-5
     // per bucket, 1e-3 before).
@@ -296,10 +297,8 @@ fn lambs_worst_particle_and_the_relative_criterion() {
     // particle 14807), below GASOLINE's 4.2e-2; net momentum 1.94e-6.
     // Bounds 1.2 times.
     let (_, max3, worst3, _, net3) = eval_grouped(0.7, None, GravityOptions::default().n_group);
-    assert!(
-        max3 <= 2.73e-2 && max3 <= 4.2e-2,
-        "groups: max {max3} (particle {worst3})"
-    );
+    // (The 1.2-times bound is below GASOLINE's 4.2e-2, so it holds too.)
+    assert!(max3 <= 2.73e-2, "groups: max {max3} (particle {worst3})");
     assert!(net3 <= 2.35e-6, "groups: net momentum {net3}");
 }
 
