@@ -228,6 +228,8 @@ fn out_of_range_values_name_key_value_and_range() {
         ("run", "output", "\"\"", "a non-empty path"),
         ("gravity", "n_bucket", "0", "an integer from 1 to 256"),
         ("gravity", "n_bucket", "257", "an integer from 1 to 256"),
+        ("gravity", "n_group", "0", "an integer from 1 to 4096"),
+        ("gravity", "n_group", "4097", "an integer from 1 to 4096"),
         ("gravity", "n_replicas", "6", "an integer from 0 to 5"),
         (
             "gravity",
@@ -395,6 +397,7 @@ fn everything_changed() -> [Params; 2] {
     a.gravity.softening = Some(0.0);
     a.gravity.g = 4.300917270e-6;
     a.gravity.n_bucket = 256;
+    a.gravity.n_group = 4096;
     a.gravity.periodic = Some(1e20);
     a.gravity.n_replicas = 5;
     a.gravity.precision = benzine_tree::gravity::Precision::Double;
