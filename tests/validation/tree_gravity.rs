@@ -35,12 +35,13 @@ fn softened_plummer_halo_against_direct_summation() {
         r.tree_bytes_per_particle
     );
     // The bounds are rms 2e-3, p99 1e-2, potential 1e-3. Measured
-    // (docs/gravity.md): rms 2.636e-4, p99 9.631e-4, max 2.93e-3,
-    // potential 4.072e-5; the bounds sit 1.2 times above, so a regression
-    // of the walk fails long before the bounds would.
-    assert!(rms <= 3.2e-4, "rms {rms}");
-    assert!(p99 <= 1.16e-3, "p99 {p99}");
-    assert!(pot_err <= 4.9e-5, "potential {pot_err}");
+    // with walk groups of 64 (the default; docs/gravity.md): rms 1.351e-4,
+    // p99 4.096e-4, max 2.05e-3, potential 3.627e-5 (per bucket 2.636e-4,
+    // 9.631e-4, 2.93e-3, 4.072e-5); the bounds sit 1.2 times above, so a
+    // regression of the walk fails long before the bounds would.
+    assert!(rms <= 1.63e-4, "rms {rms}");
+    assert!(p99 <= 4.92e-4, "p99 {p99}");
+    assert!(pot_err <= 4.36e-5, "potential {pot_err}");
 
     // Momentum: sum m a over all particles against the typical m |a| scale.
     let mut f = [0.0f64; 3];
@@ -56,8 +57,9 @@ fn softened_plummer_halo_against_direct_summation() {
     eprintln!("net force / sum m|a| = {net:.3e}");
     // Multipole forces are not pairwise antisymmetric, so the net force is
     // the size of the force error averaged over the system, well below the
-    // RMS error: measured 3.931e-6 (theta 0.7, order 4); 1.2 times (1e-4
-    // before).
+    // RMS error: measured 3.931e-6 per bucket (theta 0.7, order 4), the
+    // bound 1.2 times that (1e-4 before); with walk groups of 64 (the
+    // default) 4.433e-6, under it.
     assert!(net < 4.7e-6, "net force {net}");
 }
 
@@ -130,16 +132,17 @@ fn softened_hernquist_halo_in_both_precisions() {
         rm <= 2e-3 && pm <= 1e-2 && potm <= 1e-3,
         "Mixed {rm} {pm} {potm}"
     );
-    // Measured (Mixed): rms 1.8268e-4, p99 6.5917e-4, max 1.4697e-3,
-    // potential 4.6625e-5. Bounds 1.2 times.
+    // Measured (Mixed, walk groups of 64, the default): rms 8.1332e-5, p99
+    // 2.9182e-4, max 5.4061e-4, potential 2.6242e-5 (per bucket 1.8268e-4,
+    // 6.5917e-4, 1.4697e-3, 4.6625e-5). Bounds 1.2 times.
     assert!(
-        rm <= 2.2e-4 && pm <= 7.9e-4 && mm <= 1.76e-3,
+        rm <= 9.8e-5 && pm <= 3.5e-4 && mm <= 6.5e-4,
         "Mixed {rm} {pm} {mm}"
     );
-    assert!(potm <= 5.6e-5, "Mixed potential {potm}");
+    assert!(potm <= 3.15e-5, "Mixed potential {potm}");
     // f32 rounding must not show in the statistics: Mixed's within 1
     // percent of Double's (measured: the same to 4 digits; Double rms
-    // 1.8268e-4, p99 6.5919e-4, max 1.4697e-3).
+    // 8.1332e-5, p99 2.9181e-4, max 5.4061e-4).
     assert!(
         rm <= 1.01 * rd && pm <= 1.01 * pd && mm <= 1.01 * md,
         "Mixed {rm} {pm} {mm} vs Double {rd} {pd} {md}"
@@ -196,11 +199,12 @@ fn ranks_agree_at_order_6() {
             let at: Vec<[f64; 3]> = rows.iter().map(|&i| f[i].1).collect();
             let (rms, p99, _) = summary(&relative_errors(&at, &acc_d));
             eprintln!("order {order}, {ranks} ranks: rms vs direct {rms:.3e}, p99 {p99:.3e}");
-            // Measured: order 4 3.073e-4 / 3.077e-4 on 1 / 3 ranks, order 6
-            // 5.499e-5 / 4.832e-5; bounds 1.2 times the larger (2e-4 was
-            // twice order 6's, still well below order 4's). With the walk
-            // loosened to theta 0.75 at order 6: 8.955e-5 on one rank.
-            let bound = if order == 6 { 6.6e-5 } else { 3.7e-4 };
+            // Measured with walk groups of 64 (the default): order 4
+            // 1.357e-4 / 1.291e-4 on 1 / 3 ranks, order 6 2.144e-5 /
+            // 1.958e-5; bounds 1.2 times the larger. (Per bucket: 3.073e-4
+            // / 3.077e-4 and 5.499e-5 / 4.832e-5; with the walk loosened to
+            // theta 0.75 at order 6: 8.955e-5 on one rank.)
+            let bound = if order == 6 { 2.6e-5 } else { 1.63e-4 };
             assert!(rms < bound, "order {order} on {ranks} ranks: rms {rms}");
         }
     }
@@ -233,16 +237,18 @@ fn ranks_agree_within_the_tree_error() {
             "{ranks} ranks: rms vs direct {rms:.3e}, p99 {p99:.3e}; rms vs 1 rank {rms_diff:.3e}"
         );
         // The bounds: rms 2e-3, p99 1e-2, and the difference
-        // within the tree error (2e-3). Measured on 2 / 3 / 4 ranks: rms
-        // 2.772e-4 / 2.846e-4 / 2.729e-4, p99 9.521e-4 / 1.028e-3 /
-        // 9.137e-4, against one rank 2.089e-4 / 4.055e-4 / 3.705e-4;
+        // within the tree error (2e-3). Measured with walk groups of 64
+        // (the default) on 2 / 3 / 4 ranks: rms 1.302e-4 / 1.347e-4 /
+        // 1.270e-4, p99 4.474e-4 / 4.845e-4 / 4.062e-4, against one rank
+        // 7.873e-5 / 1.823e-4 / 1.687e-4 (per bucket 2.772e-4 / 2.846e-4 /
+        // 2.729e-4, p99 up to 1.028e-3, against one rank up to 4.055e-4);
         // bounds 1.2 times the largest.
         assert!(
-            rms <= 3.4e-4 && p99 <= 1.24e-3,
+            rms <= 1.62e-4 && p99 <= 5.82e-4,
             "{ranks} ranks: rms {rms}, p99 {p99}"
         );
         assert!(
-            rms_diff <= 4.9e-4,
+            rms_diff <= 2.19e-4,
             "{ranks} ranks differ from one by {rms_diff}"
         );
     }
@@ -338,11 +344,12 @@ fn tree_against_an_independent_softened_direct_sum() {
         d_rms < 1e-14 && d_max < 1e-13,
         "direct_gravity {d_rms} {d_max}"
     );
-    // The tree's own error on this small, softened halo: measured rms
-    // 3.357e-4, p99 1.467e-3, max 1.886e-3; bounds 1.2 times (the issue's
-    // bound for Plummer halos is rms 2e-3, p99 1e-2).
+    // The tree's own error on this small, softened halo: measured with
+    // walk groups of 64 (the default) rms 1.262e-4, p99 4.770e-4, max
+    // 1.153e-3 (per bucket 3.357e-4, 1.467e-3, 1.886e-3); bounds 1.2 times
+    // (the bound for Plummer halos is rms 2e-3, p99 1e-2).
     assert!(
-        t_rms < 4.0e-4 && t_p99 < 1.76e-3 && t_max < 2.26e-3,
+        t_rms < 1.52e-4 && t_p99 < 5.73e-4 && t_max < 1.39e-3,
         "tree {t_rms} {t_p99} {t_max}"
     );
 }
