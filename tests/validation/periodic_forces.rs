@@ -220,41 +220,46 @@ fn lambs_periodic_theta_07_hexadecapole() {
             (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64
         );
         // GASOLINE here: rms 6.1e-3, max 0.15. The issue's bounds, rms <=
-        // 2e-3 and max <= 0.11, hold: measured 1.24e-3 / 0.040 as given,
-        // 1.23e-3 / 0.043 clump at corner, 1.24e-3 / 0.032 arbitrary
-        // (p99 4.4-4.7e-3). Before accepted buckets became pairs and big
-        // replica cells were opened further (see the walk's docs): 2.31e-3
-        // / 0.088, 2.24e-3 / 0.045, 2.27e-3 / 0.055. The correction is good
-        // to 1e-8 here; the rest is the walk's error.
+        // 2e-3 and max <= 0.11, hold: measured with walk groups of 64 (the
+        // default) 6.38e-4 / 0.0280 as given, 6.35e-4 / 0.0288 clump at
+        // corner, 7.02e-4 / 0.0383 arbitrary (p99 2.21-2.50e-3). Per
+        // bucket: 1.24e-3 / 0.040, 1.23e-3 / 0.043, 1.24e-3 / 0.032 (p99
+        // 4.4-4.7e-3); before accepted buckets became pairs and big replica
+        // cells were opened further (see the walk's docs): 2.31e-3 / 0.088,
+        // 2.24e-3 / 0.045, 2.27e-3 / 0.055. The correction is good to 1e-8
+        // here; the rest is the walk's error.
         // Bounds 1.2 times the largest of the three (the issue's 2e-3 and
         // 0.11 beside them); p99 is the largest plus 7 percent.
-        assert!(rms_a <= 1.49e-3, "{name}: rms {rms_a} (issue's bound 2e-3)");
-        assert!(max <= 5.1e-2, "{name}: max {max} (issue's bound 0.11)");
-        assert!(p99 < 5e-3, "{name}: p99 {p99}");
-        // Potentials: measured rms 1.8-1.9e-4, max 6.7-8.9e-4 of the rms
-        // potential, mean 5-6e-5 (the zero point and the own-image
+        assert!(rms_a <= 8.43e-4, "{name}: rms {rms_a} (issue's bound 2e-3)");
+        assert!(max <= 4.6e-2, "{name}: max {max} (issue's bound 0.11)");
+        assert!(p99 < 2.68e-3, "{name}: p99 {p99}");
+        // Potentials: measured with groups rms 1.47-1.56e-4, max 5.6-5.9e-4
+        // of the rms potential (per bucket 1.8-1.9e-4, 6.7-8.9e-4; bounds
+        // 1.2 times), mean 5-6e-5 (the zero point and the own-image
         // convention match GASOLINE's).
-        assert!(prms < 2.2e-4 && pmax < 1e-3, "{name}: pot {prms} {pmax}");
+        assert!(prms < 1.87e-4 && pmax < 7.1e-4, "{name}: pot {prms} {pmax}");
         assert!(pmean.abs() < 1e-4, "{name}: potential offset {pmean}");
         if shift == [0.0; 3] {
             unshifted_acc = r.acc;
         } else {
             // The same physics whatever the origin: the two calculations
             // differ by about as much as each differs from the truth
-            // (measured rms 8.04e-4 and 1.267e-3, max 0.0232 and 0.0402),
+            // (measured with groups rms 4.40e-4 and 6.36e-4, max 0.0176 and
+            // 0.0234; per bucket 8.04e-4 and 1.267e-3, 0.0232 and 0.0402),
             // within the issue's bound of 2e-3 and 0.11; bounds 1.2 times
             // the larger.
             let d = summary(&relative_errors(&r.acc, &unshifted_acc));
             eprintln!("  vs unshifted: rms {:.3e} max {:.3e}", d.0, d.2);
-            assert!(d.0 <= 1.52e-3 && d.2 <= 4.8e-2, "{name}: {d:?}");
+            assert!(d.0 <= 7.63e-4 && d.2 <= 2.81e-2, "{name}: {d:?}");
         }
     }
     // Tighter theta converges.
     let r = periodic_gravity(&l.pos, &l.mass, 1.0, 0.5);
     let (rms_a, _, max) = summary(&relative_errors(&r.acc, &l.acc));
     eprintln!("lambs periodic theta 0.5: acc rms {rms_a:.3e} max {max:.3e}");
-    // Measured 2.632e-4 / 8.33e-3; bounds 1.14 and 1.2 times.
-    assert!(rms_a < 3e-4 && max < 1e-2, "theta 0.5: {rms_a} {max}");
+    // Measured with groups 1.695e-4 / 4.50e-3 (per bucket 2.632e-4 /
+    // 8.33e-3); bounds 1.2 times.
+    assert!(rms_a < 2.03e-4 && max < 5.4e-3, "theta 0.5: {rms_a} {max}");
 }
 
 /// Where GASOLINE's error does not come from: with our walk, its
@@ -304,8 +309,10 @@ fn lambs_root_expansion_is_not_the_lambs_error() {
             "{name}: rms with our correction {e_ours:.3e}; with the root expansion at order 2 {:.3e}, order 4 {:.3e}",
             e_root[0], e_root[1]
         );
-        // Measured on the sample: ours 1.09e-3 / 1.18e-3, root order 4
-        // 1.09e-3 / 1.19e-3, order 2 2.14e-3 / 2.22e-3.
+        // Measured on the sample with walk groups of 64 (the default):
+        // ours 5.44e-4 / 5.18e-4, root order 4 5.43e-4 / 5.26e-4, order 2
+        // 1.89e-3 / 1.87e-3 (per bucket 1.09e-3 / 1.18e-3, 1.09e-3 /
+        // 1.19e-3, 2.14e-3 / 2.22e-3).
         assert!((e_root[1] / e_ours - 1.0).abs() < 0.05, "{name}: order 4");
         assert!(e_root[0] > 1.2 * e_ours, "{name}: order 2");
     }
@@ -334,14 +341,15 @@ fn uniform_lattice_feels_no_force() {
     // d^2), on |phi - phi_0| / phi_0)
     for (offset, theta, order, rel_tol, bound, pot_bound) in [
         // (The issue's bound is 1e-3 for both; each bound here is 1.2
-        // times the measurement below, the theta 0.7 guards 1.14-1.2
-        // times.)
-        (0.5, 0.3, 4, None, 4.3e-4, 2.1e-4),
-        (0.13, 0.3, 4, None, 4.3e-4, 2.1e-4),
-        (0.5, 0.4, 6, None, 6.3e-4, 4.4e-4),
-        (0.5, 0.7, 4, Some(0.01), 2.8e-4, 1.9e-4),
-        (0.5, 0.7, 4, None, 0.14, 0.065),
-        (0.5, 0.7, 6, None, 0.032, 0.016),
+        // times the measurement below, the theta 0.7 guards' forces 1.09
+        // and 1.14 times: kept from the walk per bucket, whose figures
+        // were a little lower.)
+        (0.5, 0.3, 4, None, 9.6e-5, 1.1e-4),
+        (0.13, 0.3, 4, None, 9.6e-5, 1.1e-4),
+        (0.5, 0.4, 6, None, 5.55e-4, 2.4e-4),
+        (0.5, 0.7, 4, Some(0.01), 5.4e-5, 5.9e-5),
+        (0.5, 0.7, 4, None, 0.14, 0.053),
+        (0.5, 0.7, 6, None, 0.032, 0.0097),
     ] {
         let mut pos = Vec::new();
         for i in 0..n {
@@ -358,18 +366,20 @@ fn uniform_lattice_feels_no_force() {
             r.stats.pp as f64 / r.stats.targets as f64,
             r.stats.pc as f64 / r.stats.targets as f64
         );
-        // Measured 3.531e-4 at theta 0.3 (both offsets), 5.195e-4 at theta
-        // 0.4 order 6, 2.332e-4 at theta 0.7 with the relative criterion at
-        // 0.01 (1.3e-3 at 0.05); 0.1227 and 0.02746 at theta 0.7, orders 4
-        // and 6 (guards).
+        // Measured with walk groups of 64 (the default): 7.968e-5 at theta
+        // 0.3 (both offsets), 4.619e-4 at theta 0.4 order 6, 4.478e-5 at
+        // theta 0.7 with the relative criterion at 0.01; 0.1281 and
+        // 0.02797 at theta 0.7, orders 4 and 6 (guards). Per bucket:
+        // 3.531e-4, 5.195e-4, 2.332e-4 (1.3e-3 at 0.05), 0.1227, 0.02746.
         assert!(worst < bound, "offset {offset} theta {theta}: {worst}");
         // Every particle has the lattice's Madelung potential,
         // -zeta m (1/d - 1/L), to the tree's accuracy: a small residual of
         // the replica block's gross potential (~2000 times larger), so the
         // relative error is that of the gross potential times 2000:
-        // measured 1.74e-4 at theta 0.3, 3.64e-4 at theta 0.4 order 6,
-        // 1.60e-4 at theta 0.7 with the relative criterion, 0.054 and 0.0132
-        // at theta 0.7 orders 4 and 6.
+        // measured with groups 9.10e-5 at theta 0.3, 1.98e-4 at theta 0.4
+        // order 6, 4.89e-5 at theta 0.7 with the relative criterion, 0.0435
+        // and 0.00802 at theta 0.7 orders 4 and 6 (per bucket 1.74e-4,
+        // 3.64e-4, 1.60e-4, 0.054, 0.0132).
         let want = 2.837_297_479 * m * (1.0 / d - 1.0 / l);
         let dp = r.pot.iter().map(|p| (p - want).abs()).fold(0.0, f64::max) / want;
         eprintln!("  potential: max relative error {dp:.2e}");
@@ -458,17 +468,20 @@ fn random_and_clustered_boxes_against_ewald_direct() {
         //   2.0-2.7e-4 clustered, at 1.4-1.7 times the time (the example
         //   order_cost runs the three in alternation).
         //
-        // Each bound below is 1.2 times the largest of the three origins'
-        // measurements (rms against ewald_direct; rms of shifted against
-        // unshifted), beside the issue's bound `issue`:
+        // (The figures above are the walk per bucket's.) Each bound below
+        // is 1.2 times the largest of the three origins' measurements with
+        // walk groups of 64, the default (rms against ewald_direct; rms of
+        // shifted against unshifted), beside the issue's bound `issue`;
+        // per bucket in brackets:
         // | theta, order, rel_tol | uniform rms, shift | clustered rms, shift |
-        // | 0.7, 4 | 7.303e-3, 8.861e-3 | 1.135e-3, 1.460e-3 |
-        // | 0.7, 6 | 1.509e-3, 1.811e-3 | 1.648e-4, 2.153e-4 |
-        // | 0.5, 4 | 1.511e-3, 1.595e-3 | 2.707e-4, 3.588e-4 |
-        // | 0.7, 4, 0.01 | 1.733e-3, 2.087e-3 | 6.445e-4, 8.692e-4 |
-        // (Uniform at theta 0.7, order 4: the shift bound is 1e-2, 1.13
-        // times, the earlier guard.) With the walk loosened to theta 0.75
-        // at order 6 the uniform box measured 2.341e-3: it fails here.
+        // | 0.7, 4 | 4.294e-3, 5.307e-3 (7.303e-3, 8.861e-3) | 5.075e-4, 6.574e-4 (1.135e-3, 1.460e-3) |
+        // | 0.7, 6 | 9.280e-4, 1.101e-3 (1.509e-3, 1.811e-3) | 7.376e-5, 1.035e-4 (1.648e-4, 2.153e-4) |
+        // | 0.5, 4 | 9.816e-4, 1.131e-3 (1.511e-3, 1.595e-3) | 1.394e-4, 1.599e-4 (2.707e-4, 3.588e-4) |
+        // | 0.7, 4, 0.01 | 6.500e-4, 8.170e-4 (1.733e-3, 2.087e-3) | 2.294e-4, 3.247e-4 (6.445e-4, 8.692e-4) |
+        // So with groups the uniform box at theta 0.7, order 4 is still
+        // above the issue's 3e-3 (4.3e-3). Per bucket, with the walk
+        // loosened to theta 0.75 at order 6 the uniform box measured
+        // 2.341e-3: it would fail here.
         let pick = |u: (f64, f64), c: (f64, f64)| if clustered { c } else { u };
         for (theta, order, rel_tol, issue, (bound, shift_bound)) in [
             (
@@ -476,28 +489,28 @@ fn random_and_clustered_boxes_against_ewald_direct() {
                 4,
                 None,
                 if clustered { 3e-3 } else { 1e-2 },
-                pick((8.8e-3, 1e-2), (1.37e-3, 1.76e-3)),
+                pick((5.15e-3, 6.37e-3), (6.09e-4, 7.89e-4)),
             ),
             (
                 0.7,
                 6,
                 None,
                 3e-3,
-                pick((1.82e-3, 2.18e-3), (1.98e-4, 2.59e-4)),
+                pick((1.11e-3, 1.32e-3), (8.85e-5, 1.24e-4)),
             ),
             (
                 0.5,
                 4,
                 None,
                 3e-3,
-                pick((1.82e-3, 1.92e-3), (3.25e-4, 4.31e-4)),
+                pick((1.18e-3, 1.36e-3), (1.67e-4, 1.92e-4)),
             ),
             (
                 0.7,
                 4,
                 Some(0.01),
                 3e-3,
-                pick((2.08e-3, 2.51e-3), (7.74e-4, 1.05e-3)),
+                pick((7.8e-4, 9.8e-4), (2.75e-4, 3.9e-4)),
             ),
         ] {
             let mut first: Option<Vec<[f64; 3]>> = None;
@@ -662,15 +675,17 @@ fn ranks_agree_on_periodic_forces() {
     );
     // Different rank counts build different trees (each rank's local tree
     // under the rank tree), so they agree to within the tree's error at
-    // theta 0.7 on this box (measured: rms 1.06e-3 on 1 and 9.9e-4 on 3
-    // ranks, 1.02e-3 between them); a wrong cross-rank sum of the Ewald moments
+    // theta 0.7 on this box (measured with walk groups of 64, the default:
+    // rms 4.39e-4 on 1 and 3.99e-4 on 3 ranks, 4.80e-4 between them; per
+    // bucket 1.06e-3, 9.9e-4, 1.02e-3); a wrong cross-rank sum of the Ewald moments
     // or a missed replica of another rank's cells would be O(1).
     assert!(e3.0 < 1.2 * e1.0, "3 ranks {e3:?} vs 1 rank {e1:?}");
     assert!(d.0 < 1.5 * e1.0, "3 ranks vs 1 rank {d:?}");
-    // And at the measurements (1.057e-3, 9.884e-4; 1.016e-3, max 1.756e-2
-    // between them), 1.2 times; the issue's bound is the tree error, 2e-3.
-    assert!(e1.0 < 1.27e-3 && e3.0 < 1.19e-3, "{e1:?} {e3:?}");
-    assert!(d.0 < 1.22e-3 && d.2 < 2.1e-2, "3 ranks vs 1 rank {d:?}");
+    // And at the measurements (4.394e-4, 3.987e-4; 4.798e-4, max 8.881e-3
+    // between them; per bucket 1.057e-3, 9.884e-4; 1.016e-3, 1.756e-2), 1.2
+    // times; the issue's bound is the tree error, 2e-3.
+    assert!(e1.0 < 5.28e-4 && e3.0 < 4.79e-4, "{e1:?} {e3:?}");
+    assert!(d.0 < 5.76e-4 && d.2 < 1.07e-2, "3 ranks vs 1 rank {d:?}");
 }
 
 /// Bad periodic options and softenings that reach a particle's images are
@@ -954,8 +969,10 @@ fn clustered_box_against_a_textbook_ewald_sum() {
     // round-off on any machine, far below any physics.
     assert!(e_ref.0 < 1e-12 && e_ref.2 < 1e-11, "ewald_direct {e_ref:?}");
     // The tree on these rows (on all of them against ewald_direct:
-    // 1.566e-4, random_and_clustered_boxes_against_ewald_direct): measured
-    // rms 1.783e-4, max 1.530e-3; bounds 1.2 times (the issue's: 3e-3).
-    // With the walk loosened to theta 0.75 at order 6: 2.590e-4, failing.
-    assert!(e_tree.0 < 2.14e-4 && e_tree.2 < 1.84e-3, "tree {e_tree:?}");
+    // 7.376e-5 with walk groups of 64, the default; 1.566e-4 per bucket;
+    // random_and_clustered_boxes_against_ewald_direct): measured rms
+    // 7.795e-5, max 4.774e-4 (per bucket 1.783e-4, 1.530e-3); bounds 1.2
+    // times (the issue's: 3e-3). Per bucket, with the walk loosened to
+    // theta 0.75 at order 6: 2.590e-4.
+    assert!(e_tree.0 < 9.36e-5 && e_tree.2 < 5.73e-4, "tree {e_tree:?}");
 }
