@@ -143,6 +143,11 @@ pub enum Command {
         /// Bucket size (particles per leaf).
         #[arg(long, default_value_t = 8)]
         n_bucket: usize,
+        /// Walk group size: one traversal per cell of at most this many
+        /// particles (at most n_bucket: one per bucket; docs/gravity.md,
+        /// "Walk groups").
+        #[arg(long, default_value_t = benzine_tree::gravity::DEFAULT_N_GROUP)]
+        n_group: usize,
         /// Layout of the acceleration array.
         #[arg(long, value_enum, default_value_t = Layout::Blocked)]
         layout: Layout,
@@ -479,6 +484,7 @@ pub fn run(cli: Cli) -> Result<()> {
             soft,
             g,
             n_bucket,
+            n_group,
             layout,
             threads,
             periodic,
@@ -491,6 +497,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 order,
                 g,
                 n_bucket,
+                n_group,
                 periodic,
                 rel_tol,
                 walk: match walk {
