@@ -54,6 +54,7 @@ def gravity(
     order: int,
     g: float,
     n_bucket: int,
+    n_group: int,
     periodic: float | None,
     rel_tol: float | None,
     acc_old: NDArray[np.float64] | None,

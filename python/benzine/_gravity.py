@@ -75,6 +75,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    n_group: int = 64,
     rel_tol: float | None = None,
     acc_old: ArrayLike | None = None,
     threads: int | None = None,
@@ -93,6 +94,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    n_group: int = 64,
     rel_tol: float | None = None,
     acc_old: ArrayLike | None = None,
     threads: int | None = None,
@@ -110,6 +112,7 @@ def gravity(
     box: float | None = None,
     G: float = 1.0,
     n_bucket: int = 8,
+    n_group: int = 64,
     rel_tol: float | None = None,
     acc_old: ArrayLike | None = None,
     threads: int | None = None,
@@ -157,6 +160,13 @@ def gravity(
         Gravitational constant in code units.
     n_bucket : int
         Most particles in a leaf cell, 1 to 256.
+    n_group : int
+        Most particles in a walk group, 1 to 4096 (the parameter
+        ``gravity.n_group``; default 64): one tree traversal serves every
+        particle of a cell of at most this many, opened against its
+        bounding box, which makes the forces more accurate than a walk per
+        bucket at the same ``theta`` (lambs at theta 0.7: RMS 3.4e-4 against
+        9.0e-4). At most ``n_bucket``: one walk per bucket.
     rel_tol : float or None
         GADGET's relative opening criterion (its ``ErrTolForceAcc``) on
         top of ``theta``, which becomes the loosest opening allowed: a cell
@@ -225,6 +235,7 @@ def gravity(
         integer("order", order),
         real("G", G),
         integer("n_bucket", n_bucket),
+        integer("n_group", n_group),
         periodic,
         None if rel_tol is None else real("rel_tol", rel_tol),
         None if acc_old is None else as_rows3("acc_old", acc_old, len(p)),

@@ -58,13 +58,14 @@ fn int_option<T: TryFrom<i64>>(py: Python<'_>, name: &str, value: i64, range: &s
     })
 }
 
-/// The gravity options from the Python arguments.
+/// The gravity options from the Python arguments (the bucket and walk
+/// group sizes as a pair).
 fn options(
     py: Python<'_>,
     theta: f64,
     order: i64,
     g: f64,
-    n_bucket: i64,
+    (n_bucket, n_group): (i64, i64),
     periodic: Option<f64>,
     rel_tol: Option<f64>,
 ) -> PyResult<GravityOptions> {
@@ -78,6 +79,12 @@ fn options(
             n_bucket,
             "the bucket size must be between 1 and 256",
         )?,
+        n_group: int_option(
+            py,
+            "n_group",
+            n_group,
+            "the walk group size must be between 1 and 4096",
+        )?,
         periodic,
         rel_tol,
         // Replica layers and Ewald cut-offs at GASOLINE's defaults.
@@ -90,7 +97,7 @@ fn options(
 /// Tree gravity; returns `(acc, pot, stats)`. The Python wrapper
 /// `benzine.gravity` documents the arguments.
 #[pyfunction]
-#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, periodic, rel_tol, acc_old, threads))]
+#[pyo3(signature = (pos, mass, eps, theta, order, g, n_bucket, n_group, periodic, rel_tol, acc_old, threads))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
 pub fn gravity<'py>(
     py: Python<'py>,
@@ -101,6 +108,7 @@ pub fn gravity<'py>(
     order: i64,
     g: f64,
     n_bucket: i64,
+    n_group: i64,
     periodic: Option<f64>,
     rel_tol: Option<f64>,
     acc_old: Option<PyReadonlyArray2<'py, f64>>,
@@ -110,7 +118,7 @@ pub fn gravity<'py>(
     Bound<'py, PyArray1<f64>>,
     Bound<'py, PyDict>,
 )> {
-    let opts = options(py, theta, order, g, n_bucket, periodic, rel_tol)?;
+    let opts = options(py, theta, order, g, (n_bucket, n_group), periodic, rel_tol)?;
     let pos = rows3(py, "pos", &pos)?;
     let n = pos.len();
     let mass = values(py, "mass", n, &mass)?;

@@ -31,14 +31,34 @@ def test_tree_against_direct_sum_every_order(sphere, sphere_direct):
         assert rms < last, f"order {order}: rms {rms} not below {last}"
         last = rms
         if order == 4:
-            # theta 0.7, hexadecapole, 2000 particles, eps 0.01, seed 0:
-            # measured rms 1.15e-3 (seeds 0-5: 1.04e-3 to 1.19e-3), max
-            # 1.9e-2, potential max relative error 3.4e-4. The bounds leave
-            # ~20 percent for platform round-off; the issue asks rms < 3e-3.
+            # theta 0.7, hexadecapole, 2000 particles, eps 0.01, seed 0,
+            # walk groups of 64 (the default): measured rms 1.54e-4 (seeds
+            # 0-5: 1.46e-4 to 1.80e-4), max 1.39e-3, potential max relative
+            # error 5.97e-5 (per bucket, n_group 8: 4.74e-4, 6.27e-3,
+            # 1.26e-4). Bounds 1.2 times those; the issue asks rms < 3e-3.
             pot_err = float(np.max(np.abs((pot - pot_d) / pot_d)))
-            assert rms < 1.4e-3, rms
-            assert float(e.max()) < 2.3e-2, e.max()
-            assert pot_err < 4.0e-4, pot_err
+            assert rms < 1.85e-4, rms
+            assert float(e.max()) < 1.67e-3, e.max()
+            assert pot_err < 7.2e-5, pot_err
+
+
+def test_walk_groups(sphere, sphere_direct):
+    acc_d, _ = sphere_direct
+    rms = {}
+    for n_group in (1, 8, 64):
+        acc, _ = benzine.gravity(sphere.pos, sphere.mass, sphere.eps, n_group=n_group)
+        rms[n_group] = float(np.sqrt(np.mean(rel_errors(acc, acc_d) ** 2)))
+        if n_group == 1:
+            acc_one = acc
+        if n_group == 8:
+            # Groups no larger than a bucket are the walk per bucket, bit
+            # for bit.
+            np.testing.assert_array_equal(acc, acc_one)
+    # A group's lists hold for each of its buckets, so they are at least
+    # as accurate: measured RMS 1.54e-4 with groups of 64 against 4.74e-4
+    # per bucket; bounds 1.2 times each.
+    assert rms[64] < rms[8], rms
+    assert rms[64] < 1.85e-4 and rms[8] < 5.7e-4, rms
 
 
 def test_relative_opening_criterion(sphere, sphere_direct):
@@ -265,6 +285,8 @@ def test_bad_scalar_softening(sphere):
         ("G", np.nan, "option G = NaN is out of range"),
         ("n_bucket", 0, "option n_bucket = 0 is out of range"),
         ("n_bucket", 1000, "option n_bucket = 1000 is out of range"),
+        ("n_group", 0, "option n_group = 0 is out of range"),
+        ("n_group", 5000, "option n_group = 5000 is out of range"),
         ("threads", 0, "option threads = 0 is out of range"),
         ("threads", -2, "option threads = -2 is out of range"),
         ("threads", True, "option threads = True must be an integer"),
