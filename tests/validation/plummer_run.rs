@@ -146,8 +146,13 @@ fn plummer_ten_crossing_times_on_rungs() {
 fn plummer_angular_momentum_to_1e6() {
     let r = run(0.4, 0.06);
     assert!(r.deepest >= 2, "deepest rung {}", r.deepest);
-    // Measured 5.3e-7 (4.4e-7 before accepted buckets became pairs; 1.06e-6
-    // at theta 0.5, eta 0.06, so theta 0.4 is needed). The experiments
+    // Measured 5.53e-7 with walk groups (gravity.n_group 64; 5.3e-7 per
+    // bucket, 4.4e-7 before accepted buckets became pairs). At theta 0.5
+    // it is 7.26e-7 with groups (1.06e-6 per bucket) but P then reaches
+    // 4.65e-6, and the run is only 10 % cheaper: 67 % of its time is in
+    // the particle-particle kernels (perf), which theta hardly changes
+    // here. Order 6 at theta 0.6: 4.04e-7, but 348 s wall against 166 s
+    // (both on a loaded machine, 2026-12-24). The experiments
     // behind the causes, with an experiment driver bit-identical to
     // Simulation, are on the branch lmom-investigation
     // (tests/validation/lmom_experiments.rs).
@@ -156,15 +161,16 @@ fn plummer_angular_momentum_to_1e6() {
         "angular momentum changed by {:e} of its scale",
         r.max_dl
     );
-    // Measured P 2.4e-6 of M v_rms, energy 2.1e-5.
+    // Measured P 2.23e-6 of M v_rms, energy 2.09e-5 (with groups; 2.4e-6
+    // and 2.1e-5 per bucket).
     assert!(
         r.max_dp < 5e-6,
         "momentum changed by {:e} of its scale",
         r.max_dp
     );
     assert!(r.max_de < 1e-4, "energy error {:e}", r.max_de);
-    // No secular drift: measured +1.06e-5 over the first half, +9.7e-6
-    // over the second.
+    // No secular drift: measured +1.08e-5 over the first half, +9.55e-6
+    // over the second (with groups).
     assert!(
         r.second_half.abs() <= r.first_half.abs() + 3e-6,
         "energy drift accelerates: {:e} then {:e}",
