@@ -108,9 +108,9 @@ fi
 # build, `cargo run --release` and `pip install ./python`, stays without
 # HDF5. Where MPI is installed the test build has the MPI backend too: its
 # `benzine` binary (target/debug, the test profile: opt-level 3 with debug
-# assertions) is then the one the MPI parity, the vector-width check and
-# the Python CLI tests run, so the workspace is built once, not again in
-# release (docs/ci.md). Outside mpirun that binary runs on threads.
+# assertions) is then the one the MPI parity and the Python CLI tests run,
+# so the workspace is built once, not again in release (docs/ci.md).
+# Outside mpirun that binary runs on threads.
 features=(--features benzine-cli/hdf5)
 if command -v mpirun >/dev/null 2>&1; then
   features=(--features benzine-cli/hdf5,benzine-cli/mpi)
@@ -153,12 +153,10 @@ if [ "$python_wanted" = 1 ]; then
   export -f python_deps
   bg_job pydeps bash -c python_deps
 fi
-# The native side of the vector-width check is the test build's binary
-# where MPI is installed (below), built in the dev profile; the portable
-# side is then built in the same profile (scripts/vector-width.sh).
-if [ "${features[*]}" = "--features benzine-cli/hdf5,benzine-cli/mpi" ]; then
-  export BENZINE_PROFILE=dev
-fi
+# The vector-width check's program (crates/integrate/examples/vector_bits.rs):
+# its native side is the test build's (below, which builds the examples);
+# its portable side is built in the same profile, its own target directory
+# and the background (scripts/vector-width.sh).
 bg_job portable bash scripts/vector-width.sh --build-portable
 
 step "cargo clippy (all targets, -D warnings)"
@@ -195,6 +193,18 @@ fi
 
 step "cargo test: the tests"
 cargo test --workspace "${features[@]}" 2>&1 | tee "$jobs_dir/tests.log"
+
+# The vector-width check's native side: the example from the test build.
+VECTOR_BITS_BIN=$(python3 -c '
+import json, sys
+for line in open(sys.argv[1]):
+    m = json.loads(line)
+    t = m.get("target", {})
+    if m.get("reason") == "compiler-artifact" and t.get("name") == "vector_bits" \
+            and "example" in t.get("kind", []) and m.get("executable"):
+        print(m["executable"])' "$jobs_dir/test-build.json")
+export VECTOR_BITS_BIN
+[ -x "$VECTOR_BITS_BIN" ] || { echo "the test build made no vector_bits example" >&2; exit 1; }
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet

@@ -1,25 +1,30 @@
 #!/usr/bin/env bash
 # "The same bits for any vector width" (README, docs/gravity.md), tested:
-# the release `benzine` built for this CPU (-C target-cpu=native, from
-# .cargo/config.toml) and built portable (no target-cpu: baseline x86-64,
-# SSE2) must write byte-identical forces and a byte-identical short run
-# (its float64 checkpoint, its snapshot and its log lines less the wall
-# times). The interaction loops are written as independent per-lane
-# arithmetic with no fused multiply-adds or reassociated sums, so the
-# vector width must not change a bit; this is what catches a change that
-# breaks that.
+# the program crates/integrate/examples/vector_bits.rs built for this CPU
+# (-C target-cpu=native, from .cargo/config.toml) and built portable (no
+# target-cpu: baseline x86-64, SSE2) must write byte-identical files: the
+# float64 forces of the tree walk at orders 1, 4 and 6, with the relative
+# criterion, periodic (Ewald), in double precision and by the cell-cell
+# walk; the float64 state after every step of a gravity run on rungs; and
+# the float64 gas state (u, rho, du/dt, metals too) after every step of two
+# short SPH runs. The interaction loops are written as independent
+# per-lane arithmetic with no fused multiply-adds or reassociated sums, so
+# the vector width must not change a bit; this is what catches a change
+# that breaks that.
 #
 #   scripts/vector-width.sh
 #   scripts/vector-width.sh --build-portable   the portable build alone
 #                                              (scripts/test.sh runs it in
 #                                              the background, early)
 #
-# The portable build goes to $CARGO_TARGET_DIR/portable (default
-# target/portable), so it does not disturb the native one; it is a full
-# release build of the CLI and its dependencies (a few minutes the first
-# time), without MPI. The native side is $BENZINE_BIN when set, else a
-# release build with the MPI step's features (mpi, and hdf5 where HDF5 is
-# installed), which is then reused.
+# Both sides are built in the dev profile (the test profile's settings,
+# Cargo.toml), so that they differ in target-cpu alone. The portable build
+# goes to $CARGO_TARGET_DIR/portable (default target/portable), so it does
+# not disturb the native one; it needs benzine-integrate and its
+# dependencies only (not the CLI with HDF5: docs/ci.md, stop 26). The
+# native side is $VECTOR_BITS_BIN when set (scripts/test.sh passes the
+# example its `cargo test --no-run` built), else a dev build of the
+# example for this CPU.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -34,50 +39,24 @@ case "${1:-}" in
 esac
 
 target=${CARGO_TARGET_DIR:-target}
-features=()
-if command -v mpirun >/dev/null 2>&1; then
-  # The MPI step's feature set (scripts/mpi-tests.sh: mpi,hdf5), so that
-  # its build is reused rather than redone.
-  if [ -e /usr/include/hdf5/serial/hdf5.h ] || [ -e /usr/include/hdf5.h ]; then
-    features=(--features mpi,hdf5)
-  else
-    features=(--features mpi)
-  fi
-fi
+example=(-p benzine-integrate --example vector_bits)
 
-# The native side: $BENZINE_BIN when given (scripts/test.sh passes its
-# test build's binary, and BENZINE_PROFILE=dev: the profile it was built
-# in, which the portable build then uses too, so that the two differ in
-# target-cpu alone), else a release build.
-profile=${BENZINE_PROFILE:-release}
-case $profile in
-  release) profile_dir=release ;;
-  dev) profile_dir=debug ;;
-  *) fail "BENZINE_PROFILE=$profile: must be release or dev" ;;
-esac
 if [ "$build_only" = 1 ]; then
   : # the native side is not needed yet
-elif [ -n "${BENZINE_BIN:-}" ]; then
-  native=$(realpath "$BENZINE_BIN")
+elif [ -n "${VECTOR_BITS_BIN:-}" ]; then
+  native=$(realpath "$VECTOR_BITS_BIN")
 else
-  [ "$profile" = release ] || fail "BENZINE_PROFILE=$profile needs BENZINE_BIN"
-  step "release build for this CPU (target-cpu=native)"
-  cargo build --release -p benzine-cli "${features[@]}"
-  native=$(realpath "$target/release/benzine")
+  step "dev build of vector_bits for this CPU (target-cpu=native)"
+  cargo build --profile dev "${example[@]}"
+  native=$(realpath "$target/debug/examples/vector_bits")
 fi
 
-step "portable $profile build (no target-cpu) into $target/portable"
+step "portable dev build of vector_bits (no target-cpu) into $target/portable"
 start=$(date +%s)
-# Without MPI (the comparisons run on threads), so that it does not build
-# the MPI bindings again; with HDF5 where the native side has it.
-portable_features=()
-if [ -e /usr/include/hdf5/serial/hdf5.h ] || [ -e /usr/include/hdf5.h ]; then
-  portable_features=(--features hdf5)
-fi
 CARGO_ENCODED_RUSTFLAGS="" CARGO_TARGET_DIR="$target/portable" \
-  cargo build --profile "$profile" -p benzine-cli "${portable_features[@]}"
+  cargo build --profile dev "${example[@]}"
 echo "portable build: $(($(date +%s) - start)) s"
-portable=$(realpath "$target/portable/$profile_dir/benzine")
+portable=$(realpath "$target/portable/debug/examples/vector_bits")
 [ "$build_only" = 0 ] || exit 0
 
 if cmp -s "$native" "$portable"; then
@@ -88,66 +67,37 @@ fi
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+
+step "forces, a gravity run and two SPH runs, native against portable"
+# The two run side by side (2 rayon threads each; the portable one takes
+# the longer, its kernels being scalar).
+declare -A bins=([native]="$native" [portable]="$portable") pids
+for b in native portable; do
+  mkdir "$work/$b"
+  "${bins[$b]}" "$work/$b" >"$work/$b.log" 2>&1 &
+  pids[$b]=$!
+done
+for b in native portable; do
+  wait "${pids[$b]}" || { cat "$work/$b.log"; fail "the $b vector_bits failed"; }
+  echo "$b: $(grep -v '^wrote ' "$work/$b.log" | paste -sd ';' | sed 's/;/; /g')"
+done
+
 passed=0
 failed=0
-check() { # name, then the two files that must be identical
-  if cmp -s "$2" "$3"; then passed=$((passed + 1)); echo "ok: $1";
-  else failed=$((failed + 1)); echo "FAILED: $1 ($2 and $3 differ)"; fi
-}
+# Every file either side wrote; one missing on a side is a failure.
+while read -r name; do
+  a=$work/native/$name
+  b=$work/portable/$name
+  if [ ! -e "$a" ] || [ ! -e "$b" ]; then
+    failed=$((failed + 1)); echo "FAILED: $name written by one side only"
+  elif cmp -s "$a" "$b"; then
+    passed=$((passed + 1))
+  else
+    failed=$((failed + 1))
+    echo "FAILED: $name differs ($(cmp "$a" "$b" 2>&1 | head -1 | sed "s|$work/||g"))"
+  fi
+done < <( (cd "$work/native" && ls; cd "$work/portable" && ls) | sort -u)
 
-step "forces and a short run, native against portable"
-for b in native portable; do
-  mkdir -p "$work/$b"
-done
-declare -A bins=([native]="$native" [portable]="$portable")
-for b in native portable; do
-  "${bins[$b]}" ic plummer --n 20000 --eps 0.01 --seed 3 -o "$work/$b/plummer.std"
-  "${bins[$b]}" ic uniform --n 20000 --seed 4 -o "$work/$b/uniform.std"
-  # The run is smaller: the portable binary runs it about 7 times slower.
-  "${bins[$b]}" ic plummer --n 8000 --eps 0.01 --seed 5 -o "$work/$b/small.std"
-done
-check "ic plummer" "$work/native/plummer.std" "$work/portable/plummer.std"
-check "ic uniform" "$work/native/uniform.std" "$work/portable/uniform.std"
-check "ic plummer (small)" "$work/native/small.std" "$work/portable/small.std"
-
-# name | input | options: the walk's kernels at each order, the Ewald sum
-# and the relative criterion.
-cases=(
-  "order4|plummer|"
-  "order1|plummer|--order 1 --theta 0.5"
-  "order6|plummer|--order 6"
-  "reltol|plummer|--theta 1.0 --rel-tol 0.001"
-  "periodic6|uniform|--periodic 1 --order 6"
-)
-for entry in "${cases[@]}"; do
-  IFS='|' read -r name input extra <<<"$entry"
-  for b in native portable; do
-    # shellcheck disable=SC2086
-    "${bins[$b]}" forces "$work/$b/$input.std" $extra --threads 2 -o "$work/$b/$name" 2>/dev/null
-  done
-  check "forces $name (acc)" "$work/native/$name.acc" "$work/portable/$name.acc"
-  check "forces $name (pot)" "$work/native/$name.pot" "$work/portable/$name.pot"
-done
-
-for b in native portable; do
-  cat >"$work/$b/run.toml" <<TOML
-[run]
-input = "small.std"
-output = "out"
-n_steps = 4
-dt = 0.0625
-max_rung = 4
-eta = 0.1
-checkpoint_interval = 4
-[gravity]
-softening = 0.01
-TOML
-  (cd "$work/$b" && "${bins[$b]}" run run.toml --threads 2 | sed 's/ wall .*//' >log)
-done
-check "run: float64 checkpoint after 4 steps" "$work/native/out.chk" "$work/portable/out.chk"
-check "run: snapshot after 4 steps" "$work/native/out.000004" "$work/portable/out.000004"
-check "run: log lines (energies, momenta, rungs)" "$work/native/log" "$work/portable/log"
-
-echo "vector width: $passed passed, $failed failed"
+echo "vector width: $passed files identical, $failed differ"
 [ "$failed" = 0 ] || fail "the portable build's results differ from the native build's"
 [ "$passed" -gt 0 ] || fail "nothing was compared"
