@@ -194,17 +194,9 @@ fi
 step "cargo test: the tests"
 cargo test --workspace "${features[@]}" 2>&1 | tee "$jobs_dir/tests.log"
 
-# The vector-width check's native side: the example from the test build.
-VECTOR_BITS_BIN=$(python3 -c '
-import json, sys
-for line in open(sys.argv[1]):
-    m = json.loads(line)
-    t = m.get("target", {})
-    if m.get("reason") == "compiler-artifact" and t.get("name") == "vector_bits" \
-            and "example" in t.get("kind", []) and m.get("executable"):
-        print(m["executable"])' "$jobs_dir/test-build.json")
-export VECTOR_BITS_BIN
-[ -x "$VECTOR_BITS_BIN" ] || { echo "the test build made no vector_bits example" >&2; exit 1; }
+# The vector-width check's native side: the example the test build made
+# (scripts/vector-width.sh finds it, and its profile, in the messages).
+export VECTOR_BITS_JSON=$jobs_dir/test-build.json
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet

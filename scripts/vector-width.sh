@@ -17,14 +17,18 @@
 #                                              (scripts/test.sh runs it in
 #                                              the background, early)
 #
-# Both sides are built in the dev profile (the test profile's settings,
-# Cargo.toml), so that they differ in target-cpu alone. The portable build
-# goes to $CARGO_TARGET_DIR/portable (default target/portable), so it does
-# not disturb the native one; it needs benzine-integrate and its
-# dependencies only (not the CLI with HDF5: docs/ci.md, stop 26). The
-# native side is $VECTOR_BITS_BIN when set (scripts/test.sh passes the
-# example its `cargo test --no-run` built), else a dev build of the
-# example for this CPU.
+# Both sides are built with the same profile settings (the dev profile's,
+# which the test profile inherits: Cargo.toml), so that they differ in
+# target-cpu alone; the script checks that from cargo's JSON messages. The
+# portable build goes to $CARGO_TARGET_DIR/portable (default
+# target/portable), so it does not disturb the native one; it needs
+# benzine-integrate and its dependencies only (not the CLI with HDF5:
+# docs/ci.md, stop 26). The native side is the example named in
+# $VECTOR_BITS_JSON when set (cargo's JSON messages of a build that made
+# it: scripts/test.sh passes its `cargo test --no-run`'s), else a dev
+# build of the example for this CPU. VECTOR_BITS_BIN=PROGRAM overrides the
+# native side with no profile check (to try the check on a changed
+# program).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -40,24 +44,50 @@ esac
 
 target=${CARGO_TARGET_DIR:-target}
 example=(-p benzine-integrate --example vector_bits)
+messages=$(mktemp)
+trap 'rm -f "$messages"' EXIT
+# The example's artifact in cargo's JSON messages (file $1): its path and,
+# on the next line, its profile's settings (opt-level, debug info,
+# assertions).
+artifact() {
+  python3 -c '
+import json, sys
+for line in open(sys.argv[1]):
+    m = json.loads(line)
+    t = m.get("target", {})
+    if m.get("reason") == "compiler-artifact" and t.get("name") == "vector_bits" \
+            and "example" in t.get("kind", []) and m.get("executable"):
+        print(m["executable"])
+        print(json.dumps(m["profile"], sort_keys=True))
+        break' "$1"
+}
 
 if [ "$build_only" = 1 ]; then
   : # the native side is not needed yet
 elif [ -n "${VECTOR_BITS_BIN:-}" ]; then
   native=$(realpath "$VECTOR_BITS_BIN")
+  native_profile=
 else
-  step "dev build of vector_bits for this CPU (target-cpu=native)"
-  cargo build --profile dev "${example[@]}"
-  native=$(realpath "$target/debug/examples/vector_bits")
+  if [ -z "${VECTOR_BITS_JSON:-}" ]; then
+    step "dev build of vector_bits for this CPU (target-cpu=native)"
+    cargo build --profile dev "${example[@]}" --message-format=json-render-diagnostics >"$messages"
+    VECTOR_BITS_JSON=$messages
+  fi
+  { read -r native && read -r native_profile; } < <(artifact "$VECTOR_BITS_JSON") ||
+    fail "$VECTOR_BITS_JSON names no vector_bits example"
 fi
 
 step "portable dev build of vector_bits (no target-cpu) into $target/portable"
 start=$(date +%s)
 CARGO_ENCODED_RUSTFLAGS="" CARGO_TARGET_DIR="$target/portable" \
-  cargo build --profile dev "${example[@]}"
+  cargo build --profile dev "${example[@]}" --message-format=json-render-diagnostics >"$messages"
 echo "portable build: $(($(date +%s) - start)) s"
-portable=$(realpath "$target/portable/debug/examples/vector_bits")
+{ read -r portable && read -r portable_profile; } < <(artifact "$messages") ||
+  fail "the portable build made no vector_bits example"
 [ "$build_only" = 0 ] || exit 0
+if [ -n "$native_profile" ] && [ "$native_profile" != "$portable_profile" ]; then
+  fail "the native side was built with $native_profile, the portable side with $portable_profile: they must differ in target-cpu alone"
+fi
 
 if cmp -s "$native" "$portable"; then
   # Nothing to compare: this CPU's native target is the baseline.
@@ -66,7 +96,7 @@ if cmp -s "$native" "$portable"; then
 fi
 
 work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+trap 'rm -rf "$work" "$messages"' EXIT
 
 step "forces, a gravity run and two SPH runs, native against portable"
 # The two run side by side (2 rayon threads each; the portable one takes
