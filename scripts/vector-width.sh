@@ -65,7 +65,7 @@ for line in open(sys.argv[1]):
 if [ "$build_only" = 1 ]; then
   : # the native side is not needed yet
 elif [ -n "${VECTOR_BITS_BIN:-}" ]; then
-  native=$(realpath "$VECTOR_BITS_BIN")
+  native=$VECTOR_BITS_BIN
   native_profile=
 else
   if [ -z "${VECTOR_BITS_JSON:-}" ]; then
@@ -75,6 +75,9 @@ else
   fi
   { read -r native && read -r native_profile; } < <(artifact "$VECTOR_BITS_JSON") ||
     fail "$VECTOR_BITS_JSON names no vector_bits example"
+fi
+if [ "$build_only" = 0 ] && [ ! -x "$native" ]; then
+  fail "the native side $native is no program"
 fi
 
 step "portable dev build of vector_bits (no target-cpu) into $target/portable"
