@@ -163,14 +163,25 @@ bg_job portable bash scripts/vector-width.sh --build-portable
 
 step "cargo clippy (all targets, -D warnings)"
 cargo clippy --workspace --all-targets "${features[@]}" -- -D warnings
-# and the default build's code paths (no HDF5), which only that checks:
-# a re-check of benzine-io and the crates above it, about a minute.
+# and the default build's code paths (no HDF5, no MPI), which only that
+# checks: a re-check of the whole workspace (42 CPU-s after the first's
+# 144, measured on a loaded machine), not narrowed: a third of it is third-party
+# crates that syn's features (bindgen's, for MPI) make differ, which no
+# `-p` avoids (docs/ci.md, stop 26).
 cargo clippy --workspace --all-targets -- -D warnings
+
+# The test targets (`test = true`: the libraries' and binaries' unit
+# tests, the integration tests), not the examples (profiling tools nobody
+# runs here, 44 of the build's 674 unit-seconds; clippy --all-targets
+# above checks that they compile). Not `--lib`: it would override a
+# library's `test = false` (benzine-python, benzine-fft). The doc tests
+# run after them (docs/ci.md, stop 26).
+test_targets=(--tests)
 
 step "cargo test: the build (release-optimised test profile)"
 # Its artifact list names the MDL suite's binary for the MPI step.
-cargo test --workspace "${features[@]}" --no-run --message-format=json-render-diagnostics \
-  >"$jobs_dir/test-build.json"
+cargo test --workspace "${features[@]}" "${test_targets[@]}" --no-run \
+  --message-format=json-render-diagnostics >"$jobs_dir/test-build.json"
 
 # The wheel (with HDF5: the python crate's feature hdf5; HDF5_DIR above
 # picks the serial library, so the HDF5 tests run; the default `pip
@@ -194,7 +205,8 @@ if [ "$python_wanted" = 1 ]; then
 fi
 
 step "cargo test: the tests"
-cargo test --workspace "${features[@]}" 2>&1 | tee "$jobs_dir/tests.log"
+cargo test --workspace "${features[@]}" "${test_targets[@]}" 2>&1 | tee "$jobs_dir/tests.log"
+cargo test --workspace "${features[@]}" --doc
 
 step "cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
