@@ -25,7 +25,7 @@
 # benzine-integrate and its dependencies only (not the CLI with HDF5:
 # docs/ci.md, stop 26). The native side is the example named in
 # $VECTOR_BITS_JSON when set (cargo's JSON messages of a build that made
-# it: scripts/test.sh passes its `cargo test --no-run`'s), else a dev
+# it: scripts/test.sh passes its `cargo build --example vector_bits`'s), else a dev
 # build of the example for this CPU. VECTOR_BITS_BIN=PROGRAM overrides the
 # native side with no profile check (to try the check on a changed
 # program).
