@@ -156,14 +156,18 @@ impl Tree {
             "Tree::build: too many particles for one rank"
         );
         let n_bucket = n_bucket.max(1);
+        // In parallel: at 10^6 particles the serial top of the build kept
+        // it from scaling (docs/gravity.md, "Against pytreegrav at equal
+        // accuracy"); a collect keeps the order, so the same arrays.
         let mut sources: Vec<Source> = (0..n)
+            .into_par_iter()
             .map(|i| Source {
                 pos: pos[i],
                 mass: mass[i],
                 eps: eps[i],
             })
             .collect();
-        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut order: Vec<u32> = (0..n as u32).into_par_iter().collect();
         if n == 0 {
             return Tree {
                 cells: Vec::new(),
@@ -172,7 +176,17 @@ impl Tree {
                 n_bucket,
             };
         }
-        let mut cells = build_range(&mut sources, &mut order, 0, 0, n_bucket);
+        let mut cells = match build_piece(&mut sources, &mut order, 0, 0, n_bucket) {
+            Piece::Serial(cells) => cells,
+            piece => {
+                let mut cells: Vec<Cell> = (0..piece.len())
+                    .into_par_iter()
+                    .map(|_| Cell::default())
+                    .collect();
+                place(piece, &mut cells, 0);
+                cells
+            }
+        };
         // No more than the tree holds ([`Tree::bytes_per_particle`]).
         cells.shrink_to_fit();
         let mut tree = Tree {
@@ -426,6 +440,20 @@ fn bounding_box(s: &[Source]) -> ([f64; 3], [f64; 3]) {
     (lo, hi)
 }
 
+/// [`bounding_box`] over chunks in parallel: min and max are exact, so the
+/// same box.
+fn par_bounding_box(s: &[Source]) -> ([f64; 3], [f64; 3]) {
+    s.par_chunks(4096).map(bounding_box).reduce(
+        || ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]),
+        |(lo_a, hi_a), (lo_b, hi_b)| {
+            (
+                std::array::from_fn(|k| lo_a[k].min(lo_b[k])),
+                std::array::from_fn(|k| hi_a[k].max(hi_b[k])),
+            )
+        },
+    )
+}
+
 /// Subtrees this large are built in parallel with `rayon::join`; the
 /// result does not depend on it (the same cells in the same order).
 const PARALLEL_BUILD: usize = 1 << 14;
@@ -434,41 +462,120 @@ const PARALLEL_BUILD: usize = 1 << 14;
 /// (the same bits either way).
 const PARALLEL_COMBINE: usize = 1 << 12;
 
-/// Build the cells of `sources` (tree positions `first..first+len`) in
-/// preorder, with indices relative to the returned vector's start.
-fn build_range(
-    sources: &mut [Source],
-    order: &mut [u32],
-    first: u32,
-    depth: u32,
-    n_bucket: usize,
-) -> Vec<Cell> {
-    // About 2 n / n_bucket to 4 n / n_bucket cells (buckets full to half
-    // full); the vector grows if needed.
-    let mut cells = Vec::with_capacity(2 * sources.len() / n_bucket + 1);
-    build_into(&mut cells, sources, order, first, depth, n_bucket);
-    cells
+/// A built subtree: its cells in preorder, with `right` indices relative
+/// to its first cell. Subtrees under [`PARALLEL_BUILD`] particles are one
+/// vector, written in place by [`build_into`]; a larger one is its root
+/// cell over two pieces built in parallel. [`place`] then copies every
+/// cell once into the tree's array, in parallel, where copying each
+/// parallel level's vectors into its parent's copied every cell once per
+/// level above it, the root's copy on one thread, into freshly faulted
+/// pages each time (docs/gravity.md, "Against pytreegrav at equal
+/// accuracy"). The same
+/// cells in the same order either way.
+enum Piece {
+    Serial(Vec<Cell>),
+    Split {
+        cell: Box<Cell>,
+        left: Box<Piece>,
+        right: Box<Piece>,
+        len: usize,
+    },
 }
 
-/// Append the cells of `sources` to `cells` in preorder, with indices
-/// into `cells`. Serial subtrees are written in place, so a cell is
-/// copied once, not once per level as when every subtree returned its own
-/// vector (part of the 3 percent of copies in the 32^3 box run: docs/gravity.md,
-/// "The box run outside the walk"); only subtrees of at least
-/// [`PARALLEL_BUILD`] particles are built apart, in parallel, and
-/// appended. The same cells in the same order either way.
-fn build_into(
-    cells: &mut Vec<Cell>,
+impl Piece {
+    /// Cells in the subtree.
+    fn len(&self) -> usize {
+        match self {
+            Piece::Serial(cells) => cells.len(),
+            Piece::Split { len, .. } => *len,
+        }
+    }
+}
+
+/// The cells of `sources` (tree positions `first..first+len`) as a
+/// [`Piece`].
+fn build_piece(
     sources: &mut [Source],
     order: &mut [u32],
     first: u32,
     depth: u32,
     n_bucket: usize,
-) {
+) -> Piece {
     let n = sources.len();
-    let (lo, hi) = bounding_box(sources);
-    let me = cells.len();
-    let mut cell = Cell {
+    if n < PARALLEL_BUILD {
+        // About 2 n / n_bucket to 4 n / n_bucket cells (buckets full to
+        // half full); the vector grows if needed.
+        let mut cells = Vec::with_capacity(2 * n / n_bucket + 1);
+        build_into(&mut cells, sources, order, first, depth, n_bucket);
+        return Piece::Serial(cells);
+    }
+    let (cell, n_left) = split_cell(sources, order, first, depth, n_bucket);
+    let Some(n_left) = n_left else {
+        return Piece::Serial(vec![cell]);
+    };
+    let (s_l, s_r) = sources.split_at_mut(n_left);
+    let (o_l, o_r) = order.split_at_mut(n_left);
+    let first_r = first + n_left as u32;
+    let (left, right) = rayon::join(
+        || build_piece(s_l, o_l, first, depth + 1, n_bucket),
+        || build_piece(s_r, o_r, first_r, depth + 1, n_bucket),
+    );
+    let len = 1 + left.len() + right.len();
+    Piece::Split {
+        cell: Box::new(cell),
+        left: Box::new(left),
+        right: Box::new(right),
+        len,
+    }
+}
+
+/// Write `piece` into `out` (its length), its first cell at tree index
+/// `offset`; the halves of a split in parallel.
+fn place(piece: Piece, out: &mut [Cell], offset: u32) {
+    match piece {
+        Piece::Serial(cells) => {
+            for (o, mut c) in out.iter_mut().zip(cells) {
+                if c.right != LEAF {
+                    c.right += offset;
+                }
+                *o = c;
+            }
+        }
+        Piece::Split {
+            cell, left, right, ..
+        } => {
+            let mut cell = *cell;
+            let n_left = left.len();
+            let offset_r = offset + 1 + n_left as u32;
+            cell.right = offset_r;
+            let (head, rest) = out.split_at_mut(1);
+            head[0] = cell;
+            let (out_l, out_r) = rest.split_at_mut(n_left);
+            rayon::join(
+                || place(*left, out_l, offset + 1),
+                || place(*right, out_r, offset_r),
+            );
+        }
+    }
+}
+
+/// The cell of `sources` (right index [`LEAF`]) and, unless it is a
+/// bucket, the count of its left child's particles, which the partition
+/// has put first.
+fn split_cell(
+    sources: &mut [Source],
+    order: &mut [u32],
+    first: u32,
+    depth: u32,
+    n_bucket: usize,
+) -> (Cell, Option<usize>) {
+    let n = sources.len();
+    let (lo, hi) = if n >= PARALLEL_BUILD {
+        par_bounding_box(sources)
+    } else {
+        bounding_box(sources)
+    };
+    let cell = Cell {
         lo,
         hi,
         first,
@@ -478,8 +585,7 @@ fn build_into(
         ..Cell::default()
     };
     if n <= n_bucket {
-        cells.push(cell);
-        return;
+        return (cell, None);
     }
     let mut axis = 0;
     for k in 1..3 {
@@ -500,33 +606,31 @@ fn build_into(
     } else {
         n_left
     };
+    (cell, Some(n_left))
+}
+
+/// Append the cells of `sources` to `cells` in preorder, with indices
+/// into `cells`, written in place, serially ([`build_piece`] uses it for
+/// subtrees under [`PARALLEL_BUILD`] particles).
+fn build_into(
+    cells: &mut Vec<Cell>,
+    sources: &mut [Source],
+    order: &mut [u32],
+    first: u32,
+    depth: u32,
+    n_bucket: usize,
+) {
+    let me = cells.len();
+    let (cell, n_left) = split_cell(sources, order, first, depth, n_bucket);
+    cells.push(cell);
+    let Some(n_left) = n_left else {
+        return;
+    };
     let (s_l, s_r) = sources.split_at_mut(n_left);
     let (o_l, o_r) = order.split_at_mut(n_left);
-    let first_r = first + n_left as u32;
-    if n >= PARALLEL_BUILD {
-        let (left, right) = rayon::join(
-            || build_range(s_l, o_l, first, depth + 1, n_bucket),
-            || build_range(s_r, o_r, first_r, depth + 1, n_bucket),
-        );
-        let offset_l = (me + 1) as u32;
-        let offset_r = offset_l + left.len() as u32;
-        cell.right = offset_r;
-        cells.reserve(1 + left.len() + right.len());
-        cells.push(cell);
-        for (sub, offset) in [(left, offset_l), (right, offset_r)] {
-            cells.extend(sub.into_iter().map(|mut c| {
-                if c.right != LEAF {
-                    c.right += offset;
-                }
-                c
-            }));
-        }
-    } else {
-        cells.push(cell);
-        build_into(cells, s_l, o_l, first, depth + 1, n_bucket);
-        cells[me].right = cells.len() as u32;
-        build_into(cells, s_r, o_r, first_r, depth + 1, n_bucket);
-    }
+    build_into(cells, s_l, o_l, first, depth + 1, n_bucket);
+    cells[me].right = cells.len() as u32;
+    build_into(cells, s_r, o_r, first + n_left as u32, depth + 1, n_bucket);
 }
 
 /// Hoare-style partition: particles with `pos[axis] < mid` first; returns
@@ -599,6 +703,37 @@ mod tests {
                 .sum::<u32>() as usize,
             p.len()
         );
+    }
+
+    /// The build in parallel pieces, assembled by `place`, makes the same
+    /// cells in the same order as one serial `build_into` over all.
+    #[test]
+    fn parallel_pieces_give_the_serial_builds_cells() {
+        // 70,000 particles: three levels of parallel pieces (70,000,
+        // 35,000, 17,500 >= PARALLEL_BUILD) above the serial subtrees.
+        let p = plummer(70_000, 1.0, 1.0, 0.01, 5);
+        let t = Tree::build_with(&p.pos, &p.mass, &p.eps, 8, false);
+        let mut sources: Vec<Source> = (0..p.len())
+            .map(|i| Source {
+                pos: p.pos[i],
+                mass: p.mass[i],
+                eps: p.eps[i],
+            })
+            .collect();
+        let mut order: Vec<u32> = (0..p.len() as u32).collect();
+        let mut serial = Vec::new();
+        build_into(&mut serial, &mut sources, &mut order, 0, 0, 8);
+        assert!(t.max_depth() > 3);
+        assert_eq!(t.order, order);
+        assert_eq!(t.cells.len(), serial.len());
+        for (i, (x, y)) in t.cells.iter().zip(&serial).enumerate() {
+            // Geometry and links (the moments are computed after).
+            assert_eq!(
+                (x.lo, x.hi, x.first, x.count, x.right, x.depth),
+                (y.lo, y.hi, y.first, y.count, y.right, y.depth),
+                "cell {i}"
+            );
+        }
     }
 
     /// The parents' moments are combined in parallel subtrees: the cells
