@@ -253,7 +253,11 @@ fn restart_is_bit_identical(non_equilibrium: bool) {
     for _ in 0..2 {
         first.step(&mdl).unwrap();
     }
-    let path = std::env::temp_dir().join(format!("benzine-cooling-{}.chk", std::process::id()));
+    // One file per test: the two callers run at once in one process.
+    let path = std::env::temp_dir().join(format!(
+        "benzine-cooling-{}-{non_equilibrium}.chk",
+        std::process::id()
+    ));
     first.write_checkpoint(&mdl, &path).unwrap();
     let ck = read_checkpoint(&path).unwrap();
     std::fs::remove_file(&path).unwrap();
