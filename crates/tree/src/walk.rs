@@ -1146,22 +1146,52 @@ fn eval_pp<const GRAV: bool>(
 ) {
     for (j, s) in pp.iter().enumerate() {
         let gw = grav_w.get(j).copied().unwrap_or(1.0);
+        let (mut dx, mut dy, mut dz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
+        let (mut r2, mut eps) = ([0.0; LANES], [0.0; LANES]);
+        let mut near = 0u32;
         for l in 0..LANES {
-            let dx = t.x[l] - s.pos[0];
-            let dy = t.y[l] - s.pos[1];
-            let dz = t.z[l] - s.pos[2];
-            let r2 = dx * dx + dy * dy + dz * dz;
-            let (p, g) = p2p_select(r2, s.mass, pair_eps(t.eps[l], s.eps));
+            dx[l] = t.x[l] - s.pos[0];
+            dy[l] = t.y[l] - s.pos[1];
+            dz[l] = t.z[l] - s.pos[2];
+            r2[l] = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
+            eps[l] = pair_eps(t.eps[l], s.eps);
+            // Negated as `p2p_select` tests it, so a NaN counts as near.
+            near |= u32::from(!(r2[l] >= 4.0 * eps[l] * eps[l]));
+        }
+        // Most opened buckets' particles are outside every lane's kernel
+        // (2 eps): then `p2p_select` would return its Newtonian branch, so
+        // that branch alone, computed as there, gives the same bits without
+        // the spline's two polynomials and division (docs/gravity.md,
+        // "The pair kernels").
+        if near == 0 {
+            for l in 0..LANES {
+                let rinv = if r2[l] > 0.0 { 1.0 / r2[l].sqrt() } else { 0.0 };
+                let mr = s.mass * rinv;
+                let (p, g) = (-mr, mr * rinv * rinv);
+                let w = if j == skip[l] { 0.0 } else { 1.0 };
+                acc.pp_phi[l] += w * p;
+                acc.pp_x[l] -= w * g * dx[l];
+                acc.pp_y[l] -= w * g * dy[l];
+                acc.pp_z[l] -= w * g * dz[l];
+                if GRAV {
+                    let rho = gw * w * (t.m[l] + s.mass) * rinv * rinv * rinv;
+                    acc.pp_rho[l] = acc.pp_rho[l].max(rho);
+                }
+            }
+            continue;
+        }
+        for l in 0..LANES {
+            let (p, g) = p2p_select(r2[l], s.mass, eps[l]);
             // A mask, not a branch, so the lane loop stays straight-line.
             let w = if j == skip[l] { 0.0 } else { 1.0 };
             acc.pp_phi[l] += w * p;
-            acc.pp_x[l] -= w * g * dx;
-            acc.pp_y[l] -= w * g * dy;
-            acc.pp_z[l] -= w * g * dz;
+            acc.pp_x[l] -= w * g * dx[l];
+            acc.pp_y[l] -= w * g * dy[l];
+            acc.pp_z[l] -= w * g * dz[l];
             if GRAV {
                 // Coincident particles (r = 0) give no time-step limit here:
                 // their softened force is finite.
-                let rinv = if r2 > 0.0 { 1.0 / r2.sqrt() } else { 0.0 };
+                let rinv = if r2[l] > 0.0 { 1.0 / r2[l].sqrt() } else { 0.0 };
                 let rho = gw * w * (t.m[l] + s.mass) * rinv * rinv * rinv;
                 acc.pp_rho[l] = acc.pp_rho[l].max(rho);
             }
