@@ -1148,22 +1148,22 @@ fn eval_pp<const GRAV: bool>(
         let gw = grav_w.get(j).copied().unwrap_or(1.0);
         let (mut dx, mut dy, mut dz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
         let (mut r2, mut eps) = ([0.0; LANES], [0.0; LANES]);
-        let mut near = 0u32;
+        let mut far = 1u32;
         for l in 0..LANES {
             dx[l] = t.x[l] - s.pos[0];
             dy[l] = t.y[l] - s.pos[1];
             dz[l] = t.z[l] - s.pos[2];
             r2[l] = dx[l] * dx[l] + dy[l] * dy[l] + dz[l] * dz[l];
             eps[l] = pair_eps(t.eps[l], s.eps);
-            // Negated as `p2p_select` tests it, so a NaN counts as near.
-            near |= u32::from(!(r2[l] >= 4.0 * eps[l] * eps[l]));
+            // As `p2p_select` tests it (a NaN is not far).
+            far &= u32::from(r2[l] >= 4.0 * eps[l] * eps[l]);
         }
         // Most opened buckets' particles are outside every lane's kernel
         // (2 eps): then `p2p_select` would return its Newtonian branch, so
         // that branch alone, computed as there, gives the same bits without
         // the spline's two polynomials and division (docs/gravity.md,
         // "The pair kernels").
-        if near == 0 {
+        if far == 1 {
             for l in 0..LANES {
                 let rinv = if r2[l] > 0.0 { 1.0 / r2[l].sqrt() } else { 0.0 };
                 let mr = s.mass * rinv;
