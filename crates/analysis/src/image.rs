@@ -25,9 +25,14 @@ use crate::error::{AnalysisError, check_box, check_particles};
 use rayon::prelude::*;
 use std::path::Path;
 
-/// Bands of rows [`project_smoothed`] splits its image into (each a
-/// parallel task; the result does not depend on the number).
-const IMAGE_BANDS: usize = 16;
+/// The most chunks of particles [`project_smoothed`] splats into images of
+/// their own in parallel (fewer when their images would take more than
+/// [`IMAGE_CHUNK_BYTES`]).
+const IMAGE_CHUNKS: usize = 16;
+
+/// The memory [`project_smoothed`]'s per-chunk images may take (256 MB:
+/// 16 chunks up to 1448 pixels a side).
+const IMAGE_CHUNK_BYTES: usize = 256 << 20;
 
 /// The most decades of surface density the colour scale spans below the
 /// brightest pixel.
@@ -238,66 +243,66 @@ pub fn project_smoothed(
     let npi = np as i64;
     let scale = np as f64 / box_size;
     let mut sigma = vec![0.0; np * np];
-    // The image in bands of rows, in parallel: each band takes every
-    // particle in order and adds the weights that fall in its rows, so
-    // each pixel sums its particles in the order of the serial loop, and
-    // the bits depend neither on the thread count nor on the number of
-    // bands. A particle whose footprint spans two bands has its weights
-    // computed in both (they are the same numbers).
-    let rows_per_band = np.div_ceil(IMAGE_BANDS).max(1);
-    sigma
-        .par_chunks_mut(rows_per_band * np)
-        .enumerate()
-        .for_each(|(band, out)| {
-            let rows = band * rows_per_band..(band * rows_per_band + out.len() / np);
-            let mut weights: Vec<(i64, i64, f64)> = Vec::new();
-            for ((x, &m), &hi) in pos.iter().zip(mass).zip(h) {
-                // Pixel units: pixel c spans [c, c + 1), its centre at c + 1/2.
-                let mut u = x[a] * scale;
-                let mut v = x[b] * scale;
-                if periodic {
-                    u = u.rem_euclid(np as f64);
-                    v = v.rem_euclid(np as f64);
-                }
-                let hp = (hi * scale).clamp(1.0, np as f64 / 4.0);
-                let r = 2.0 * hp;
-                let (r0, r1) = ((v - r - 0.5).ceil() as i64, (v + r - 0.5).floor() as i64);
-                // The image row of footprint row cv (None: outside an open box).
-                let row_of = |cv: i64| -> Option<usize> {
-                    let cv = if periodic { cv.rem_euclid(npi) } else { cv };
-                    (0..npi).contains(&cv).then(|| (npi - 1 - cv) as usize)
-                };
-                if !(r0..=r1).any(|cv| row_of(cv).is_some_and(|row| rows.contains(&row))) {
-                    continue;
-                }
-                weights.clear();
-                let mut total = 0.0;
-                let (c0, c1) = ((u - r - 0.5).ceil() as i64, (u + r - 0.5).floor() as i64);
-                for cv in r0..=r1 {
-                    let dv = cv as f64 + 0.5 - v;
-                    for cu in c0..=c1 {
-                        let du = cu as f64 + 0.5 - u;
-                        let w = column((du * du + dv * dv).sqrt() / hp);
-                        if w > 0.0 {
-                            total += w;
-                            weights.push((cu, cv, w));
-                        }
+    // The particles in a fixed number of chunks (set by the image size
+    // alone), each splatted in order into its own image in parallel, and
+    // the images summed in chunk order: the bits do not depend on the
+    // thread count. (Bands of rows, each taking every particle, would
+    // keep the serial loop's bits, but a void's particles span the whole
+    // image and were splatted by every band: 2.8x the CPU time.)
+    let n_chunks = (IMAGE_CHUNK_BYTES / (8 * np * np).max(1)).clamp(1, IMAGE_CHUNKS);
+    let chunk_len = pos.len().div_ceil(n_chunks).max(1);
+    let splat = |range: std::ops::Range<usize>| {
+        let mut img = vec![0.0; np * np];
+        let mut weights: Vec<(i64, i64, f64)> = Vec::new();
+        for i in range {
+            let (x, m, hi) = (&pos[i], mass[i], h[i]);
+            // Pixel units: pixel c spans [c, c + 1), its centre at c + 1/2.
+            let mut u = x[a] * scale;
+            let mut v = x[b] * scale;
+            if periodic {
+                u = u.rem_euclid(np as f64);
+                v = v.rem_euclid(np as f64);
+            }
+            let hp = (hi * scale).clamp(1.0, np as f64 / 4.0);
+            let r = 2.0 * hp;
+            weights.clear();
+            let mut total = 0.0;
+            let (c0, c1) = ((u - r - 0.5).ceil() as i64, (u + r - 0.5).floor() as i64);
+            let (r0, r1) = ((v - r - 0.5).ceil() as i64, (v + r - 0.5).floor() as i64);
+            for cv in r0..=r1 {
+                let dv = cv as f64 + 0.5 - v;
+                for cu in c0..=c1 {
+                    let du = cu as f64 + 0.5 - u;
+                    let w = column((du * du + dv * dv).sqrt() / hp);
+                    if w > 0.0 {
+                        total += w;
+                        weights.push((cu, cv, w));
                     }
-                }
-                // total > 0: the nearest pixel centre is within 0.71 pixel, q < 0.71.
-                for &(mut cu, cv, w) in &weights {
-                    let Some(row) = row_of(cv).filter(|row| rows.contains(row)) else {
-                        continue;
-                    };
-                    if periodic {
-                        cu = cu.rem_euclid(npi);
-                    } else if !(0..npi).contains(&cu) {
-                        continue;
-                    }
-                    out[(row - rows.start) * np + cu as usize] += m * w / total;
                 }
             }
-        });
+            // total > 0: the nearest pixel centre is within 0.71 pixel, q < 0.71.
+            for &(mut cu, mut cv, w) in &weights {
+                if periodic {
+                    cu = cu.rem_euclid(npi);
+                    cv = cv.rem_euclid(npi);
+                } else if !(0..npi).contains(&cu) || !(0..npi).contains(&cv) {
+                    continue;
+                }
+                let row = (npi - 1 - cv) as usize;
+                img[row * np + cu as usize] += m * w / total;
+            }
+        }
+        img
+    };
+    let parts: Vec<Vec<f64>> = (0..n_chunks)
+        .into_par_iter()
+        .map(|c| splat((c * chunk_len).min(pos.len())..((c + 1) * chunk_len).min(pos.len())))
+        .collect();
+    sigma.par_iter_mut().enumerate().for_each(|(k, s)| {
+        for p in &parts {
+            *s += p[k];
+        }
+    });
     let area = (box_size / np as f64).powi(2);
     for s in &mut sigma {
         *s /= area;
@@ -647,9 +652,9 @@ mod tests {
         assert!(kept > 0.4 && kept < 0.7, "{kept}");
     }
 
-    /// The bands of rows are computed in parallel: the same bits on 1, 2
-    /// and 3 threads, periodic and open, with footprints from a pixel to a
-    /// quarter of the image (across many bands and the edges).
+    /// The chunks of particles are splatted in parallel: the same bits on
+    /// 1, 2 and 3 threads, periodic and open, with footprints from a pixel
+    /// to a quarter of the image (and across the edges).
     #[test]
     fn the_smoothed_projection_does_not_depend_on_the_thread_count() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
