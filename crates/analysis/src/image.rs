@@ -95,7 +95,6 @@ pub fn project(
     let np = pixels;
     let scale = np as f64 / box_size;
     let mut sigma = vec![0.0; np * np];
-    let npi = np as i64;
     for (x, &m) in pos.iter().zip(mass) {
         // Pixel centres at (c + 1/2) / scale.
         let mut u = x[a] * scale - 0.5;
@@ -109,16 +108,9 @@ pub fn project(
         let (iu, iv) = (fu as i64, fv as i64);
         for (du, w_u) in [(0, 1.0 - wu), (1, wu)] {
             for (dv, w_v) in [(0, 1.0 - wv), (1, wv)] {
-                let (mut cu, mut cv) = (iu + du, iv + dv);
-                if periodic {
-                    cu = cu.rem_euclid(npi);
-                    cv = cv.rem_euclid(npi);
-                } else if !(0..npi).contains(&cu) || !(0..npi).contains(&cv) {
-                    continue;
+                if let Some(k) = pixel_index(iu + du, iv + dv, np, periodic) {
+                    sigma[k] += m * w_u * w_v;
                 }
-                // Row 0 at the top: v grows upwards.
-                let row = (npi - 1 - cv) as usize;
-                sigma[row * np + cu as usize] += m * w_u * w_v;
             }
         }
     }
@@ -149,6 +141,21 @@ fn column_table() -> &'static [f64] {
             })
             .collect()
     })
+}
+
+/// The index in an `np` x `np` image (row 0 at the top: `v` grows
+/// upwards) of pixel `(cu, cv)`, wrapped in a periodic box; `None` outside
+/// an open one.
+#[inline]
+fn pixel_index(cu: i64, cv: i64, np: usize, periodic: bool) -> Option<usize> {
+    let npi = np as i64;
+    let (cu, cv) = if periodic {
+        (cu.rem_euclid(npi), cv.rem_euclid(npi))
+    } else {
+        (cu, cv)
+    };
+    ((0..npi).contains(&cu) && (0..npi).contains(&cv))
+        .then(|| (npi - 1 - cv) as usize * np + cu as usize)
 }
 
 /// The M4 kernel `W(r, h) h^3` at `x = r / h` (normalised in 3-D).
@@ -240,7 +247,6 @@ pub fn project_smoothed(
     }
     let (a, b) = plane_axes(axis);
     let np = pixels;
-    let npi = np as i64;
     let scale = np as f64 / box_size;
     let mut sigma = vec![0.0; np * np];
     // The particles in a fixed number of chunks (set by the image size
@@ -281,15 +287,10 @@ pub fn project_smoothed(
                 }
             }
             // total > 0: the nearest pixel centre is within 0.71 pixel, q < 0.71.
-            for &(mut cu, mut cv, w) in &weights {
-                if periodic {
-                    cu = cu.rem_euclid(npi);
-                    cv = cv.rem_euclid(npi);
-                } else if !(0..npi).contains(&cu) || !(0..npi).contains(&cv) {
-                    continue;
+            for &(cu, cv, w) in &weights {
+                if let Some(k) = pixel_index(cu, cv, np, periodic) {
+                    img[k] += m * w / total;
                 }
-                let row = (npi - 1 - cv) as usize;
-                img[row * np + cu as usize] += m * w / total;
             }
         }
         img

@@ -1169,14 +1169,15 @@ fn eval_pp<const GRAV: bool>(
                 let mr = s.mass * rinv;
                 let (p, g) = (-mr, mr * rinv * rinv);
                 let w = if j == skip[l] { 0.0 } else { 1.0 };
-                acc.pp_phi[l] += w * p;
-                acc.pp_x[l] -= w * g * dx[l];
-                acc.pp_y[l] -= w * g * dy[l];
-                acc.pp_z[l] -= w * g * dz[l];
-                if GRAV {
-                    let rho = gw * w * (t.m[l] + s.mass) * rinv * rinv * rinv;
-                    acc.pp_rho[l] = acc.pp_rho[l].max(rho);
-                }
+                add_pair::<GRAV>(
+                    acc,
+                    l,
+                    w,
+                    (p, g),
+                    [dx[l], dy[l], dz[l]],
+                    gw * w * (t.m[l] + s.mass),
+                    rinv,
+                );
             }
             continue;
         }
@@ -1184,18 +1185,44 @@ fn eval_pp<const GRAV: bool>(
             let (p, g) = p2p_select(r2[l], s.mass, eps[l]);
             // A mask, not a branch, so the lane loop stays straight-line.
             let w = if j == skip[l] { 0.0 } else { 1.0 };
-            acc.pp_phi[l] += w * p;
-            acc.pp_x[l] -= w * g * dx[l];
-            acc.pp_y[l] -= w * g * dy[l];
-            acc.pp_z[l] -= w * g * dz[l];
-            if GRAV {
-                // Coincident particles (r = 0) give no time-step limit here:
-                // their softened force is finite.
-                let rinv = if r2[l] > 0.0 { 1.0 / r2[l].sqrt() } else { 0.0 };
-                let rho = gw * w * (t.m[l] + s.mass) * rinv * rinv * rinv;
-                acc.pp_rho[l] = acc.pp_rho[l].max(rho);
-            }
+            // Coincident particles (r = 0) give no time-step limit here:
+            // their softened force is finite.
+            let rinv = if GRAV && r2[l] > 0.0 {
+                1.0 / r2[l].sqrt()
+            } else {
+                0.0
+            };
+            add_pair::<GRAV>(
+                acc,
+                l,
+                w,
+                (p, g),
+                [dx[l], dy[l], dz[l]],
+                gw * w * (t.m[l] + s.mass),
+                rinv,
+            );
         }
+    }
+}
+
+/// Add lane `l`'s pair term `(p, g)` at offset `d`, masked by `w`, to the
+/// sums; with `GRAV` also `rho_w / r^3` (`rinv = 1 / r`) to its largest.
+#[inline(always)]
+fn add_pair<const GRAV: bool>(
+    acc: &mut Accumulators,
+    l: usize,
+    w: f64,
+    (p, g): (f64, f64),
+    d: [f64; 3],
+    rho_w: f64,
+    rinv: f64,
+) {
+    acc.pp_phi[l] += w * p;
+    acc.pp_x[l] -= w * g * d[0];
+    acc.pp_y[l] -= w * g * d[1];
+    acc.pp_z[l] -= w * g * d[2];
+    if GRAV {
+        acc.pp_rho[l] = acc.pp_rho[l].max(rho_w * rinv * rinv * rinv);
     }
 }
 
