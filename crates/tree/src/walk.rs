@@ -1162,7 +1162,8 @@ fn eval_pp<const GRAV: bool>(
         // (2 eps): then `p2p_select` would return its Newtonian branch, so
         // that branch alone, computed as there, gives the same bits without
         // the spline's two polynomials and division (docs/gravity.md,
-        // "The pair kernels").
+        // "The pair kernels"). Two lane loops on purpose: one loop with the
+        // branch inside was not unswitched and took 1.5x the 65k step.
         if far == 1 {
             for l in 0..LANES {
                 let rinv = if r2[l] > 0.0 { 1.0 / r2[l].sqrt() } else { 0.0 };
