@@ -60,7 +60,10 @@ const PRUNE_SLACK: f64 = 1.0 + 1e-10;
 pub struct PairOptions {
     /// Neighbours per smoothing sphere, the particle itself included.
     pub n_smooth: usize,
-    /// The most particles in a group (default 32).
+    /// The most sources or targets in a group (default 32). Counting
+    /// those, not every particle, keeps a group's box the same size
+    /// whatever else shares the tree (dark matter beside gas: docs/sph.md,
+    /// "Groups of sources").
     pub group_size: usize,
     /// Relative margin on the guessed supports (default 0.15: `h` changes
     /// by less than that between force calculations in all but violent
@@ -256,16 +259,30 @@ pub struct PairLists {
     metric: Metric,
 }
 
-/// The largest cells of at most `size` particles (or leaves), preorder.
-fn group_cells(cells: &[crate::kdtree::Cell], size: u32) -> Vec<u32> {
+/// The largest cells holding at most `size` particles that are sources
+/// or targets (`used`, tree order), or leaves; preorder.
+fn group_cells(cells: &[PairCell], used: &[bool], size: u32) -> Vec<u32> {
     let mut out = Vec::new();
     if cells.is_empty() {
         return out;
     }
+    // Bottom-up counts: a child's index exceeds its parent's.
+    let mut n_used = vec![0u32; cells.len()];
+    for i in (0..cells.len()).rev() {
+        let c = &cells[i];
+        n_used[i] = if c.right == LEAF {
+            used[c.first as usize..(c.first + c.count) as usize]
+                .iter()
+                .filter(|&&u| u)
+                .count() as u32
+        } else {
+            n_used[i + 1] + n_used[c.right as usize]
+        };
+    }
     let mut stack = vec![0u32];
     while let Some(i) = stack.pop() {
         let c = &cells[i as usize];
-        if c.count <= size || c.is_leaf() {
+        if n_used[i as usize] <= size || c.right == LEAF {
             out.push(i);
         } else {
             stack.push(c.right);
@@ -459,7 +476,12 @@ impl PairLists {
 
         // The groups holding targets, each with its targets' guesses.
         let target_t: Vec<bool> = t.order.iter().map(|&i| targets[i as usize]).collect();
-        let mut groups: Vec<Group> = group_cells(&t.cells, opts.group_size as u32)
+        let used: Vec<bool> = t
+            .order
+            .iter()
+            .map(|&i| targets[i as usize] || sources[i as usize])
+            .collect();
+        let mut groups: Vec<Group> = group_cells(&cells, &used, opts.group_size as u32)
             .into_iter()
             .filter_map(|g| {
                 let c = &t.cells[g as usize];
@@ -1227,6 +1249,71 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Groups are the largest cells of at most `group_size` sources or
+    /// targets: particles that are neither (dark matter beside gas) do not
+    /// shrink them. Every group is a leaf or within the size, and its
+    /// parent (if any) is over it.
+    #[test]
+    fn groups_count_sources_and_targets_only() {
+        let u = uniform_cube(6000, 1.0, 0.0, 1.0, 0.0, 29);
+        let n = u.len();
+        let opts = TreeOptions {
+            origin: FrameOrigin::At([0.0; 3]),
+            moments: false,
+            ..TreeOptions::default()
+        };
+        let mdl = ThreadsMdl::single();
+        let tree = GlobalTree::build(&mdl, &u.pos, &vec![1.0; n], &vec![0.0; n], &opts).unwrap();
+        let t = &tree.tree;
+        // Half the particles used, as gas among dark matter.
+        let used: Vec<bool> = t.order.iter().map(|&i| i % 2 == 0).collect();
+        let cells: Vec<PairCell> = t
+            .cells
+            .iter()
+            .map(|c| PairCell {
+                lo: c.lo,
+                hi: c.hi,
+                r_max: 0.0,
+                first: c.first,
+                count: c.count,
+                right: c.right,
+                n_src: 0,
+            })
+            .collect();
+        let count = |c: &PairCell| {
+            used[c.first as usize..(c.first + c.count) as usize]
+                .iter()
+                .filter(|&&u| u)
+                .count()
+        };
+        let mut parent = vec![u32::MAX; cells.len()];
+        for (i, c) in cells.iter().enumerate() {
+            if c.right != LEAF {
+                parent[i + 1] = i as u32;
+                parent[c.right as usize] = i as u32;
+            }
+        }
+        let size = 32;
+        let groups = group_cells(&cells, &used, size as u32);
+        let mut covered = 0;
+        for &g in &groups {
+            let c = &cells[g as usize];
+            assert!(c.right == LEAF || count(c) <= size, "group {g}");
+            if let Some(&p) = parent.get(g as usize).filter(|&&p| p != u32::MAX) {
+                assert!(
+                    count(&cells[p as usize]) > size,
+                    "group {g} is not the largest"
+                );
+            }
+            covered += c.count;
+        }
+        // The groups tile the particles, and hold about 2 x 32 particles
+        // each (half used), not 32.
+        assert_eq!(covered as usize, n);
+        let mean = n as f64 / groups.len() as f64;
+        assert!(mean > 32.0, "{mean} particles per group");
     }
 
     /// Three ranks find the same h and pair sets as one; one rank's lists
