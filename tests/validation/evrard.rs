@@ -469,16 +469,12 @@ mod tests {
             );
         }
         let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| {
-                    (
-                        potential_energy(&p, Softening::Spline),
-                        direct_potentials(&p.pos, &p.mass, &p.eps, Softening::Spline),
-                    )
-                })
+            benzine_mdl::on_threads(threads, || {
+                (
+                    potential_energy(&p, Softening::Spline),
+                    direct_potentials(&p.pos, &p.mass, &p.eps, Softening::Spline),
+                )
+            })
         };
         let one = run(1);
         for t in [2, 3] {

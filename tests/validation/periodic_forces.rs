@@ -813,11 +813,7 @@ fn lambs_periodic_error_is_the_walks() {
 fn periodic_forces_do_not_depend_on_the_thread_count() {
     let (pos, mass) = test_box(6_000, 2.0, true);
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| periodic_gravity(&pos, &mass, 2.0, 0.7))
+        benzine_mdl::on_threads(threads, || periodic_gravity(&pos, &mass, 2.0, 0.7))
     };
     let (a, b) = (run(1), run(2));
     assert_eq!(a.acc, b.acc);

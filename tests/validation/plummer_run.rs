@@ -195,11 +195,7 @@ fn runs_with_the_relative_criterion_use_the_last_accelerations() {
         params.run.eps_acc_step = true;
         params.gravity.theta = if rel_tol.is_some() { 1.0 } else { 0.7 };
         params.gravity.rel_tol = rel_tol;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        benzine_mdl::on_threads(threads, || {
             let mdl = ThreadsMdl::single();
             let mut sim = Simulation::new(params, plummer(4000, 1.0, 1.0, 0.01, 9)).unwrap();
             for _ in 0..4 {

@@ -423,11 +423,7 @@ fn diffusion_does_not_depend_on_the_thread_count() {
             ..options()
         };
         let bits = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let r = pool.install(|| forces(&b, &u, &z, &sph));
+            let r = benzine_mdl::on_threads(threads, || forces(&b, &u, &z, &sph));
             let mut v: Vec<u64> = r.du_dt.iter().map(|x| x.to_bits()).collect();
             v.extend(r.dmetals_dt.iter().map(|x| x.to_bits()));
             v.extend(r.dt.iter().map(|x| x.to_bits()));

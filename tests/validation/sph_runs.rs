@@ -273,11 +273,7 @@ fn state_bits(p: &benzine_particles::Particles) -> Vec<u64> {
 /// The state after `steps` steps of the problem `param` (its parameters
 /// changed by `edit`) on `threads` rayon threads.
 fn bits_after(param: &Path, edit: fn(&mut Params), steps: u64, threads: usize) -> Vec<u64> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
+    benzine_mdl::on_threads(threads, || {
         let (mut params, _) = Params::from_file(param).unwrap();
         edit(&mut params);
         params.run.n_steps = steps;

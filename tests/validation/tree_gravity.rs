@@ -73,11 +73,7 @@ fn forces_do_not_depend_on_the_thread_count() {
             ..GravityOptions::default()
         };
         let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap())
+            benzine_mdl::on_threads(threads, || gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap())
         };
         let (a, b, c) = (run(1), run(2), run(3));
         assert_eq!(a.acc, b.acc, "{precision:?}");

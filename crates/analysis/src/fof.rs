@@ -777,13 +777,7 @@ mod tests {
             periodic: Some(1.0),
             ..FofOptions::default()
         };
-        let run = |t: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .unwrap()
-                .install(|| fof(&pos, &mass, None, &opts).unwrap())
-        };
+        let run = |t: usize| benzine_mdl::on_threads(t, || fof(&pos, &mass, None, &opts).unwrap());
         let (a, b) = (run(1), run(3));
         assert_eq!(a.group, b.group);
         assert!(a.halos.len() > 5);

@@ -675,11 +675,9 @@ mod tests {
             .collect();
         for periodic in [true, false] {
             let on = |threads: usize| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap()
-                    .install(|| project_smoothed(&pos, &mass, &h, 2.0, periodic, 1, 100).unwrap())
+                benzine_mdl::on_threads(threads, || {
+                    project_smoothed(&pos, &mass, &h, 2.0, periodic, 1, 100).unwrap()
+                })
             };
             let one = on(1);
             for threads in [2, 3] {

@@ -579,13 +579,8 @@ mod tests {
             })
             .collect();
         let mass: Vec<f64> = (0..20_000).map(|i| 1.0 + (i % 5) as f64).collect();
-        let run = |t: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .unwrap()
-                .install(|| power_spectrum(&pos, &mass, 7.0, 24).unwrap())
-        };
+        let run =
+            |t: usize| benzine_mdl::on_threads(t, || power_spectrum(&pos, &mass, 7.0, 24).unwrap());
         let (a, b) = (run(1), run(3));
         assert!(
             a.p.iter()

@@ -62,15 +62,11 @@ fn the_thread_count_does_not_change_a_bit() {
         .map(|_| rng.random_range(-1.0..1.0))
         .collect();
     let run = |threads: usize| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| {
-                let t = Fft3::new(n);
-                let modes = t.forward(&f);
-                (modes.clone(), t.inverse(&modes))
-            })
+        benzine_mdl::on_threads(threads, || {
+            let t = Fft3::new(n);
+            let modes = t.forward(&f);
+            (modes.clone(), t.inverse(&modes))
+        })
     };
     let (m1, r1) = run(1);
     for threads in [2, 3] {

@@ -449,13 +449,7 @@ mod tests {
             n: 512,
             ..GlassOptions::default()
         };
-        let on = |t: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(t)
-                .build()
-                .unwrap()
-                .install(|| make_glass(&opts).unwrap())
-        };
+        let on = |t: usize| benzine_mdl::on_threads(t, || make_glass(&opts).unwrap());
         assert_eq!(on(1), on(2));
         assert_ne!(
             on(1).pos,

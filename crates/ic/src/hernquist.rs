@@ -455,16 +455,8 @@ mod tests {
             n: 2000,
             ..Hernquist::default()
         };
-        let one = rayon::ThreadPoolBuilder::new()
-            .num_threads(1)
-            .build()
-            .unwrap()
-            .install(|| h.generate().unwrap());
-        let two = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap()
-            .install(|| h.generate().unwrap());
+        let one = benzine_mdl::on_threads(1, || h.generate().unwrap());
+        let two = benzine_mdl::on_threads(2, || h.generate().unwrap());
         assert_eq!(one, two);
         assert_ne!(one, Hernquist { seed: 2, ..h }.generate().unwrap());
     }

@@ -540,13 +540,7 @@ fn same_bits_on_any_thread_count_and_shared_modes_at_any_grid() {
         gas: true,
         ..CosmologicalIc::default()
     };
-    let on = |t: usize, ic: &CosmologicalIc| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t)
-            .build()
-            .unwrap()
-            .install(|| ic.generate().unwrap())
-    };
+    let on = |t: usize, ic: &CosmologicalIc| benzine_mdl::on_threads(t, || ic.generate().unwrap());
     let (a, b) = (on(1, &ic), on(2, &ic));
     let bits = |v: &Vec<[f64; 3]>| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a.pos), bits(&b.pos));

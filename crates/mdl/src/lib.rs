@@ -250,6 +250,17 @@ pub trait MdlExt: Mdl {
 
 impl<M: Mdl + ?Sized> MdlExt for M {}
 
+/// Run `f` in a new rayon pool of `threads` worker threads and return its
+/// result: how tests and examples check that results do not depend on the
+/// thread count. Panics if the pool cannot start.
+pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap_or_else(|e| panic!("cannot start a pool of {threads} threads: {e}"))
+        .install(f)
+}
+
 pub mod harness;
 #[cfg(feature = "mpi")]
 pub mod mpi;

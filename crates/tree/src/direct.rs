@@ -241,13 +241,8 @@ mod tests {
             .collect();
         let mass = vec![1.0 / n as f64; n];
         let eps = vec![0.01; n];
-        let run = |threads| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| direct_gravity(&pos, &mass, &eps, 1.0))
-        };
+        let run =
+            |threads| benzine_mdl::on_threads(threads, || direct_gravity(&pos, &mass, &eps, 1.0));
         assert_eq!(run(1), run(3));
     }
 

@@ -1901,11 +1901,7 @@ mod tests {
         let (pos, mass) = random_box(4, 5000, 1.0);
         let params = EwaldParams::new(1.0);
         let run = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
+            benzine_mdl::on_threads(threads, || {
                 let ew = Ewald::new(&params, &pos, &mass).unwrap();
                 let c: Vec<_> = pos[..50].iter().map(|x| ew.correction(*x)).collect();
                 let d = ewald_direct_rows(&[0, 7, 4999], &pos, &mass, 1.0);

@@ -1187,21 +1187,17 @@ mod tests {
         let active: Vec<bool> = (0..p.pos.len()).map(|i| i % 3 != 0).collect();
         for order in [4u8, 6] {
             let run = |threads: usize, act: Option<&[bool]>| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
+                benzine_mdl::on_threads(threads, || {
+                    gravity_collective(
+                        &ThreadsMdl::single(),
+                        &p.pos,
+                        &p.mass,
+                        &p.eps,
+                        act,
+                        &cell_cell(order),
+                    )
                     .unwrap()
-                    .install(|| {
-                        gravity_collective(
-                            &ThreadsMdl::single(),
-                            &p.pos,
-                            &p.mass,
-                            &p.eps,
-                            act,
-                            &cell_cell(order),
-                        )
-                        .unwrap()
-                    })
+                })
             };
             let one = run(1, None);
             for t in [2, 3] {

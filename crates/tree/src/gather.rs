@@ -743,11 +743,7 @@ mod tests {
             }
         }
         for threads in [1, 3] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let again = pool.install(|| {
+            let again = benzine_mdl::on_threads(threads, || {
                 gather_ids(
                     &ThreadsMdl::single(),
                     &pos,

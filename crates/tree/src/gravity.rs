@@ -890,16 +890,10 @@ mod tests {
                 };
                 let mdl = ThreadsMdl::single();
                 let run = |threads: usize, acc_old: Option<&[[f64; 3]]>, o: &GravityOptions| {
-                    rayon::ThreadPoolBuilder::new()
-                        .num_threads(threads)
-                        .build()
-                        .unwrap()
-                        .install(|| {
-                            gravity_collective_from(
-                                &mdl, &p.pos, &p.mass, &p.eps, active, acc_old, o,
-                            )
+                    benzine_mdl::on_threads(threads, || {
+                        gravity_collective_from(&mdl, &p.pos, &p.mass, &p.eps, active, acc_old, o)
                             .unwrap()
-                        })
+                    })
                 };
                 let first = run(2, None, &theta);
                 let full = run(2, Some(&first.acc), &rel);
@@ -939,13 +933,9 @@ mod tests {
         let sparse: Vec<bool> = (0..n).map(|i| i % 11 == 0).collect();
         let mdl = ThreadsMdl::single();
         let run = |threads: usize, o: &GravityOptions, active: Option<&[bool]>| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| {
-                    gravity_collective_from(&mdl, &p.pos, &p.mass, &p.eps, active, None, o).unwrap()
-                })
+            benzine_mdl::on_threads(threads, || {
+                gravity_collective_from(&mdl, &p.pos, &p.mass, &p.eps, active, None, o).unwrap()
+            })
         };
         let per_bucket = GravityOptions {
             n_group: 8,

@@ -742,11 +742,7 @@ mod tests {
     fn tree_does_not_depend_on_thread_count() {
         let p = plummer(20_000, 1.0, 1.0, 0.01, 3);
         let build = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| Tree::build(&p.pos, &p.mass, &p.eps, 8))
+            benzine_mdl::on_threads(threads, || Tree::build(&p.pos, &p.mass, &p.eps, 8))
         };
         let (a, b) = (build(1), build(3));
         assert_eq!(a.order, b.order);

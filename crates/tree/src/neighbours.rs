@@ -1578,11 +1578,7 @@ mod tests {
                 ..NeighbourOptions::default()
             };
             let run = |threads| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(threads)
-                    .build()
-                    .unwrap()
-                    .install(|| neighbours(pos, mass, &opts).unwrap())
+                benzine_mdl::on_threads(threads, || neighbours(pos, mass, &opts).unwrap())
             };
             let (a, b) = (run(1), run(3));
             assert_eq!(a, b);

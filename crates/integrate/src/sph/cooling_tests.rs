@@ -313,11 +313,7 @@ fn cooling_kicks_are_the_same_bits_on_any_thread_count() {
     };
     for ctx in [&ctx, &ctx_noneq] {
         let run = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| cool_kick(&p, &mask, 0.0, 1e-3, ctx).unwrap())
+            benzine_mdl::on_threads(threads, || cool_kick(&p, &mask, 0.0, 1e-3, ctx).unwrap())
         };
         let bits = |v: Vec<(f64, [f64; 5])>| -> Vec<u64> {
             v.iter()
