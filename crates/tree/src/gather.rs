@@ -100,19 +100,36 @@ impl<'a, T> Neighbours<'a, T> {
     }
 }
 
-/// A cell as the gather reads it (`Pod`, through the MDL cache).
+/// A cell as the gather and the pair search read it (`Pod`, through the
+/// MDL cache).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 #[repr(C)]
-struct BallCell {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    /// Largest search radius of the cell's sources (0 without sources).
-    r_max: f64,
-    first: u32,
-    count: u32,
-    right: u32,
+pub(crate) struct BallCell {
+    pub(crate) lo: [f64; 3],
+    pub(crate) hi: [f64; 3],
+    /// Largest search radius (support) of the cell's sources (0 without
+    /// sources).
+    pub(crate) r_max: f64,
+    pub(crate) first: u32,
+    pub(crate) count: u32,
+    pub(crate) right: u32,
     /// Sources in the cell.
-    n_src: u32,
+    pub(crate) n_src: u32,
+}
+
+impl BallCell {
+    /// A tree cell's geometry, before radii and sources are counted.
+    pub(crate) fn of(c: &crate::kdtree::Cell) -> BallCell {
+        BallCell {
+            lo: c.lo,
+            hi: c.hi,
+            r_max: 0.0,
+            first: c.first,
+            count: c.count,
+            right: c.right,
+            n_src: 0,
+        }
+    }
 }
 
 /// A particle as the gather reads it (`Pod`).
@@ -229,19 +246,7 @@ where
         })
         .collect();
     let data_t: Vec<T> = t.order.par_iter().map(|&i| data[i as usize]).collect();
-    let mut cells: Vec<BallCell> = t
-        .cells
-        .par_iter()
-        .map(|c| BallCell {
-            lo: c.lo,
-            hi: c.hi,
-            r_max: 0.0,
-            first: c.first,
-            count: c.count,
-            right: c.right,
-            n_src: 0,
-        })
-        .collect();
+    let mut cells: Vec<BallCell> = t.cells.par_iter().map(BallCell::of).collect();
     for i in (0..cells.len()).rev() {
         let c = cells[i];
         let (r_max, n_src) = if c.right == LEAF {

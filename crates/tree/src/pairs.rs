@@ -136,19 +136,9 @@ struct Group {
     cutoff2: Vec<f64>,
 }
 
-/// A cell as the neighbour phase reads it (`Pod`, through the MDL cache).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
-#[repr(C)]
-struct PairCell {
-    lo: [f64; 3],
-    hi: [f64; 3],
-    /// Largest support `2h` of the cell's sources (set once `h` is known).
-    r_max: f64,
-    first: u32,
-    count: u32,
-    right: u32,
-    n_src: u32,
-}
+/// A cell as the neighbour phase reads it: the gather's, `r_max` the
+/// largest support `2h` of its sources (set once `h` is known).
+type PairCell = crate::gather::BallCell;
 
 /// A particle as the neighbour phase reads it (`Pod`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
@@ -446,9 +436,11 @@ impl PairLists {
         let mut stats = PairStats::default();
 
         // Tree-ordered sources, cells with their source counts.
+        // The O(N) maps here run in parallel: done serially they were a
+        // tenth of the default run's wall time on the main thread alone.
         let mut parts: Vec<PairSource> = t
             .sources
-            .iter()
+            .par_iter()
             .zip(&t.order)
             .map(|(s, &i)| PairSource {
                 pos: s.pos,
@@ -457,32 +449,20 @@ impl PairLists {
                 src: u64::from(sources[i as usize]),
             })
             .collect();
-        let mut cells: Vec<PairCell> = t
-            .cells
-            .iter()
-            .map(|c| PairCell {
-                lo: c.lo,
-                hi: c.hi,
-                r_max: 0.0,
-                first: c.first,
-                count: c.count,
-                right: c.right,
-                n_src: 0,
-            })
-            .collect();
+        let mut cells: Vec<PairCell> = t.cells.par_iter().map(PairCell::of).collect();
         sweep(&mut cells, &parts);
         let root = |cells: &[PairCell]| cells.first().map_or((0.0, 0), |c| (c.r_max, c.n_src));
         let mut top = top_ball(mdl, &tree.top, Some(root(&cells)));
 
         // The groups holding targets, each with its targets' guesses.
-        let target_t: Vec<bool> = t.order.iter().map(|&i| targets[i as usize]).collect();
+        let target_t: Vec<bool> = t.order.par_iter().map(|&i| targets[i as usize]).collect();
         let used: Vec<bool> = t
             .order
-            .iter()
+            .par_iter()
             .map(|&i| targets[i as usize] || sources[i as usize])
             .collect();
         let mut groups: Vec<Group> = group_cells(&cells, &used, opts.group_size as u32)
-            .into_iter()
+            .into_par_iter()
             .filter_map(|g| {
                 let c = &t.cells[g as usize];
                 let ts: Vec<u32> = (c.first..c.first + c.count)
@@ -591,6 +571,7 @@ impl PairLists {
         // 2. The per-particle search for the rest (collective).
         let inv = tree.inverse_order();
         let fail: Vec<bool> = (0..n)
+            .into_par_iter()
             .map(|i| targets[i] && h_t[inv[i] as usize].is_nan())
             .collect();
         stats.fallbacks = fail.iter().filter(|&&f| f).count() as u64;
@@ -627,17 +608,18 @@ impl PairLists {
         }
 
         // Every h: the targets' (floored), the others' old.
-        let mut h = vec![0.0; n];
-        for (tp, &i) in t.order.iter().enumerate() {
-            let i = i as usize;
-            h[i] = if targets[i] {
-                h_t[tp].max(h_min[i])
-            } else if sources[i] {
-                h_old[i]
-            } else {
-                0.0
-            };
-        }
+        let h: Vec<f64> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if targets[i] {
+                    h_t[inv[i] as usize].max(h_min[i])
+                } else if sources[i] {
+                    h_old[i]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let limit = tree
             .periodic
             .map_or(f64::INFINITY, |l| 0.5 * l[0].min(l[1]).min(l[2]));
@@ -656,9 +638,10 @@ impl PairLists {
             check?;
             return Err(TreeError::OtherRank);
         }
-        for (tp, &i) in t.order.iter().enumerate() {
-            parts[tp].radius = 2.0 * h[i as usize];
-        }
+        parts
+            .par_iter_mut()
+            .zip(&t.order)
+            .for_each(|(p, &i)| p.radius = 2.0 * h[i as usize]);
         sweep(&mut cells, &parts);
         top = top_ball(mdl, &tree.top, Some(root(&cells)));
 
@@ -1056,19 +1039,23 @@ fn pairs_from_bits<const P: bool>(
 /// Source counts and largest supports of every cell, bottom-up (children
 /// follow their parent in preorder).
 fn sweep(cells: &mut [PairCell], parts: &[PairSource]) {
-    for i in (0..cells.len()).rev() {
-        let c = cells[i];
-        let (r_max, n_src) = if c.right == LEAF {
-            parts[c.first as usize..(c.first + c.count) as usize]
+    // The buckets in parallel (most of the work, and a max and a count
+    // are the same in any order), then the cells above them.
+    cells.par_iter_mut().for_each(|c| {
+        if c.right == LEAF {
+            (c.r_max, c.n_src) = parts[c.first as usize..(c.first + c.count) as usize]
                 .iter()
                 .filter(|p| p.src != 0)
-                .fold((0.0f64, 0u32), |(r, k), p| (r.max(p.radius), k + 1))
-        } else {
+                .fold((0.0f64, 0u32), |(r, k), p| (r.max(p.radius), k + 1));
+        }
+    });
+    for i in (0..cells.len()).rev() {
+        let c = cells[i];
+        if c.right != LEAF {
             let (l, r) = (cells[i + 1], cells[c.right as usize]);
-            (l.r_max.max(r.r_max), l.n_src + r.n_src)
-        };
-        cells[i].r_max = r_max;
-        cells[i].n_src = n_src;
+            cells[i].r_max = l.r_max.max(r.r_max);
+            cells[i].n_src = l.n_src + r.n_src;
+        }
     }
 }
 
@@ -1269,19 +1256,7 @@ mod tests {
         let t = &tree.tree;
         // Half the particles used, as gas among dark matter.
         let used: Vec<bool> = t.order.iter().map(|&i| i % 2 == 0).collect();
-        let cells: Vec<PairCell> = t
-            .cells
-            .iter()
-            .map(|c| PairCell {
-                lo: c.lo,
-                hi: c.hi,
-                r_max: 0.0,
-                first: c.first,
-                count: c.count,
-                right: c.right,
-                n_src: 0,
-            })
-            .collect();
+        let cells: Vec<PairCell> = t.cells.iter().map(PairCell::of).collect();
         let count = |c: &PairCell| {
             used[c.first as usize..(c.first + c.count) as usize]
                 .iter()
