@@ -152,6 +152,103 @@ fn lambs_errors_fall_with_order_and_theta() {
     }
 }
 
+/// The setting of issue 15's 65k step at lambs RMS no worse than 9e-4:
+/// theta 1.0 with the relative criterion at 0.02, walk groups of 64, the
+/// previous accelerations those of a force calculation with the same
+/// options (a run's later steps). It is as accurate as theta 0.8 alone on
+/// lambs for 12 percent fewer interactions (docs/gravity.md, "The relative
+/// criterion with walk groups").
+#[test]
+fn lambs_relative_criterion_at_the_65k_steps_setting() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let mdl = benzine_mdl::threads::ThreadsMdl::single();
+    let opts = GravityOptions {
+        theta: 1.0,
+        rel_tol: Some(0.02),
+        ..GravityOptions::default()
+    };
+    let first = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+    let r = benzine_tree::gravity::gravity_collective_from(
+        &mdl,
+        &l.pos,
+        &l.mass,
+        &eps,
+        None,
+        Some(&first.acc),
+        &opts,
+    )
+    .unwrap();
+    let (rms, p99, max) = summary(&relative_errors(&r.acc, &l.acc));
+    let n_rel = (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64;
+    let plain = GravityOptions {
+        theta: 0.8,
+        ..GravityOptions::default()
+    };
+    let r08 = gravity(&l.pos, &l.mass, &eps, &plain).unwrap();
+    let (rms08, p99_08, max08) = summary(&relative_errors(&r08.acc, &l.acc));
+    let n08 = (r08.stats.pp + r08.stats.pc) as f64 / r08.stats.targets as f64;
+    eprintln!(
+        "lambs np theta 1.0 rel_tol 0.02: rms {rms:.3e} p99 {p99:.3e} max {max:.3e}, {n_rel:.1} interactions/particle; theta 0.8 alone: rms {rms08:.3e} p99 {p99_08:.3e} max {max08:.3e}, {n08:.1}"
+    );
+    // Measured: RMS 7.544e-4, p99 2.653e-3, max 3.005e-2, 399 interactions
+    // per particle; theta 0.8 alone 8.29e-4 for 456. The issue's RMS bound
+    // is 9e-4 (the walk per bucket at theta 0.7), GASOLINE's maximum 4.2e-2;
+    // the maximum's bound is the measured value plus 20 percent.
+    assert!(rms <= 9.0e-4 && p99 <= 3.2e-3, "rms {rms} p99 {p99}");
+    assert!(max <= 3.6e-2, "max {max}");
+    assert!(rms <= rms08, "rms {rms} against theta 0.8's {rms08}");
+    // The counts are deterministic: 399 against 456 measured (0.875).
+    assert!(n_rel <= 0.9 * n08, "{n_rel} interactions against {n08}");
+}
+
+/// The relative criterion with walk groups (the default, 64) against
+/// theta and the tolerance: errors and interactions, once with the
+/// previous accelerations of a first pass at theta alone (a single
+/// calculation) and once with those of that result (a run's later steps,
+/// whose previous accelerations come from the same criterion). A
+/// measurement, not a check (docs/gravity.md, "The relative criterion
+/// with walk groups").
+#[test]
+#[ignore]
+fn lambs_relative_group_scan() {
+    let Some(l) = lambs() else { return };
+    let eps = vec![0.0; l.pos.len()];
+    let mdl = benzine_mdl::threads::ThreadsMdl::single();
+    for theta in [0.9, 1.0, 1.2] {
+        for alpha in [0.002, 0.003, 0.005, 0.01, 0.02] {
+            let opts = GravityOptions {
+                theta,
+                rel_tol: Some(alpha),
+                ..GravityOptions::default()
+            };
+            let first = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
+            let r = benzine_tree::gravity::gravity_collective_from(
+                &mdl,
+                &l.pos,
+                &l.mass,
+                &eps,
+                None,
+                Some(&first.acc),
+                &opts,
+            )
+            .unwrap();
+            for (name, r) in [("first", &first), ("steady", &r)] {
+                let e = summary(&relative_errors(&r.acc, &l.acc));
+                let n = r.stats.targets as f64;
+                eprintln!(
+                    "lambs np theta {theta} rel_tol {alpha} {name}: rms {:.3e} p99 {:.3e} max {:.3e}; per particle {:.0} pp + {:.0} pc",
+                    e.0,
+                    e.1,
+                    e.2,
+                    r.stats.pp as f64 / n,
+                    r.stats.pc as f64 / n
+                );
+            }
+        }
+    }
+}
+
 /// GADGET's relative opening criterion on GASOLINE's lambs particles, its
 /// previous accelerations from a first pass at theta alone (as on a run's
 /// first step): far more accurate than theta 0.7 for the same number of

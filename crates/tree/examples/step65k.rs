@@ -6,12 +6,15 @@
 //! takes another particle number (the same sphere), `NB` the bucket size
 //! `NG` the walk group size and `REPS` the timed repetitions (5). `WALK=fmm` takes the cell-cell
 //! walk (default the particle-cell walk), `THETA` and `ORDER` change
-//! those, and `RMS=1` also prints the RMS and maximum relative
+//! those, `REL=0.005` adds GADGET's relative criterion at that tolerance
+//! (the previous accelerations those of the untimed first calculation,
+//! as a run's are its last step's), and `RMS=1` also prints the RMS and maximum relative
 //! acceleration error against a direct sum over every source at every
-//! 16th particle.
+//! 16th particle (every `RMS_EVERY`-th with that set).
 
+use benzine_mdl::threads::ThreadsMdl;
 use benzine_particles::plummer::plummer;
-use benzine_tree::gravity::{GravityOptions, Precision, Walk, gravity};
+use benzine_tree::gravity::{GravityOptions, Precision, Walk, gravity, gravity_collective_from};
 use benzine_tree::kdtree::Tree;
 use benzine_tree::softening::{p2p, pair_eps};
 use std::time::Instant;
@@ -40,9 +43,12 @@ fn main() {
             .and_then(|s| s.parse().ok())
             .unwrap_or(8),
         n_group: env_or("NG", GravityOptions::default().n_group),
+        rel_tol: env("REL").and_then(|s| s.parse().ok()),
         ..GravityOptions::default()
     };
-    let _ = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
+    let first = gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap();
+    let acc_old = opts.rel_tol.map(|_| first.acc);
+    let mdl = ThreadsMdl::single();
     let reps: usize = env("REPS").and_then(|s| s.parse().ok()).unwrap_or(5);
     let t = Instant::now();
     // BUILD_REPS=0 leaves the build timing out (for a profile of the
@@ -58,7 +64,18 @@ fn main() {
     let cpu0 = cpu_seconds();
     let mut r = None;
     for _ in 0..reps {
-        r = Some(gravity(&p.pos, &p.mass, &p.eps, &opts).unwrap());
+        r = Some(
+            gravity_collective_from(
+                &mdl,
+                &p.pos,
+                &p.mass,
+                &p.eps,
+                None,
+                acc_old.as_deref(),
+                &opts,
+            )
+            .unwrap(),
+        );
     }
     let total = t.elapsed().as_secs_f64() / reps as f64;
     let cpu = cpu0.zip(cpu_seconds()).map(|(a, b)| (b - a) / reps as f64);
@@ -75,9 +92,10 @@ fn main() {
         }
     }
     println!(
-        "N = {n}, {precision:?}, {:?} theta {} order {}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp ({:.1} of them Newtonian, of accepted small cells) + {:.1} pc interactions; bits {hash:016x}",
+        "N = {n}, {precision:?}, {:?} theta {} rel_tol {:?} order {}, {} threads: build {:.4} s, build + moments + walk {:.4} s (CPU {}); per particle {:.1} pp ({:.1} of them Newtonian, of accepted small cells) + {:.1} pc interactions; bits {hash:016x}",
         opts.walk,
         opts.theta,
+        opts.rel_tol,
         opts.order,
         rayon::current_num_threads(),
         build,
@@ -89,7 +107,8 @@ fn main() {
     );
     if std::env::var("RMS").is_ok_and(|v| v == "1") {
         let (mut s2, mut mx) = (0.0f64, 0.0f64);
-        let sample: Vec<usize> = (0..p.pos.len()).step_by(16).collect();
+        let every: usize = env_or("RMS_EVERY", 16).max(1);
+        let sample: Vec<usize> = (0..p.pos.len()).step_by(every).collect();
         for &i in &sample {
             let mut a = [0.0; 3];
             for j in 0..p.pos.len() {
