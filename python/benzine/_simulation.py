@@ -65,6 +65,15 @@ class LogRecord:
     """The Layzer-Irvine integral ``int U_c da`` (0 in physical runs)."""
     total: float
     """The conserved total: ``kinetic + potential + thermal - cosmic``."""
+    thermal_from_work: float
+    """The thermal energy (as ``thermal``) the gas would have if only its
+    pressure and viscous forces heated it through the peculiar velocities:
+    the start's plus their work since (0 without gas)."""
+    total_from_work: float
+    """``total`` with ``thermal_from_work`` in place of ``thermal``: with
+    gas, the total the time integration alone should conserve (the Hubble
+    flow's share of the viscous heating, the kernel-sum Hubble cooling and
+    radiative cooling are left out)."""
     momentum: tuple[float, float, float]
     """Total momentum ``sum m v`` (canonical in comoving runs)."""
     angular_momentum: tuple[float, float, float]
@@ -95,6 +104,8 @@ class LogRecord:
             thermal=float(d["thermal"]),
             cosmic=float(d["cosmic"]),
             total=float(d["total"]),
+            thermal_from_work=float(d["thermal_from_work"]),
+            total_from_work=float(d["total_from_work"]),
             momentum=(float(m[0]), float(m[1]), float(m[2])),
             angular_momentum=(float(lm[0]), float(lm[1]), float(lm[2])),
             rung_counts=tuple(int(c) for c in d["rung_counts"]),
@@ -656,7 +667,8 @@ class Simulation:
 
         Keys (arrays of length n): ``step`` (uint64), ``time``, ``a``,
         ``redshift`` (NaN in physical runs), ``kinetic``, ``potential``,
-        ``thermal``, ``cosmic``, ``total`` (see :class:`LogRecord`),
+        ``thermal``, ``cosmic``, ``total``, ``thermal_from_work``,
+        ``total_from_work`` (see :class:`LogRecord`),
         ``momentum`` and ``angular_momentum`` (n, 3), ``rung_counts``
         (n, max_rung + 1; uint64), ``force_evaluations`` and
         ``force_calculations`` (uint64), and the wall-clock seconds

@@ -194,6 +194,8 @@ fn record_dict<'py>(py: Python<'py>, r: &LogRecord) -> PyResult<Bound<'py, PyDic
     d.set_item("thermal", r.thermal)?;
     d.set_item("cosmic", r.cosmic)?;
     d.set_item("total", r.total)?;
+    d.set_item("thermal_from_work", r.thermal_from_work)?;
+    d.set_item("total_from_work", r.total_from_work)?;
     d.set_item("momentum", (r.momentum[0], r.momentum[1], r.momentum[2]))?;
     let l = r.angular_momentum;
     d.set_item("angular_momentum", (l[0], l[1], l[2]))?;
@@ -481,6 +483,14 @@ impl PySimulation {
         d.set_item("thermal", values_out(py, col(|r| r.thermal)))?;
         d.set_item("cosmic", values_out(py, col(|r| r.cosmic)))?;
         d.set_item("total", values_out(py, col(|r| r.total)))?;
+        d.set_item(
+            "thermal_from_work",
+            values_out(py, col(|r| r.thermal_from_work)),
+        )?;
+        d.set_item(
+            "total_from_work",
+            values_out(py, col(|r| r.total_from_work)),
+        )?;
         d.set_item(
             "momentum",
             rows3_out(py, self.log.iter().map(|r| r.momentum).collect())?,

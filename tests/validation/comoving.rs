@@ -313,3 +313,67 @@ fn theta_switches_to_theta2_at_a_switch_theta() {
         "{before} steps before the switch"
     );
 }
+
+/// The energy check with gas: a 2 x 8^3 box of dark matter and adiabatic
+/// gas (32 Mpc/h, the default run's particle mass), z = 49 to 1.06 in 52 of
+/// 128 base steps. The log's total counts all of the gas's heat, and that
+/// includes heat the comoving Hamiltonian leaves out: the Hubble flow's
+/// share of the viscous heating and the error of GASOLINE's kernel-sum
+/// Hubble cooling. The second total counts the heat as the work of the
+/// pressure and viscous forces through the peculiar velocities, which is
+/// what they take from the kinetic energy. So it must be conserved about
+/// as well as the check without gas (docs/analysis.md, "The Layzer-Irvine
+/// check with gas").
+#[test]
+fn layzer_irvine_with_gas_counts_the_work_of_the_pressure_and_viscosity() {
+    let ic = benzine_ic::cosmo::CosmologicalIc {
+        n_grid: 8,
+        box_mpc_h: 32.0,
+        gas: true,
+        ..Default::default()
+    };
+    let b = ic.generate().unwrap();
+    let (mut params, _) =
+        Params::from_toml_str(&b.params_toml("unused", "unused"), "the test box").unwrap();
+    params.run.output_interval = 0;
+    let mdl = ThreadsMdl::single();
+    let mut sim =
+        Simulation::new_at(params, b.to_code_units(), Start::Expansion(b.a_start)).unwrap();
+    sim.start(&mdl).unwrap();
+    let r0 = sim.record(&mdl).unwrap();
+    let mut last = r0.clone();
+    for _ in 0..52 {
+        last = sim.step(&mdl).unwrap();
+    }
+    let w = last.potential.abs();
+    let plain = (last.total - r0.total) / w;
+    let work = (last.total_from_work - r0.total_from_work) / w;
+    eprintln!(
+        "2 x 8^3 gas box to z = {:.3}: total {plain:.3e}, with the work {work:.3e} of |W|; a^2 E_th {:.3e}, from the work {:.3e}",
+        1.0 / last.a - 1.0,
+        last.thermal,
+        last.thermal_from_work
+    );
+    assert!((1.0 / last.a - 1.0 - 1.06).abs() < 0.02, "a = {}", last.a);
+    // Measured: the plain total -5.02e-3 of |W|, with the work 4.75e-4
+    // (over the run it wanders between 2.5e-4 and 6e-4, as the check
+    // without gas does: 2.0e-4 for dark matter alone in the same box).
+    // Bounds: twice the measured value, and the plain check's loss at
+    // least 5 times it (measured 10.6).
+    assert!(work.abs() < 1e-3, "with the work: {work}");
+    assert!(plain.abs() > 5.0 * work.abs(), "{plain} against {work}");
+    // The gas was heated, and nearly all of it is the forces' work
+    // (measured 6.30e-5 against a^2 E_th 5.21e-5: the Hubble shares cool).
+    assert!(
+        last.thermal > 1e3 * r0.thermal,
+        "{} {}",
+        last.thermal,
+        r0.thermal
+    );
+    assert!(
+        (last.thermal_from_work / last.thermal - 1.0).abs() < 0.5,
+        "{} {}",
+        last.thermal_from_work,
+        last.thermal
+    );
+}

@@ -90,6 +90,10 @@ pub struct CosmoSummary {
     /// Layzer-Irvine: the change of the conserved total over the run,
     /// relative to the final |potential energy|.
     pub energy_error: f64,
+    /// The same with the gas's heat counted as the work of its pressure
+    /// and viscous forces (`LogRecord::total_from_work`): the time
+    /// integration's error alone. Equal to `energy_error` without gas.
+    pub energy_error_work: f64,
     /// The power of the largest scales at the end over that of the initial
     /// conditions, divided by linear theory's `(D(a_end) / D(a_start))^2`:
     /// `(k, measured ratio / D^2 ratio, modes)` for the first bins.
@@ -240,6 +244,7 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
         records.last().context("no log record")?,
     );
     let energy_error = (end.total - first.total) / end.potential.abs();
+    let energy_error_work = (end.total_from_work - first.total_from_work) / end.potential.abs();
     let bg = ic.background().context("the background cosmology")?;
     let d2 = (bg.growth(end.a) / bg.growth(a_start)).powi(2);
     let growth: Vec<(f64, f64, u64)> = match &final_summary.power {
@@ -261,6 +266,7 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
         n_halos: final_summary.n_halos,
         largest: final_summary.largest.map(|(n, m)| (n, m * msun_h)),
         energy_error,
+        energy_error_work,
         growth,
     };
     println!(
@@ -295,6 +301,13 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
         "  energy (Layzer-Irvine): the conserved total changed by {:.2e} of the final |W| over the run",
         summary.energy_error
     );
+    if params.gas.enabled {
+        println!(
+            "  energy, the gas's heat counted as the work of its forces (the Hubble flow's share of \
+             the viscous heating and the kernel's Hubble cooling left out): {:.2e} of the final |W|",
+            summary.energy_error_work
+        );
+    }
     for (k, r, n) in &summary.growth {
         println!(
             "  P(k) growth at k = {k:.4} h/Mpc ({n} modes): P_end / P_start = {r:.3} x linear D(a)^2 ({d2:.1})"

@@ -1,7 +1,7 @@
 //! benzine's native checkpoint: everything a run needs to continue bit for
 //! bit as if it had never stopped.
 //!
-//! # Layout (version 4)
+//! # Layout (version 5)
 //!
 //! All numbers are in the writing machine's byte order, which the marker
 //! records; a reader of the other order refuses the file rather than guess.
@@ -9,7 +9,7 @@
 //! | offset | bytes | field |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `BNZCHKPT` |
-//! | 8 | 4 | version, `u32` = 4 (3 had no non-equilibrium ionisation fractions in the records, 2 no `dZ/dt`, 1 no gas time step) |
+//! | 8 | 4 | version, `u32` = 5 (4 had no work's part of du/dt in the records and no thermal energy from the work, 3 no non-equilibrium ionisation fractions, 2 no `dZ/dt`, 1 no gas time step) |
 //! | 12 | 4 | byte-order marker, `u32` `0x01020304` |
 //! | 16 | 4 | size of one [`ParticleRecord`], `u32` |
 //! | 20 | 4 | reserved, 0 |
@@ -17,12 +17,12 @@
 //! | 32 | 8 | time, `f64` (code time; cosmic time in comoving runs) |
 //! | 40 | 8 | start time of the run, `f64` |
 //! | 48 | 8 | base step, `f64` (code time) |
-//! | 56 | 24 | Layzer–Irvine state: integral, previous a, previous U_c (`f64`) |
-//! | 80 | 8 | number of ranks R, `u64` |
-//! | 88 | 8 | number of particles N, `u64` |
-//! | 96 | 8 | length L of the parameter text, `u64` |
-//! | 104 | 8 R | particles per rank, `u64` each, rank order |
-//! | 104 + 8 R | L | the parameters as TOML text (UTF-8, [`Params::to_toml_string`]) |
+//! | 56 | 32 | energy-check state: the Layzer–Irvine integral, previous a, previous U_c, the thermal energy from the work (`f64`) |
+//! | 88 | 8 | number of ranks R, `u64` |
+//! | 96 | 8 | number of particles N, `u64` |
+//! | 104 | 8 | length L of the parameter text, `u64` |
+//! | 112 | 8 R | particles per rank, `u64` each, rank order |
+//! | 112 + 8 R | L | the parameters as TOML text (UTF-8, [`Params::to_toml_string`]) |
 //! | ... | 0-7 | zero padding to a multiple of 8 |
 //! | ... | N * size | the particle records, rank by rank, each rank's in store order |
 //! | end - 8 | 8 | checksum of every byte before it, `u64` |
@@ -61,11 +61,13 @@ use crate::params::Params;
 /// The first eight bytes of every checkpoint.
 pub const MAGIC: [u8; 8] = *b"BNZCHKPT";
 /// The layout version this build writes and reads.
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 const ORDER_MARK: u32 = 0x0102_0304;
-const FIXED_HEADER: usize = 104;
+const FIXED_HEADER: usize = 112;
 
-/// The Layzer–Irvine bookkeeping of comoving energy logs.
+/// The bookkeeping of the energy check: the Layzer–Irvine integral of
+/// comoving runs, and the thermal energy from the work of the pressure
+/// and viscous forces (see [`crate::logger`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CosmicEnergy {
     /// `int U_c da` so far, code energy units.
@@ -74,6 +76,10 @@ pub struct CosmicEnergy {
     pub a_prev: f64,
     /// Comoving potential energy U_c of the last record.
     pub u_prev: f64,
+    /// The thermal energy at the start (`a^2 E_th` in comoving runs) plus
+    /// the work the pressure and viscous forces did through the peculiar
+    /// velocities since, integrated over the kicks of `u`.
+    pub thermal_from_work: f64,
 }
 
 /// The state of a run at the end of a base step.
@@ -144,6 +150,7 @@ pub fn encode(c: &Checkpoint) -> Vec<u8> {
     push_f64(&mut b, c.cosmic.integral);
     push_f64(&mut b, c.cosmic.a_prev);
     push_f64(&mut b, c.cosmic.u_prev);
+    push_f64(&mut b, c.cosmic.thermal_from_work);
     push_u64(&mut b, c.rank_counts.len() as u64);
     push_u64(&mut b, c.records.len() as u64);
     push_u64(&mut b, text.len() as u64);
@@ -314,6 +321,7 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<Checkpoint, IntegrateError> {
         integral: r.f64("the Layzer-Irvine integral")?,
         a_prev: r.f64("the previous expansion factor")?,
         u_prev: r.f64("the previous potential energy")?,
+        thermal_from_work: r.f64("the thermal energy from the work")?,
     };
     let n_ranks = r.u64("the number of ranks")?;
     let n = r.u64("the number of particles")?;
@@ -362,7 +370,7 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<Checkpoint, IntegrateError> {
         }
         None => {
             return Err(r.fail(
-                80,
+                88,
                 format!("impossible sizes: {n_ranks} ranks, {n} particles, {text_len} bytes of parameters"),
             ));
         }
@@ -511,6 +519,11 @@ pub fn state_difference(a: &Checkpoint, b: &Checkpoint) -> Option<String> {
             a.cosmic.u_prev,
             b.cosmic.u_prev,
         ),
+        (
+            "thermal energy from the work",
+            a.cosmic.thermal_from_work,
+            b.cosmic.thermal_from_work,
+        ),
     ];
     for (what, x, y) in header {
         if x.to_bits() != y.to_bits() {
@@ -556,6 +569,7 @@ pub fn state_difference(a: &Checkpoint, b: &Checkpoint) -> Option<String> {
                 ("pressure", r.pressure.to_bits()),
                 ("sound_speed", r.sound_speed.to_bits()),
                 ("du_dt", r.du_dt.to_bits()),
+                ("du_dt_work", r.du_dt_work.to_bits()),
                 ("metals", r.metals.to_bits()),
                 ("dmetals_dt", r.dmetals_dt.to_bits()),
                 ("u_pred", r.u_pred.to_bits()),
@@ -622,6 +636,7 @@ mod tests {
                 integral: -0.5,
                 a_prev: 0.25,
                 u_prev: -1.0,
+                thermal_from_work: 0.125,
             },
             rank_counts: vec![20, 30],
             records: p.to_records(),

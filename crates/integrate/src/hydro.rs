@@ -102,6 +102,16 @@ pub trait Hydro {
         Ok(())
     }
 
+    /// The work the pressure and viscous forces did through the peculiar
+    /// velocities in this rank's kicks since the last call (code energy;
+    /// `a^2` times the physical energy in comoving runs, as the log's
+    /// thermal energy), which the energy check counts as heat taken from
+    /// the kinetic energy ([`crate::logger`]); the count restarts at zero.
+    /// Not collective.
+    fn take_work(&mut self) -> f64 {
+        0.0
+    }
+
     /// The Courant step of particle `i` (code time), `None` for no limit.
     fn courant_dt(&self, particles: &Particles, i: usize, ctx: &HydroContext<'_>) -> Option<f64> {
         let _ = (particles, i, ctx);

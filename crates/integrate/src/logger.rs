@@ -19,6 +19,20 @@
 //! `total = T_c + a U_c + a^2 E_th - cosmic` is conserved. The fields hold
 //! `kinetic = T_c`, `potential = a U_c`, `thermal = a^2 E_th`.
 //!
+//! With gas a second total, `total_from_work`, puts in place of the
+//! thermal energy the start's plus the work the pressure and viscous pair
+//! forces did through the peculiar velocities (`a^2 sum m du_work/dt`
+//! over each kick of `u`, `benzine_sph::SphResult::du_dt_work`): exactly
+//! the energy those forces take from `T_c`. The first total also counts
+//! the heat that does not come from the kinetic energy, which the
+//! Hamiltonian above leaves out: the Hubble flow's share of the viscous
+//! heating (`Pi_ij / 2 H r^2` of the pair velocity), the difference
+//! between GASOLINE's kernel-sum Hubble cooling and the `-3 (gamma - 1) H
+//! u` that the factor `a^2` absorbs, and radiative cooling. Thermal
+//! diffusion moves heat between particles and sums to zero. So the second
+//! total is conserved up to the time integration's error alone
+//! (docs/analysis.md, "The Layzer-Irvine check with gas").
+//!
 //! Momentum `sum m p` and angular momentum `sum m x cross p` use the
 //! stored velocities (canonical momenta in comoving runs) about the origin.
 
@@ -95,6 +109,13 @@ pub struct LogRecord {
     pub cosmic: f64,
     /// The conserved total.
     pub total: f64,
+    /// The thermal energy (as `thermal`) that the gas would have if only
+    /// the pressure and viscous forces heated it through the peculiar
+    /// velocities: the start's plus their work since (see the module
+    /// docs); 0 without gas.
+    pub thermal_from_work: f64,
+    /// The conserved total with `thermal_from_work` in place of `thermal`.
+    pub total_from_work: f64,
     /// Total momentum, code units.
     pub momentum: [f64; 3],
     /// Total angular momentum about the origin, code units.
@@ -116,6 +137,9 @@ impl LogRecord {
         );
         if self.redshift.is_some() {
             s += &format!(" Ecosmo {:.6e}", self.cosmic);
+        }
+        if self.thermal != 0.0 || self.thermal_from_work != 0.0 {
+            s += &format!(" Ew {:.9e}", self.total_from_work);
         }
         let p = self.momentum;
         let l = self.angular_momentum;

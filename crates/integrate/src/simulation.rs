@@ -325,7 +325,7 @@ impl Simulation<SphHydro> {
                  with Start::Expansion, or Simulation::from_input",
             ));
         }
-        Simulation::with_hydro(params, particles, Start::Time(0.0), SphHydro)
+        Simulation::with_hydro(params, particles, Start::Time(0.0), SphHydro::new())
     }
 
     /// A run of `particles` (this rank's; velocities dx/dt) starting at
@@ -335,7 +335,7 @@ impl Simulation<SphHydro> {
         particles: Particles,
         start: Start,
     ) -> Result<Simulation, IntegrateError> {
-        Simulation::with_hydro(params, particles, start, SphHydro)
+        Simulation::with_hydro(params, particles, start, SphHydro::new())
     }
 
     /// A run of the file `params.run.input`, read on rank 0 and dealt out
@@ -372,7 +372,7 @@ impl Simulation<SphHydro> {
             ck?;
             return Err(IntegrateError::OtherRank);
         }
-        Simulation::from_checkpoint(mdl, ck?, SphHydro)
+        Simulation::from_checkpoint(mdl, ck?, SphHydro::new())
     }
 }
 
@@ -632,8 +632,28 @@ impl<H: Hydro> Simulation<H> {
             integral: 0.0,
             a_prev: a,
             u_prev: u_c,
+            thermal_from_work: self.thermal_energy(mdl)?,
         };
         Ok(())
+    }
+
+    /// The thermal energy as the log counts it: `a^2 E_th` in comoving
+    /// runs, `E_th` in physical ones. Collective.
+    fn thermal_energy<M: Mdl>(&self, mdl: &M) -> Result<f64, IntegrateError> {
+        let p = &self.particles;
+        let local: f64 = p.gas.as_ref().map_or(0.0, |g| {
+            (0..p.len())
+                .filter(|&i| p.kind[i] == Kind::Gas)
+                .map(|i| p.mass[i] * g.u[i])
+                .sum()
+        });
+        let e = mdl.sum_f64(local);
+        if self.frame.is_comoving() {
+            let a = self.expansion()?;
+            Ok(a * a * e)
+        } else {
+            Ok(e)
+        }
     }
 
     fn potential_and_expansion<M: Mdl>(&self, mdl: &M) -> Result<(f64, f64), IntegrateError> {
@@ -686,6 +706,10 @@ impl<H: Hydro> Simulation<H> {
         }
         self.step += 1;
         let t_out = Instant::now();
+        // The energy check's heat from the work of the pressure and
+        // viscous forces, summed over the ranks in rank order.
+        let work = self.hydro.take_work();
+        self.cosmic.thermal_from_work += mdl.sum_f64(work);
         // Layzer–Irvine: one trapezoid panel of int U_c da per base step.
         if self.frame.is_comoving() {
             let (u_c, a) = self.potential_and_expansion(mdl)?;
@@ -732,6 +756,7 @@ impl<H: Hydro> Simulation<H> {
         let mut cache = [c.requests, c.hits, c.misses, c.bytes];
         mdl.all_reduce(&mut cache, ReduceOp::Sum);
         let a = self.expansion()?;
+        let thermal_from_work = self.cosmic.thermal_from_work;
         let (kinetic, potential, thermal, cosmic) = if self.frame.is_comoving() {
             (sums[0], a * sums[1], a * a * sums[2], self.cosmic.integral)
         } else {
@@ -756,6 +781,8 @@ impl<H: Hydro> Simulation<H> {
             thermal,
             cosmic,
             total: kinetic + potential + thermal - cosmic,
+            thermal_from_work,
+            total_from_work: kinetic + potential + thermal_from_work - cosmic,
             momentum: [sums[3], sums[4], sums[5]],
             angular_momentum: [sums[6], sums[7], sums[8]],
             wall: PhaseTimes {

@@ -110,12 +110,15 @@ pub fn sph_options(params: &Params) -> SphOptions {
 /// GASOLINE's SPH as the driver's [`Hydro`]: with it a run evolves gas
 /// (`gas.enabled`); without gas particles it does nothing.
 #[derive(Clone, Copy, Debug, Default)]
-pub struct SphHydro;
+pub struct SphHydro {
+    /// The work of the kicks since the last [`Hydro::take_work`].
+    work: f64,
+}
 
 impl SphHydro {
     /// The SPH hooks.
     pub fn new() -> SphHydro {
-        SphHydro
+        SphHydro::default()
     }
 }
 
@@ -336,6 +339,7 @@ impl Hydro for SphHydro {
                     p.acc[i][k] += r.acc[i][k];
                 }
                 g.du_dt[i] = r.du_dt[i];
+                g.du_dt_work[i] = r.du_dt_work[i];
                 g.dmetals_dt[i] = r.dmetals_dt[i];
                 g.dt[i] = r.dt[i];
                 p.work[i] += f64::from(r.pairs[i]);
@@ -366,9 +370,21 @@ impl Hydro for SphHydro {
         };
         let evolves = ctx.params.gas.model.evolves_u();
         let metals = ctx.params.gas.metal_diffusion > 0.0;
+        // The energy check's work: a^2 m du_work/dt over the kick, a at its
+        // middle (in the frame of the log's thermal energy, a^2 E_th).
+        let work_factor = if ctx.frame.is_comoving() && evolves {
+            let a_mid = ctx.frame.expansion_at(0.5 * (t1 + t2))?;
+            a_mid * a_mid * (t2 - t1)
+        } else {
+            t2 - t1
+        };
+        let mut work = 0.0;
         for i in 0..particles.kind.len() {
             if !mask[i] || particles.kind[i] != Kind::Gas {
                 continue;
+            }
+            if evolves {
+                work += particles.mass[i] * g.du_dt_work[i] * work_factor;
             }
             if metals {
                 let z = g.metals[i] + g.dmetals_dt[i] * (t2 - t1);
@@ -421,7 +437,12 @@ impl Hydro for SphHydro {
                 g.u_pred[i] = g.u[i];
             }
         }
+        self.work += work;
         Ok(())
+    }
+
+    fn take_work(&mut self) -> f64 {
+        std::mem::take(&mut self.work)
     }
 
     fn drift(

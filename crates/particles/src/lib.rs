@@ -92,6 +92,11 @@ pub struct GasFields {
     pub sound_speed: Vec<f64>,
     /// du/dt, code units.
     pub du_dt: Vec<f64>,
+    /// The part of du/dt from the particle's last force calculation that
+    /// is the work of the pressure and viscous forces through the peculiar
+    /// velocities (code units; `benzine_sph::SphResult::du_dt_work`): what
+    /// the energy check counts as heat taken from the kinetic energy.
+    pub du_dt_work: Vec<f64>,
     /// Metal mass fraction (dimensionless).
     pub metals: Vec<f64>,
     /// dZ/dt of the metal mass fraction from metal diffusion, from the
@@ -123,6 +128,7 @@ impl GasFields {
             pressure: vec![0.0; n],
             sound_speed: vec![0.0; n],
             du_dt: vec![0.0; n],
+            du_dt_work: vec![0.0; n],
             metals: vec![0.0; n],
             dmetals_dt: vec![0.0; n],
             ions: vec![[0.0; 5]; n],
@@ -305,6 +311,7 @@ impl Particles {
             g.pressure.push(0.0);
             g.sound_speed.push(0.0);
             g.du_dt.push(0.0);
+            g.du_dt_work.push(0.0);
             g.metals.push(0.0);
             g.dmetals_dt.push(0.0);
             g.ions.push([0.0; 5]);
@@ -391,6 +398,7 @@ impl Particles {
                 ("pressure", g.pressure.len()),
                 ("sound speed", g.sound_speed.len()),
                 ("du/dt", g.du_dt.len()),
+                ("du/dt of the work", g.du_dt_work.len()),
                 ("metallicity", g.metals.len()),
                 ("dZ/dt", g.dmetals_dt.len()),
                 ("ionisation fractions", g.ions.len()),
@@ -414,6 +422,7 @@ impl Particles {
                 finite(i, "metallicity", g.metals[i])?;
                 non_negative(i, "metallicity", g.metals[i])?;
                 finite(i, "dZ/dt", g.dmetals_dt[i])?;
+                finite(i, "du/dt of the work", g.du_dt_work[i])?;
                 for x in g.ions[i] {
                     finite(i, "ionisation fraction", x)?;
                     non_negative(i, "ionisation fraction", x)?;
@@ -466,6 +475,7 @@ impl Particles {
             apply(&mut g.pressure, order);
             apply(&mut g.sound_speed, order);
             apply(&mut g.du_dt, order);
+            apply(&mut g.du_dt_work, order);
             apply(&mut g.metals, order);
             apply(&mut g.dmetals_dt, order);
             apply(&mut g.ions, order);

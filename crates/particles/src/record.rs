@@ -37,6 +37,8 @@ pub struct ParticleRecord {
     pub sound_speed: f64,
     /// du/dt (gas).
     pub du_dt: f64,
+    /// The work's part of du/dt (gas).
+    pub du_dt_work: f64,
     /// Metallicity (gas).
     pub metals: f64,
     /// dZ/dt from metal diffusion (gas).
@@ -80,6 +82,7 @@ impl ParticleRecord {
             r.pressure = g.pressure[i];
             r.sound_speed = g.sound_speed[i];
             r.du_dt = g.du_dt[i];
+            r.du_dt_work = g.du_dt_work[i];
             r.metals = g.metals[i];
             r.dmetals_dt = g.dmetals_dt[i];
             r.u_pred = g.u_pred[i];
@@ -105,6 +108,7 @@ impl ParticleRecord {
             g.pressure[i] = self.pressure;
             g.sound_speed[i] = self.sound_speed;
             g.du_dt[i] = self.du_dt;
+            g.du_dt_work[i] = self.du_dt_work;
             g.metals[i] = self.metals;
             g.dmetals_dt[i] = self.dmetals_dt;
             g.u_pred[i] = self.u_pred;

@@ -77,6 +77,8 @@ struct ForceData {
 struct ForceSums {
     acc: [f64; 3],
     du_dt: f64,
+    /// The part of `du_dt` done through the peculiar pair velocities.
+    du_dt_work: f64,
     mu_max: f64,
     dt_nb: f64,
     pairs: u32,
@@ -86,6 +88,7 @@ struct ForceSums {
 pub(crate) struct ForcePass {
     pub acc: Vec<[f64; 3]>,
     pub du_dt: Vec<f64>,
+    pub du_dt_work: Vec<f64>,
     pub mu_max: Vec<f64>,
     pub dt: Vec<f64>,
     pub pairs: Vec<u32>,
@@ -191,6 +194,10 @@ pub(crate) fn force_pass<M: Mdl>(
                     dvdotdr
                 };
                 s.du_dt += d.mass * (pdv * w_dx + visc_dv * dvdotdr) * gbar;
+                // The work of this pair's forces through the peculiar
+                // velocities alone: summed over pairs, what the kinetic
+                // energy gives up (the pair forces are equal and opposite).
+                s.du_dt_work += d.mass * (pdv + visc_dv) * peculiar * gbar;
             }
         }
         if evolves_u && analytic_hubble && !hubble_in_kick {
@@ -202,6 +209,7 @@ pub(crate) fn force_pass<M: Mdl>(
     let mut out = ForcePass {
         acc: vec![[0.0; 3]; n],
         du_dt: vec![0.0; n],
+        du_dt_work: vec![0.0; n],
         mu_max: vec![0.0; n],
         dt: vec![0.0; n],
         pairs: vec![0; n],
@@ -211,6 +219,7 @@ pub(crate) fn force_pass<M: Mdl>(
         let s = sums[i];
         out.acc[i] = s.acc;
         out.du_dt[i] = s.du_dt;
+        out.du_dt_work[i] = s.du_dt_work;
         out.mu_max[i] = s.mu_max;
         let mut dt = courant_dt(
             opts.eta_courant,

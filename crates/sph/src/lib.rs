@@ -456,6 +456,16 @@ pub struct SphResult {
     /// `du/dt` of active gas (physical u per code time), thermal
     /// diffusion included.
     pub du_dt: Vec<f64>,
+    /// The part of `du_dt` that is the work of the pressure and viscous
+    /// pair forces through the peculiar pair velocities, `sum_j m_j (P_i /
+    /// rho_i^2 + Pi_ij / 2) v_fac (v_i - v_j) . dx gbar_ij` (classic form),
+    /// of active gas. Summed with the masses it is exactly the rate at
+    /// which these forces take kinetic energy (`a^2` times it in comoving
+    /// runs), so energy checks can count the thermal energy the forces
+    /// put in apart from the Hubble flow's share of the heating, thermal
+    /// diffusion and cooling. Equal to `du_dt` in physical runs without
+    /// diffusion.
+    pub du_dt_work: Vec<f64>,
     /// `dZ/dt` of active gas from metal diffusion (metal mass fraction per
     /// code time; zero without it).
     pub dmetals_dt: Vec<f64>,
@@ -723,6 +733,7 @@ pub fn sph_forces<M: Mdl>(
         balsara: den.balsara,
         acc: f.acc,
         du_dt: f.du_dt,
+        du_dt_work: f.du_dt_work,
         dmetals_dt,
         shear: den.shear,
         mu_max: f.mu_max,

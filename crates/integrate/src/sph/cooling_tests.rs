@@ -261,7 +261,7 @@ fn restart_is_bit_identical(non_equilibrium: bool) {
     first.write_checkpoint(&mdl, &path).unwrap();
     let ck = read_checkpoint(&path).unwrap();
     std::fs::remove_file(&path).unwrap();
-    let mut second = Simulation::from_checkpoint(&mdl, ck, SphHydro).unwrap();
+    let mut second = Simulation::from_checkpoint(&mdl, ck, SphHydro::new()).unwrap();
     for _ in 0..2 {
         second.step(&mdl).unwrap();
     }

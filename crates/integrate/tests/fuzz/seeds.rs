@@ -173,6 +173,7 @@ pub fn checkpoints() -> Vec<Seed> {
                 integral: 0.5,
                 a_prev: 0.25,
                 u_prev: -1.0,
+                thermal_from_work: 0.0625,
             },
             rank_counts: ranks,
             records: p.to_records(),
