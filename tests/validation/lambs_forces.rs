@@ -215,7 +215,7 @@ fn lambs_relative_group_scan() {
     let Some(l) = lambs() else { return };
     let eps = vec![0.0; l.pos.len()];
     let mdl = benzine_mdl::threads::ThreadsMdl::single();
-    for theta in [0.9, 1.0, 1.2] {
+    for theta in [0.7, 0.9, 1.0, 1.2] {
         for alpha in [0.002, 0.003, 0.005, 0.01, 0.02] {
             let opts = GravityOptions {
                 theta,
