@@ -412,11 +412,15 @@ pub fn relative_ok(m: f64, b: f64, d2: f64, order: u8, alpha: f64, a_old: f64) -
 fn neglected_ratio(b: f64, d2: f64, order: u8) -> f64 {
     let q = b * b / d2;
     let k = i32::from(order) + 1;
-    if k % 2 == 0 {
-        q.powi(k / 2)
-    } else {
-        q.powi(k / 2) * q.sqrt()
-    }
+    // The products `powi` forms by squaring (the same bits), without its
+    // library call, for the orders there are (1 to 6).
+    let half = match k / 2 {
+        1 => q,
+        2 => q * q,
+        3 => q * (q * q),
+        n => q.powi(n),
+    };
+    if k % 2 == 0 { half } else { half * q.sqrt() }
 }
 
 /// A small direct-mapped memo of remote elements in front of the MDL read
