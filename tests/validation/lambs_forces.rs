@@ -152,6 +152,33 @@ fn lambs_errors_fall_with_order_and_theta() {
     }
 }
 
+/// With the relative criterion in `opts`: a single calculation (its
+/// previous accelerations from a first pass at theta alone), and one with
+/// that result's accelerations as the previous ones, as in a run's later
+/// steps.
+fn relative_steady(
+    l: &Lambs,
+    eps: &[f64],
+    opts: &GravityOptions,
+) -> (
+    benzine_tree::gravity::GravityResult,
+    benzine_tree::gravity::GravityResult,
+) {
+    let first = gravity(&l.pos, &l.mass, eps, opts).unwrap();
+    let mdl = benzine_mdl::threads::ThreadsMdl::single();
+    let steady = benzine_tree::gravity::gravity_collective_from(
+        &mdl,
+        &l.pos,
+        &l.mass,
+        eps,
+        None,
+        Some(&first.acc),
+        opts,
+    )
+    .unwrap();
+    (first, steady)
+}
+
 /// The setting of issue 15's 65k step at lambs RMS no worse than 9e-4:
 /// theta 1.0 with the relative criterion at 0.02, walk groups of 64, the
 /// previous accelerations those of a force calculation with the same
@@ -162,23 +189,12 @@ fn lambs_errors_fall_with_order_and_theta() {
 fn lambs_relative_criterion_at_the_65k_steps_setting() {
     let Some(l) = lambs() else { return };
     let eps = vec![0.0; l.pos.len()];
-    let mdl = benzine_mdl::threads::ThreadsMdl::single();
     let opts = GravityOptions {
         theta: 1.0,
         rel_tol: Some(0.02),
         ..GravityOptions::default()
     };
-    let first = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
-    let r = benzine_tree::gravity::gravity_collective_from(
-        &mdl,
-        &l.pos,
-        &l.mass,
-        &eps,
-        None,
-        Some(&first.acc),
-        &opts,
-    )
-    .unwrap();
+    let (_, r) = relative_steady(&l, &eps, &opts);
     let (rms, p99, max) = summary(&relative_errors(&r.acc, &l.acc));
     let n_rel = (r.stats.pp + r.stats.pc) as f64 / r.stats.targets as f64;
     let plain = GravityOptions {
@@ -214,7 +230,6 @@ fn lambs_relative_criterion_at_the_65k_steps_setting() {
 fn lambs_relative_group_scan() {
     let Some(l) = lambs() else { return };
     let eps = vec![0.0; l.pos.len()];
-    let mdl = benzine_mdl::threads::ThreadsMdl::single();
     for theta in [0.7, 0.9, 1.0, 1.2] {
         for alpha in [0.002, 0.003, 0.005, 0.01, 0.02] {
             let opts = GravityOptions {
@@ -222,17 +237,7 @@ fn lambs_relative_group_scan() {
                 rel_tol: Some(alpha),
                 ..GravityOptions::default()
             };
-            let first = gravity(&l.pos, &l.mass, &eps, &opts).unwrap();
-            let r = benzine_tree::gravity::gravity_collective_from(
-                &mdl,
-                &l.pos,
-                &l.mass,
-                &eps,
-                None,
-                Some(&first.acc),
-                &opts,
-            )
-            .unwrap();
+            let (first, r) = relative_steady(&l, &eps, &opts);
             for (name, r) in [("first", &first), ("steady", &r)] {
                 let e = summary(&relative_errors(&r.acc, &l.acc));
                 let n = r.stats.targets as f64;
