@@ -66,9 +66,11 @@ fn huge_unknown_toml_key_is_refused_quickly() {
 fn checkpoint_text_length_near_2_64_is_refused() {
     let seed = &crate::seeds::checkpoints()[1];
     let mut b = seed.bytes.clone();
-    let n_ranks = u64::from_ne_bytes(b[80..88].try_into().unwrap());
-    let text_len = u64::MAX - 104 - 8 * n_ranks - 3;
-    b[96..104].copy_from_slice(&text_len.to_ne_bytes());
+    // The header's layout (crates/integrate/src/checkpoint.rs, version 5):
+    // the rank count at 88, the text length at 104, 112 bytes in all.
+    let n_ranks = u64::from_ne_bytes(b[88..96].try_into().unwrap());
+    let text_len = u64::MAX - 112 - 8 * n_ranks - 3;
+    b[104..112].copy_from_slice(&text_len.to_ne_bytes());
     let body = b.len() - 8;
     let sum = benzine_integrate::checkpoint::checksum(&b[..body]);
     b[body..].copy_from_slice(&sum.to_ne_bytes());

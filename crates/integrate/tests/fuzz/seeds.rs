@@ -179,9 +179,9 @@ pub fn checkpoints() -> Vec<Seed> {
             records: p.to_records(),
         };
         let bytes = checkpoint::encode(&c);
-        // The fixed header's words, then the start of the particle
+        // The fixed header's words (112 bytes, version 5), then the start of the particle
         // records and each record, then the checksum.
-        let mut boundaries: Vec<usize> = (0..=104 + 8 * c.rank_counts.len()).step_by(4).collect();
+        let mut boundaries: Vec<usize> = (0..=112 + 8 * c.rank_counts.len()).step_by(4).collect();
         let rec = std::mem::size_of::<benzine_particles::ParticleRecord>();
         let records_at = bytes.len() - 8 - rec * c.records.len();
         boundaries.extend((0..=c.records.len()).map(|k| records_at + k * rec));
