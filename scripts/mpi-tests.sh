@@ -136,20 +136,21 @@ check() { # name, then the two files that must be identical
 u64_at() { od -An -t u8 -j "$2" -N 8 "$1" | tr -d ' '; } # file, offset
 records_at() { # checkpoint: the offset of its particle records (crates/integrate/src/checkpoint.rs)
   local r l
-  r=$(u64_at "$1" 80)
-  l=$(u64_at "$1" 96)
-  echo $(((104 + 8 * r + l + 7) / 8 * 8))
+  r=$(u64_at "$1" 88)
+  l=$(u64_at "$1" 104)
+  echo $(((112 + 8 * r + l + 7) / 8 * 8))
 }
 state() { # checkpoint, output: its state alone, without the parameter text
   # (which names the threads backend's --ranks) or the checksum: step,
-  # times, Layzer-Irvine state, particle counts, and every particle record.
+  # times, the energy-check state, particle counts, and every particle
+  # record (layout version 5).
   local r at size
-  r=$(u64_at "$1" 80)
+  r=$(u64_at "$1" 88)
   at=$(records_at "$1")
   size=$(stat -c %s "$1")
   {
-    head -c 96 "$1" | tail -c +25
-    head -c $((104 + 8 * r)) "$1" | tail -c +105
+    head -c 104 "$1" | tail -c +25
+    head -c $((112 + 8 * r)) "$1" | tail -c +113
     # head first: tail reads all it is given, so no SIGPIPE under
     # pipefail (tail | head killed tail when head stopped early, seen on
     # a 1 MB checkpoint).
