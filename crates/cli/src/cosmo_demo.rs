@@ -42,6 +42,8 @@ pub struct CosmoDemo {
     pub z_final: f64,
     /// Base steps from z_start to z_final.
     pub n_steps: u64,
+    /// The time-step accuracy `eta` of EpsAccStep (`run.eta`).
+    pub eta: f64,
     /// Snapshots (each analysed), evenly spaced in base steps; the last at
     /// the end.
     pub n_outputs: u64,
@@ -55,16 +57,20 @@ pub struct CosmoDemo {
 
 impl Default for CosmoDemo {
     fn default() -> Self {
-        // 2 x 16^3: 2 x 32^3 costs about 8.7 times as much (measured
-        // 2026-12-24: ~1,650 CPU-s against 190), beyond the few minutes
-        // the default run may take (docs/analysis.md, "The default run").
+        // 2 x 32^3 in about 5 minutes on 2 cores at eta 0.2 (7.7 at
+        // GASOLINE's 0.1); docs/analysis.md, "The default run".
         CosmoDemo {
-            n_grid: 16,
+            n_grid: 32,
             box_mpc_h: 64.0,
             gas: true,
             z_start: 49.0,
             z_final: 0.0,
             n_steps: 128,
+            // Twice GASOLINE's 0.1 (GADGET's ErrTolIntAccuracy 0.025 is
+            // 0.22 in this form): halos and P(k) as close to eta 0.05's
+            // as 0.1's are, for 0.66 of the time (docs/analysis.md, "The
+            // default run's time steps").
+            eta: 0.2,
             n_outputs: 4,
             out: PathBuf::from("benzine-out"),
             seed: 1,
@@ -112,6 +118,9 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
             opts.z_final
         );
     }
+    if !(opts.eta.is_finite() && opts.eta > 0.0) {
+        bail!("--eta must be positive and finite, got {}", opts.eta);
+    }
     if opts.n_steps == 0 || opts.n_outputs == 0 || opts.n_outputs > opts.n_steps {
         bail!(
             "--steps must be positive and --outputs between 1 and --steps (got {} and {})",
@@ -150,6 +159,7 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
         .context("the default run's parameters")?
         .0;
     params.run.n_steps = opts.n_steps;
+    params.run.eta = opts.eta;
     params.run.output_interval = opts.n_steps.div_ceil(opts.n_outputs);
     params.cosmology.redshift_final = Some(opts.z_final);
     params.run.log_interval = 1;
@@ -184,7 +194,7 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
 
     println!(
         "benzine default run: LambdaCDM box {} Mpc/h, {}^3 dark matter{}, z = {} to {}, {} base \
-         steps, {} rank{}; writing into {}",
+         steps (eta {}), {} rank{}; writing into {}",
         opts.box_mpc_h,
         opts.n_grid,
         if opts.gas {
@@ -195,15 +205,19 @@ pub fn run(opts: &CosmoDemo) -> Result<CosmoSummary> {
         opts.z_start,
         opts.z_final,
         opts.n_steps,
+        opts.eta,
         opts.ranks,
         if opts.ranks == 1 { "" } else { "s" },
         opts.out.display()
     );
     println!(
-        "  gravity: theta {}, order {}, rel_tol {:?} (the comoving defaults); wrote {} and {}",
+        "  gravity: theta {}, order {}, rel_tol {} (the comoving defaults); wrote {} and {}",
         params.gravity.theta,
         params.gravity.order,
-        params.gravity.rel_tol,
+        params
+            .gravity
+            .rel_tol_for(params.cosmology.comoving)
+            .map_or("off".to_string(), |r| r.to_string()),
         ic_path.display(),
         toml_path.display()
     );

@@ -355,6 +355,9 @@ pub struct CosmoDemoArgs {
     /// Base steps from z = 49 to the final redshift.
     #[arg(long, default_value_t = cosmo_demo::CosmoDemo::default().n_steps)]
     pub steps: u64,
+    /// Time-step accuracy of EpsAccStep (`run.eta`; the steps scale with it).
+    #[arg(long, default_value_t = cosmo_demo::CosmoDemo::default().eta)]
+    pub eta: f64,
     /// Snapshots (each analysed), evenly spaced; the last at the end.
     #[arg(long, default_value_t = cosmo_demo::CosmoDemo::default().n_outputs)]
     pub outputs: u64,
@@ -377,6 +380,7 @@ impl From<&CosmoDemoArgs> for cosmo_demo::CosmoDemo {
             gas: !a.dark_only,
             z_final: a.z_final,
             n_steps: a.steps,
+            eta: a.eta,
             n_outputs: a.outputs,
             out: a.out.clone(),
             seed: a.seed,

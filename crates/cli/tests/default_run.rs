@@ -177,6 +177,8 @@ fn the_default_run_rejects_bad_options_naming_them() {
         (&["--n-grid", "7"][..], "--n-grid"),
         (&["--z-final", "60"][..], "--z-final"),
         (&["--outputs", "0"][..], "--outputs"),
+        (&["--eta", "0"][..], "--eta"),
+        (&["--eta", "NaN"][..], "--eta"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_benzine"))
             .args(["demo", "cosmo", "--out", "x"])
@@ -190,6 +192,80 @@ fn the_default_run_rejects_bad_options_naming_them() {
             "{args:?}: {err}"
         );
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The last line of a run's log (`cosmo.log`): `(Eth, E_w, W)`, the
+/// thermal energy, the total with the gas's heat as the work of its
+/// forces, and the potential energy.
+fn last_log_energies(out: &Path) -> ((f64, f64, f64), f64) {
+    let log = std::fs::read_to_string(out.join("cosmo.log")).unwrap();
+    let field = |l: &str, key: &str| -> f64 {
+        let mut w = l.split_whitespace();
+        w.find(|&x| x == key)
+            .unwrap_or_else(|| panic!("no {key} in {l}"));
+        w.next().unwrap().parse().unwrap()
+    };
+    let steps: Vec<&str> = log.lines().filter(|l| l.starts_with("step")).collect();
+    let (first, last) = (steps[0], steps[steps.len() - 1]);
+    (
+        (field(last, "Eth"), field(last, "Ew"), field(last, "W")),
+        field(first, "Ew"),
+    )
+}
+
+/// The default run's time-step accuracy (`--eta 0.2`, twice GASOLINE's
+/// 0.1, GADGET-4's default in this form) against four times finer steps,
+/// at 2 x 16^3 to z = 0: the power spectrum, the largest halo, the gas's
+/// heat and the energy check. Measured 2026-12-24 (docs/analysis.md,
+/// "The default run's time steps"): |dP/P| at most 0.50 % for k < 1 h/Mpc
+/// and 0.93 % for 1 to 2 h/Mpc (eta 0.1: 0.15 % and 0.43 %); the largest
+/// halo 90 against 88 particles; Eth +2.8 % (eta 0.1: +2.6 %); the energy
+/// check with the work 1.43e-3 of |W| at 0.2, 1.8e-5 at 0.05. Bounds:
+/// twice those, and eta 0.05's check under 1e-4, so that the reference is
+/// converged. Ignored: about 2.5 minutes on 2 cores.
+#[test]
+#[ignore]
+fn the_default_runs_time_steps_agree_with_four_times_finer_ones() {
+    let dir = common::scratch("default-run", "eta");
+    let run = |eta: &str, out: &str| {
+        let args = [
+            "demo", "cosmo", "--n-grid", "16", "--eta", eta, "--out", out,
+        ];
+        benzine(&args, &dir);
+        dir.join(out)
+    };
+    let (coarse, fine) = (run("0.2", "coarse"), run("0.05", "fine"));
+    let last = "cosmo.000128";
+    let pk = |d: &Path| csv_rows(&d.join(format!("{last}.pk.csv")), "k,P,n_modes,shot_noise");
+    for (c, f) in pk(&coarse).iter().zip(&pk(&fine)) {
+        assert_eq!(c[0], f[0]);
+        let dev = (c[1] / f[1] - 1.0).abs();
+        let bound = if c[0] < 1.0 { 0.01 } else { 0.02 };
+        if c[0] < 2.0 {
+            assert!(dev < bound, "k {}: P {} against {}", c[0], c[1], f[1]);
+        }
+    }
+    let largest = |d: &Path| {
+        csv_rows(
+            &d.join(format!("{last}.halos.csv")),
+            "id,n,mass,x,y,z,vx,vy,vz",
+        )[0][1]
+    };
+    let (nc, nf) = (largest(&coarse), largest(&fine));
+    assert!(
+        (nc / nf - 1.0).abs() < 0.05,
+        "largest halo {nc} against {nf}"
+    );
+    let ((eth_c, ew_c, w_c), ew0_c) = last_log_energies(&coarse);
+    let ((eth_f, ew_f, w_f), ew0_f) = last_log_energies(&fine);
+    assert!(
+        (eth_c / eth_f - 1.0).abs() < 0.056,
+        "Eth {eth_c} against {eth_f}"
+    );
+    let (check_c, check_f) = ((ew_c - ew0_c) / w_c.abs(), (ew_f - ew0_f) / w_f.abs());
+    assert!(check_f.abs() < 1e-4, "eta 0.05: {check_f}");
+    assert!(check_c.abs() < 2.9e-3, "eta 0.2: {check_c}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -211,6 +287,10 @@ fn large_scale_power_grows_as_the_linear_growth_factor_squared() {
             "demo",
             "cosmo",
             "--dark-only",
+            // The step accuracy these figures were measured at (GASOLINE's;
+            // the default run's own is 0.2).
+            "--eta",
+            "0.1",
             "--n-grid",
             "32",
             "--box",
@@ -312,6 +392,9 @@ fn the_fof_mass_function_matches_sheth_tormen() {
                 "demo",
                 "cosmo",
                 "--dark-only",
+                // As measured (docs/analysis.md, "The mass function").
+                "--eta",
+                "0.1",
                 "--n-grid",
                 "32",
                 "--box",
