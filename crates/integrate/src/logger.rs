@@ -236,7 +236,7 @@ impl ProgressLogger {
     pub fn new(n_steps: u64) -> ProgressLogger {
         let bar = indicatif::ProgressBar::new(n_steps);
         if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:30}] step {pos}/{len} (eta {eta}) {msg}",
+            "{elapsed_precise} [{bar:30}] step {pos}/{len} ({eta} left) {msg}",
         ) {
             bar.set_style(style.progress_chars("=> "));
         }
