@@ -195,9 +195,9 @@ fn the_default_run_rejects_bad_options_naming_them() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// The last line of a run's log (`cosmo.log`): `(Eth, E_w, W)`, the
+/// From a run's log (`cosmo.log`): `(Eth, E_w, W)` of its last line (the
 /// thermal energy, the total with the gas's heat as the work of its
-/// forces, and the potential energy.
+/// forces, and the potential energy), and `E_w` of its first.
 fn last_log_energies(out: &Path) -> ((f64, f64, f64), f64) {
     let log = std::fs::read_to_string(out.join("cosmo.log")).unwrap();
     let field = |l: &str, key: &str| -> f64 {
