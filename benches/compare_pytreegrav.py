@@ -4,8 +4,10 @@ For a Plummer sphere (G = M = a = 1), each code's opening angle is chosen
 from a scan so that its RMS relative force error is as close as possible to
 the target (1e-3 by default) without exceeding it, measured against a
 direct sum (pytreegrav's brute force, independent of benzine) on a sample
-of particles. Then both are timed on 1 and 2 threads and the time per
-particle and the ratio are printed.
+of particles. Then both are timed on 1 and 2 threads, in turn, for
+`--repeat` rounds (a shared machine's slow spells then fall on both), and
+the best time per particle, the best-against-best ratio and each round's
+ratio are printed.
 
     python -m venv /tmp/venv-bench && /tmp/venv-bench/bin/pip install pytreegrav numpy ./python
     /tmp/venv-bench/bin/python benches/compare_pytreegrav.py --n 1000000
@@ -18,6 +20,7 @@ the same M4 spline, so h = 2 eps gives both codes the same kernel.
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 
 import numpy as np
@@ -51,7 +54,7 @@ def main() -> None:
     ap.add_argument("--eps", type=float, default=0.005)
     ap.add_argument("--target", type=float, default=1e-3, help="RMS relative force error to match")
     ap.add_argument("--sample", type=int, default=1000, help="particles checked against the direct sum")
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=3, help="timing rounds (each times both codes in turn)")
     ap.add_argument("--order", type=int, default=4, help="benzine's multipole order")
     args = ap.parse_args()
 
@@ -77,36 +80,49 @@ def main() -> None:
         numba.set_num_threads(threads)
         return pytreegrav.Accel(pos, mass, softening=h, theta=theta, G=1.0, method="tree", parallel=threads > 1)
 
-    results = {}
+    chosen = {}
     for name, f, thetas in [
         ("benzine", benzine_acc, [1.0, 0.95, 0.9, 0.85, 0.8, 0.75, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3]),
         ("pytreegrav", ptg_acc, [1.0, 0.9, 0.8, 0.7, 0.65, 0.6, 0.55, 0.5, 0.45, 0.4, 0.35, 0.3, 0.25, 0.2]),
     ]:
-        chosen = None
         for theta in thetas:
             e = rms_error(f(theta, 2)[rows], ref)
             print(f"  {name:10s} theta {theta:4.2f}: RMS {e:.3e}")
             if e <= args.target:
-                chosen = (theta, e)
+                chosen[name] = (f, theta, e)
                 break
-        if chosen is None:
+        else:
             raise SystemExit(f"{name} did not reach RMS {args.target} in the scan")
-        theta, e = chosen
+        f, theta, _ = chosen[name]
         f(theta, 1)  # warm up (numba compiles on first call)
-        t1 = best_time(lambda: f(theta, 1), args.repeat)
-        t2 = best_time(lambda: f(theta, 2), args.repeat)
-        results[name] = (theta, e, t1, t2)
+
+    # The codes are timed in turn, round after round, so that a shared
+    # machine's slow spells fall on both alike; each round's ratio is kept.
+    times = {(name, th): [] for name in chosen for th in (1, 2)}
+    for _ in range(args.repeat):
+        for threads in (1, 2):
+            for name, (f, theta, _) in chosen.items():
+                times[(name, threads)].append(best_time(lambda: f(theta, threads), 1))
 
     print()
     print(f"Plummer N = {args.n}, eps = {args.eps}, target RMS {args.target:g}, benzine order {args.order}")
+    print(f"best of {args.repeat} rounds, the codes in turn in each round")
     print("| code | theta | RMS | 1 thread: s (us/particle) | 2 threads: s (us/particle) |")
     print("| --- | --- | --- | --- | --- |")
-    for name, (theta, e, t1, t2) in results.items():
+    for name, (_, theta, e) in chosen.items():
+        t1, t2 = min(times[(name, 1)]), min(times[(name, 2)])
         print(
             f"| {name} | {theta} | {e:.2e} | {t1:.3f} ({1e6 * t1 / args.n:.2f}) | {t2:.3f} ({1e6 * t2 / args.n:.2f}) |"
         )
-    b, p = results["benzine"], results["pytreegrav"]
-    print(f"speed-up of benzine over pytreegrav: {p[2] / b[2]:.1f}x on 1 thread, {p[3] / b[3]:.1f}x on 2 threads")
+    for threads in (1, 2):
+        b, p = times[("benzine", threads)], times[("pytreegrav", threads)]
+        ratios = sorted(pb / bb for bb, pb in zip(b, p))
+        print(
+            f"speed-up of benzine over pytreegrav on {threads} thread{'s' if threads > 1 else ''}: "
+            f"{min(p) / min(b):.1f}x best against best; per round "
+            + ", ".join(f"{r:.1f}x" for r in ratios)
+            + f" (median {statistics.median(ratios):.1f}x)"
+        )
 
 
 if __name__ == "__main__":
