@@ -31,7 +31,10 @@ def test_the_table_is_colossus_for_the_ic_cosmology() -> None:
     ours = np.genfromtxt(TABLE, delimiter=",", names=True, skip_header=1)
     theirs = mod.table()
     assert ours.dtype.names == ("M", "sheth99", "watson13", "tinker08")
-    assert np.array_equal(ours["M"], theirs[:, 0])
+    # The mass grid is np.logspace's. On an AVX-512 EPYC (numpy 2.4.6, its
+    # SIMD power) 5 of the 201 masses came out one ulp (2.2e-16) from the
+    # values the table was written with; an exact comparison failed CI.
+    assert np.max(np.abs(ours["M"] / theirs[:, 0] - 1)) <= 1e-15
     for j, name in enumerate(("sheth99", "watson13", "tinker08"), start=1):
         # The same colossus computation: equal to rounding of the CSV's
         # round-trip floats, unless colossus changes (then regenerate).
