@@ -119,7 +119,7 @@ def main() -> None:
         ratios = sorted(pb / bb for bb, pb in zip(b, p))
         print(
             f"speed-up of benzine over pytreegrav on {threads} thread{'s' if threads > 1 else ''}: "
-            f"{min(p) / min(b):.1f}x best against best; per round "
+            f"{min(p) / min(b):.1f}x best against best; rounds, sorted: "
             + ", ".join(f"{r:.1f}x" for r in ratios)
             + f" (median {statistics.median(ratios):.1f}x)"
         )
