@@ -262,6 +262,7 @@ pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 }
 
 pub mod harness;
+pub mod memory;
 #[cfg(feature = "mpi")]
 pub mod mpi;
 mod pending;

@@ -159,14 +159,18 @@ impl Tree {
         // In parallel: at 10^6 particles the serial top of the build kept
         // it from scaling (docs/gravity.md, "Against pytreegrav at equal
         // accuracy"); a collect keeps the order, so the same arrays.
-        let mut sources: Vec<Source> = (0..n)
+        // The large arrays on huge pages where the kernel allows
+        // ([`benzine_mdl::memory::large_vec`]): the same values, fewer page
+        // faults.
+        let mut sources: Vec<Source> = benzine_mdl::memory::large_vec(n);
+        (0..n)
             .into_par_iter()
             .map(|i| Source {
                 pos: pos[i],
                 mass: mass[i],
                 eps: eps[i],
             })
-            .collect();
+            .collect_into_vec(&mut sources);
         let mut order: Vec<u32> = (0..n as u32).into_par_iter().collect();
         if n == 0 {
             return Tree {
@@ -177,12 +181,13 @@ impl Tree {
             };
         }
         let mut cells = match build_piece(&mut sources, &mut order, 0, 0, n_bucket) {
-            Piece::Serial(cells) => cells,
+            Piece::Serial(cells) => cells.iter().map(Geometry::cell).collect(),
             piece => {
-                let mut cells: Vec<Cell> = (0..piece.len())
+                let mut cells: Vec<Cell> = benzine_mdl::memory::large_vec(piece.len());
+                (0..piece.len())
                     .into_par_iter()
                     .map(|_| Cell::default())
-                    .collect();
+                    .collect_into_vec(&mut cells);
                 place(piece, &mut cells, 0);
                 cells
             }
@@ -462,6 +467,36 @@ const PARALLEL_BUILD: usize = 1 << 14;
 /// (the same bits either way).
 const PARALLEL_COMBINE: usize = 1 << 12;
 
+/// What the build itself decides of a cell: its box, particle range, links
+/// and depth. The build's pieces hold these, 64 bytes each, rather than
+/// whole [`Cell`]s of 360 (the moments are computed after, in the tree's
+/// array): at 10^6 particles the pieces' pages were a quarter of the
+/// build's page faults (docs/gravity.md, "Copies, page faults and serial tails").
+#[derive(Clone, Copy, Debug)]
+struct Geometry {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    first: u32,
+    count: u32,
+    right: u32,
+    depth: u32,
+}
+
+impl Geometry {
+    /// The cell with this geometry, its mass and moments still zero.
+    fn cell(&self) -> Cell {
+        Cell {
+            lo: self.lo,
+            hi: self.hi,
+            first: self.first,
+            count: self.count,
+            right: self.right,
+            depth: self.depth,
+            ..Cell::default()
+        }
+    }
+}
+
 /// A built subtree: its cells in preorder, with `right` indices relative
 /// to its first cell. Subtrees under [`PARALLEL_BUILD`] particles are one
 /// vector, written in place by [`build_into`]; a larger one is its root
@@ -473,9 +508,9 @@ const PARALLEL_COMBINE: usize = 1 << 12;
 /// accuracy"). The same
 /// cells in the same order either way.
 enum Piece {
-    Serial(Vec<Cell>),
+    Serial(Vec<Geometry>),
     Split {
-        cell: Box<Cell>,
+        cell: Box<Geometry>,
         left: Box<Piece>,
         right: Box<Piece>,
         len: usize,
@@ -538,7 +573,7 @@ fn place(piece: Piece, out: &mut [Cell], offset: u32) {
                 if c.right != LEAF {
                     c.right += offset;
                 }
-                *o = c;
+                *o = c.cell();
             }
         }
         Piece::Split {
@@ -549,7 +584,7 @@ fn place(piece: Piece, out: &mut [Cell], offset: u32) {
             let offset_r = offset + 1 + n_left as u32;
             cell.right = offset_r;
             let (head, rest) = out.split_at_mut(1);
-            head[0] = cell;
+            head[0] = cell.cell();
             let (out_l, out_r) = rest.split_at_mut(n_left);
             rayon::join(
                 || place(*left, out_l, offset + 1),
@@ -568,21 +603,20 @@ fn split_cell(
     first: u32,
     depth: u32,
     n_bucket: usize,
-) -> (Cell, Option<usize>) {
+) -> (Geometry, Option<usize>) {
     let n = sources.len();
     let (lo, hi) = if n >= PARALLEL_BUILD {
         par_bounding_box(sources)
     } else {
         bounding_box(sources)
     };
-    let cell = Cell {
+    let cell = Geometry {
         lo,
         hi,
         first,
         count: n as u32,
         right: LEAF,
         depth,
-        ..Cell::default()
     };
     if n <= n_bucket {
         return (cell, None);
@@ -613,7 +647,7 @@ fn split_cell(
 /// into `cells`, written in place, serially ([`build_piece`] uses it for
 /// subtrees under [`PARALLEL_BUILD`] particles).
 fn build_into(
-    cells: &mut Vec<Cell>,
+    cells: &mut Vec<Geometry>,
     sources: &mut [Source],
     order: &mut [u32],
     first: u32,
