@@ -35,7 +35,8 @@ use crate::moments::{HighMoments, MAX_HIGH_ORDER};
 /// The particle–cell kernels' arithmetic (re-exported from [`crate::walk`]).
 pub use crate::walk::Precision;
 use crate::walk::{
-    HighSources, Interaction, WalkParams, WalkSources, WalkStats, walk, walk_refined,
+    HighSources, Interaction, WalkParams, WalkSources, WalkStats, scaled_moments32, walk,
+    walk_refined,
 };
 use benzine_mdl::threads::ThreadsMdl;
 use benzine_mdl::{CacheStats, Mdl, MdlExt, ReadCache, ReduceOp};
@@ -586,6 +587,13 @@ fn forces_on_tree<M: Mdl>(
         }
     };
     let me = mdl.rank();
+    // The mixed-precision walk's f32 moments of the local cells, once per
+    // force calculation rather than once per list entry.
+    let scaled32 = if opts.walk == Walk::ParticleCell {
+        scaled_moments32(tree, &params)
+    } else {
+        Vec::new()
+    };
     let (inter, stats, cache) = if opts.walk == Walk::CellCell {
         // One rank, open boundaries, theta alone (checked above).
         let (i, s) = crate::fmm::fmm(
@@ -608,6 +616,7 @@ fn forces_on_tree<M: Mdl>(
             box_size: ewald_params.map_or(0.0, |p| p.box_size),
             high: high_sources(opts.order, &high_local, &high_top, None),
             a_old: a_old_tree.as_deref(),
+            scaled32: &scaled32,
         };
         let (i, s) = run_walk(&src);
         (i, s, CacheStats::default())
@@ -630,6 +639,7 @@ fn forces_on_tree<M: Mdl>(
                         box_size: ewald_params.map_or(0.0, |p| p.box_size),
                         high: high_sources(opts.order, &high_local, &high_top, Some(highs)),
                         a_old: a_old_tree.as_deref(),
+                        scaled32: &scaled32,
                     };
                     run_walk(&src)
                 })
@@ -641,37 +651,48 @@ fn forces_on_tree<M: Mdl>(
         (i, s, c)
     };
 
+    // In the caller's order, in parallel (on one thread this was 2 percent
+    // of a 10^6-particle force calculation on 2 threads): particle `i` is
+    // tree position `at[i]`; each value is computed as before, so the same
+    // bits.
     let n = pos.len();
-    let mut acc = vec![[0.0; 3]; n];
-    let mut pot = vec![0.0; n];
-    let mut interactions = vec![0.0; n];
-    let mut min_r3_over_m = if opts.grav_step {
-        vec![f64::INFINITY; n]
-    } else {
-        Vec::new()
-    };
-    for (k, it) in inter.iter().enumerate() {
+    let mut at = vec![0u32; n];
+    for (k, &i) in tree.order.iter().enumerate() {
+        at[i as usize] = k as u32;
+    }
+    let scaled = |k: usize| {
         let Interaction {
             acc: mut a,
             pot: mut p,
-            n_pp,
-            n_pc,
-            pair_rho_max,
-        } = *it;
+            ..
+        } = inter[k];
         if let Some(c) = &correction {
             p += c[k].0;
             for d in 0..3 {
                 a[d] += c[k].1[d];
             }
         }
-        let i = tree.order[k] as usize;
-        acc[i] = [opts.g * a[0], opts.g * a[1], opts.g * a[2]];
-        pot[i] = opts.g * p;
-        interactions[i] = f64::from(n_pp) + f64::from(n_pc);
-        if opts.grav_step {
-            min_r3_over_m[i] = 1.0 / pair_rho_max;
-        }
-    }
+        ([opts.g * a[0], opts.g * a[1], opts.g * a[2]], opts.g * p)
+    };
+    let mut acc = benzine_mdl::memory::large_vec(n);
+    let mut pot = benzine_mdl::memory::large_vec(n);
+    at.par_iter()
+        .map(|&k| scaled(k as usize))
+        .unzip_into_vecs(&mut acc, &mut pot);
+    let interactions: Vec<f64> = at
+        .par_iter()
+        .map(|&k| {
+            let it = &inter[k as usize];
+            f64::from(it.n_pp) + f64::from(it.n_pc)
+        })
+        .collect();
+    let min_r3_over_m: Vec<f64> = if opts.grav_step {
+        at.par_iter()
+            .map(|&k| 1.0 / inter[k as usize].pair_rho_max)
+            .collect()
+    } else {
+        Vec::new()
+    };
     Ok(GravityResult {
         acc,
         pot,

@@ -392,6 +392,36 @@ pub struct WalkSources<'a> {
     /// tree particle's previous `|a|` divided by G (mass / length^2, in
     /// tree order).
     pub a_old: Option<&'a [f64]>,
+    /// For the mixed-precision walk ([`Precision::Mixed`], order 4 or
+    /// below): each local cell's [`ScaledMoments32`] with `h` its `b_max`,
+    /// as [`scaled_moments32`] makes them (or empty: the walk then scales
+    /// each accepted cell's moments itself, to the same bits).
+    pub scaled32: &'a [ScaledMoments32],
+}
+
+/// The [`WalkSources::scaled32`] of `tree` for a walk with `params`: empty
+/// unless the walk is mixed-precision at order 4 or below. A cell of
+/// coincident particles (`b_max` 0) gets zeros there and is scaled by the
+/// walk. Computed once per force calculation, in parallel: scaling each
+/// accepted cell's moments as the walk listed it was 5 percent of a
+/// 10^6-particle calculation (docs/gravity.md, "Copies, page faults and
+/// serial tails").
+pub fn scaled_moments32(tree: &Tree, params: &WalkParams) -> Vec<ScaledMoments32> {
+    let mut out = Vec::new();
+    if params.precision == Precision::Mixed && params.order <= 4 {
+        out = benzine_mdl::memory::large_vec(tree.cells.len());
+        tree.cells
+            .par_iter()
+            .map(|c| {
+                if c.b_max > 0.0 {
+                    ScaledMoments32::new(&c.moments, c.b_max)
+                } else {
+                    ScaledMoments32::default()
+                }
+            })
+            .collect_into_vec(&mut out);
+    }
+    out
 }
 
 /// GADGET's relative opening criterion (Springel 2005), at expansion order
@@ -576,14 +606,7 @@ pub fn walk_refined(
         ..*params
     };
     let mut per_bucket = walk_list::<true>(src, &theta_only, active, &buckets);
-    let first: Vec<Interaction> = {
-        let mut all = vec![Interaction::default(); tree.sources.len()];
-        for w in &per_bucket {
-            let c = &tree.cells[w.bucket as usize];
-            all[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&w.out);
-        }
-        all
-    };
+    let first = in_tree_order(tree, &per_bucket);
     let a_old = a_first(&first);
     assert_eq!(a_old.len(), tree.sources.len(), "one |a| per tree particle");
     // A bucket whose largest accepted term passes at its smallest |a| keeps
@@ -710,15 +733,52 @@ fn walk_list<const TRACK: bool>(
 /// Every tree particle's interactions (zero for non-targets) and the
 /// summed statistics, in bucket order.
 fn assemble(tree: &Tree, per_bucket: Vec<BucketWalk>) -> (Vec<Interaction>, WalkStats) {
-    let mut result = vec![Interaction::default(); tree.sources.len()];
+    let result = in_tree_order(tree, &per_bucket);
     let mut stats = WalkStats::default();
-    for w in per_bucket {
-        let c = &tree.cells[w.bucket as usize];
-        result[c.first as usize..(c.first + c.count) as usize].copy_from_slice(&w.out);
+    for w in &per_bucket {
         stats.merge(&w.stats);
     }
     (result, stats)
 }
+
+/// The groups' interactions (`groups` in tree order, as [`walk_groups`]
+/// gives them) at their particles' tree positions, zero elsewhere. Written
+/// in parallel (the copy on one thread was 2 percent of a 10^6-particle
+/// force calculation on 2 threads); each value is copied, so the same bits.
+fn in_tree_order(tree: &Tree, groups: &[BucketWalk]) -> Vec<Interaction> {
+    let n = tree.sources.len();
+    let mut out = benzine_mdl::memory::large_vec(n);
+    (0..n)
+        .into_par_iter()
+        .map(|_| Interaction::default())
+        .collect_into_vec(&mut out);
+    place_groups(tree, &mut out, 0, groups);
+    out
+}
+
+/// [`in_tree_order`] for the tree positions `first..first + out.len()`,
+/// which hold every particle of `groups` (in tree order): halves of the
+/// groups in parallel, down to runs of [`PLACE_RUN`].
+fn place_groups(tree: &Tree, out: &mut [Interaction], first: usize, groups: &[BucketWalk]) {
+    if groups.len() <= PLACE_RUN {
+        for w in groups {
+            let c = &tree.cells[w.bucket as usize];
+            let start = c.first as usize - first;
+            out[start..start + c.count as usize].copy_from_slice(&w.out);
+        }
+        return;
+    }
+    let (lo, hi) = groups.split_at(groups.len() / 2);
+    let split = tree.cells[hi[0].bucket as usize].first as usize - first;
+    let (out_lo, out_hi) = out.split_at_mut(split);
+    rayon::join(
+        || place_groups(tree, out_lo, first, lo),
+        || place_groups(tree, out_hi, first + split, hi),
+    );
+}
+
+/// Groups copied by one task of [`place_groups`] (a few thousand particles).
+const PLACE_RUN: usize = 64;
 
 fn walk_bucket<const REL: bool, const TRACK: bool>(
     src: &WalkSources<'_>,
@@ -850,7 +910,24 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
                 _ => {
                     ws.pc_com.push(com);
                     if mixed {
-                        push_scaled(&mut ws.pc_mom32, &mut ws.pc_scale, &c.moments, c.b_max, d2);
+                        match node {
+                            Node::Local(r, i)
+                                if r == me && c.b_max > 0.0 && !src.scaled32.is_empty() =>
+                            {
+                                // What push_scaled would compute, made before.
+                                let ih = 1.0 / c.b_max;
+                                let m = c.moments.m;
+                                ws.pc_mom32.push(src.scaled32[i as usize]);
+                                ws.pc_scale.push([ih, m * ih, m * ih * ih]);
+                            }
+                            _ => push_scaled(
+                                &mut ws.pc_mom32,
+                                &mut ws.pc_scale,
+                                &c.moments,
+                                c.b_max,
+                                d2,
+                            ),
+                        }
                     } else {
                         ws.pc_mom.push(c.moments);
                     }
