@@ -292,9 +292,7 @@ impl Tree {
                 }
                 c.com = com;
                 if moments {
-                    let pos: Vec<[f64; 3]> = ps.iter().map(|p| p.pos).collect();
-                    let mass: Vec<f64> = ps.iter().map(|p| p.mass).collect();
-                    c.moments = Moments::from_particles(com, &pos, &mass);
+                    c.moments = Moments::from_points(com, ps.iter().map(|p| (p.pos, p.mass)));
                 }
                 c.moments.m = m;
                 // Rounded up by a few ulps so that b_max stays a true upper bound

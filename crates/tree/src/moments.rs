@@ -552,11 +552,22 @@ impl Moments {
             mass.len(),
             "Moments::from_particles: pos and mass lengths differ"
         );
+        Moments::from_points(centre, pos.iter().copied().zip(mass.iter().copied()))
+    }
+
+    /// [`Moments::from_particles`] of `(position, mass)` pairs, in the
+    /// order given: the same bits, without the two arrays (the tree's
+    /// buckets read their particles' records in place).
+    #[must_use]
+    pub fn from_points(
+        centre: [f64; 3],
+        points: impl IntoIterator<Item = ([f64; 3], f64)>,
+    ) -> Moments {
         const C2: [[usize; 3]; 6] = counts::<6>(2);
         const C3: [[usize; 3]; 10] = counts::<10>(3);
         const C4: [[usize; 3]; 15] = counts::<15>(4);
         let mut out = Moments::default();
-        for (x, &m) in pos.iter().zip(mass) {
+        for (x, m) in points {
             let p = powers([x[0] - centre[0], x[1] - centre[1], x[2] - centre[2]]);
             let mono = |a: &[usize; 3]| m * p[0][a[0]] * p[1][a[1]] * p[2][a[2]];
             out.m += m;
