@@ -775,6 +775,7 @@ impl<H: Hydro> Simulation<H> {
                 hits: cache[1],
                 misses: cache[2],
                 bytes: cache[3],
+                ..CacheStats::default()
             },
             kinetic,
             potential,

@@ -98,6 +98,13 @@ pub struct CacheStats {
     pub misses: u64,
     /// Bytes moved between ranks (lines fetched, or contributions shipped).
     pub bytes: u64,
+    /// Reads that found their line requested (by a miss or a prefetch) but
+    /// not yet arrived, and waited for it: where a rank's walk stalls on
+    /// the network. Timing-dependent, unlike the fields above; always 0 on
+    /// the threads backend, whose reads never wait.
+    pub blocked: u64,
+    /// Nanoseconds those reads waited, summed over the threads that read.
+    pub blocked_ns: u64,
 }
 
 impl CacheStats {
@@ -116,6 +123,20 @@ impl CacheStats {
         self.hits += other.hits;
         self.misses += other.misses;
         self.bytes += other.bytes;
+        self.blocked += other.blocked;
+        self.blocked_ns += other.blocked_ns;
+    }
+
+    /// These statistics without the waits ([`CacheStats::blocked`] and
+    /// [`CacheStats::blocked_ns`] zero): the part that depends only on what
+    /// was read, the same on every backend and every run.
+    #[must_use]
+    pub fn without_waits(&self) -> CacheStats {
+        CacheStats {
+            blocked: 0,
+            blocked_ns: 0,
+            ..*self
+        }
     }
 }
 

@@ -168,7 +168,7 @@ use std::panic;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use ::mpi::Threading;
 use ::mpi::datatype::{Partition, PartitionMut};
@@ -1233,6 +1233,9 @@ struct MpiReadCache<'s, T> {
     hits: AtomicU64,
     misses: AtomicU64,
     bytes: AtomicU64,
+    /// Reads that waited for their line, and the nanoseconds they waited.
+    blocked: AtomicU64,
+    blocked_ns: AtomicU64,
 }
 
 impl<'s, T: Pod> MpiReadCache<'s, T> {
@@ -1254,6 +1257,8 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
             bytes: AtomicU64::new(0),
+            blocked: AtomicU64::new(0),
+            blocked_ns: AtomicU64::new(0),
         }
     }
 }
@@ -1315,7 +1320,17 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         } else {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
-        slot.wait()[index - start]
+        if let Some(line) = slot.get() {
+            return line[index - start];
+        }
+        // Not arrived yet: timed, so that a profile can tell waiting on
+        // the network from walking (docs/parallel.md).
+        let t = Instant::now();
+        let v = slot.wait()[index - start];
+        self.blocked.fetch_add(1, Ordering::Relaxed);
+        self.blocked_ns
+            .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
+        v
     }
 
     fn prefetch(&self, rank: Rank, index: usize) {
@@ -1343,6 +1358,8 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
             hits: self.hits.load(Ordering::Relaxed),
             misses: self.misses.load(Ordering::Relaxed),
             bytes: self.bytes.load(Ordering::Relaxed),
+            blocked: self.blocked.load(Ordering::Relaxed),
+            blocked_ns: self.blocked_ns.load(Ordering::Relaxed),
         }
     }
 }

@@ -795,6 +795,7 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
             hits: self.hits.load(Ordering::Relaxed),
             misses: self.misses.load(Ordering::Relaxed),
             bytes: self.bytes.load(Ordering::Relaxed),
+            ..CacheStats::default()
         }
     }
 }

@@ -75,6 +75,8 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
         c.requests as f64,
         c.misses as f64,
         c.bytes as f64,
+        c.blocked as f64,
+        c.blocked_ns as f64 * 1e-9,
     ];
     let all = mdl.all_gather(&mine);
     if mdl.rank() == Rank(0) {
@@ -85,7 +87,7 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
         );
         for (k, v) in all.iter().enumerate() {
             println!(
-                "  rank {k}: {:.0} particles, {:.3e} interactions, wall {:.3} s, CPU walk+own {:.2} s, CPU comm threads {:.2} s, wait fraction {:.3}, remote reads {:.3e}, misses {:.0}, {:.2} MB ({:.1} B/particle)",
+                "  rank {k}: {:.0} particles, {:.3e} interactions, wall {:.3} s, CPU walk+own {:.2} s, CPU comm threads {:.2} s, wait fraction {:.3}, remote reads {:.3e}, misses {:.0}, {:.2} MB ({:.1} B/particle), blocked reads {:.0} for {:.3} s ({:.0} us each)",
                 v[0],
                 v[1],
                 v[2],
@@ -95,7 +97,10 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
                 v[5],
                 v[6],
                 v[7] / 1e6,
-                v[7] / v[0].max(1.0)
+                v[7] / v[0].max(1.0),
+                v[8],
+                v[9],
+                1e6 * v[9] / v[8].max(1.0)
             );
         }
     }

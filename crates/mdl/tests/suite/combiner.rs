@@ -121,6 +121,7 @@ fn expected_stats(me: usize, p: usize, elem_bytes: usize) -> CacheStats {
         hits: (remote.len() - distinct) as u64,
         misses: distinct as u64,
         bytes: (distinct * (8 + elem_bytes)) as u64,
+        ..CacheStats::default()
     }
 }
 

@@ -85,6 +85,7 @@ pub fn expected_stats(
         hits: (remote.len() - lines.len()) as u64,
         misses: lines.len() as u64,
         bytes: bytes as u64,
+        ..CacheStats::default()
     }
 }
 
@@ -112,8 +113,14 @@ pub fn random_reads_return_the_owners_data<M: Mdl>(mdl: &M) -> Outcome {
         // Serial reads fetch every distinct line exactly once.
         let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
         ensure!(
-            stats == want,
+            stats.without_waits() == want,
             "line {line_len}: stats {stats:?}, want {want:?}"
+        );
+        // Serial reads wait only on their own misses: a hit's line came
+        // with the earlier read that waited for it.
+        ensure!(
+            stats.blocked <= stats.misses && (stats.blocked_ns == 0 || stats.blocked > 0),
+            "line {line_len}: waits {stats:?}"
         );
         if p == 1 {
             ensure!(stats == CacheStats::default(), "own reads are counted");
@@ -145,7 +152,11 @@ pub fn reads_from_rayon_tasks<M: Mdl>(mdl: &M) -> Outcome {
         stats.hits + stats.misses == stats.requests,
         "hits + misses {stats:?}"
     );
-    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    ensure!(
+        stats.without_waits() == want,
+        "stats {stats:?}, want {want:?}"
+    );
+    ensure!(stats.blocked <= stats.requests, "waits {stats:?}");
     Ok(())
 }
 
@@ -204,8 +215,12 @@ pub fn prefetched_lines_are_hits_with_the_owners_data<M: Mdl>(mdl: &M) -> Outcom
         hits: all.requests - fresh.len() as u64,
         misses: fresh.len() as u64,
         bytes: all.bytes,
+        ..CacheStats::default()
     };
-    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    ensure!(
+        stats.without_waits() == want,
+        "stats {stats:?}, want {want:?}"
+    );
     Ok(())
 }
 
@@ -284,7 +299,10 @@ pub fn a_late_rank_reads_in_parallel_from_finished_ranks<M: Mdl>(mdl: &M) -> Out
     } else {
         CacheStats::default()
     };
-    ensure!(stats == want, "stats {stats:?}, want {want:?}");
+    ensure!(
+        stats.without_waits() == want,
+        "stats {stats:?}, want {want:?}"
+    );
     Ok(())
 }
 

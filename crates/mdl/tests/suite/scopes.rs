@@ -83,7 +83,7 @@ pub fn repeated_scopes_never_cross_talk<M: Mdl>(mdl: &M) -> Outcome {
         };
         ensure!(wrong == 0, "round {round}: {wrong} wrong reads");
         ensure!(
-            stats == want,
+            stats.without_waits() == want,
             "round {round}: stats {stats:?}, want {want:?}"
         );
         if round % 5 == 4 {
@@ -183,11 +183,11 @@ pub fn nested_scopes_with_collectives_inside<M: Mdl>(mdl: &M) -> Outcome {
     let want_inner = expected_stats(me, 32, &source_reads, len_of, size_of::<Tagged>());
     let want_outer = expected_stats(me, 8, &cell_reads, cells_len, 8);
     ensure!(
-        inner_stats == want_inner,
+        inner_stats.without_waits() == want_inner,
         "inner stats {inner_stats:?}, want {want_inner:?}"
     );
     ensure!(
-        outer_stats == want_outer,
+        outer_stats.without_waits() == want_outer,
         "outer stats {outer_stats:?}, want {want_outer:?}"
     );
     Ok(())
