@@ -48,8 +48,25 @@ const MADV_HUGEPAGE: std::ffi::c_int = 14;
 /// example with rayon's `collect_into_vec`) before the first touch for the
 /// advice to count.
 pub fn large_vec<T>(n: usize) -> Vec<T> {
-    #[allow(unused_mut)]
     let mut v = Vec::with_capacity(n);
+    advise_huge_pages(&mut v);
+    v
+}
+
+/// `n` zeroed elements, on huge pages as for [`large_vec`]. The zeros
+/// come from the allocator's zeroed allocation (for a large `n`, fresh
+/// pages the kernel zeroes anyway), so an array that is overwritten
+/// whole is not written twice, as a `vec![T::default(); n]` would be.
+pub fn large_zeroed_vec<T: bytemuck::Zeroable>(n: usize) -> Vec<T> {
+    let mut v = bytemuck::allocation::zeroed_vec(n);
+    advise_huge_pages(&mut v);
+    v
+}
+
+/// Ask for huge pages over the whole 2 MiB pages of `v`'s allocation (a
+/// no-op off Linux x86-64 and AArch64, or below [`MIN_ADVISED`] bytes).
+#[allow(unused_variables)]
+fn advise_huge_pages<T>(v: &mut Vec<T>) {
     #[cfg(all(
         target_os = "linux",
         any(target_arch = "x86_64", target_arch = "aarch64")
@@ -63,16 +80,16 @@ pub fn large_vec<T>(n: usize) -> Vec<T> {
         let hi = (start + bytes) / HUGE_PAGE * HUGE_PAGE;
         if bytes >= MIN_ADVISED && hi > lo {
             // SAFETY: `lo..hi` lies inside the vector's own allocation of
-            // `bytes` bytes, which it owns and nothing else references yet.
+            // `bytes` bytes, which it owns and nothing else references.
             // MADV_HUGEPAGE only marks the range as eligible for huge pages:
             // it neither frees, moves nor changes the contents of any byte,
-            // so the allocation stays valid for the vector whatever the call
+            // so the allocation stays valid for the vector, and its values
+            // (zeros, or what was written) are kept, whatever the call
             // returns. A failure (for example transparent huge pages
             // disabled) leaves ordinary pages, so the result is ignored.
             let _ = unsafe { madvise(lo as *mut std::ffi::c_void, hi - lo, MADV_HUGEPAGE) };
         }
     }
-    v
 }
 
 #[cfg(test)]
@@ -90,6 +107,15 @@ mod tests {
             // Filled without reallocating, and every value kept.
             assert_eq!(v.as_ptr(), p);
             assert!(v.iter().enumerate().all(|(i, &x)| x == 3 * i as u64));
+        }
+    }
+
+    #[test]
+    fn large_zeroed_vec_is_zeros_of_the_length() {
+        for n in [0usize, 1, 1000, 3 << 20] {
+            let v: Vec<u64> = large_zeroed_vec(n);
+            assert_eq!(v.len(), n);
+            assert!(v.iter().all(|&x| x == 0));
         }
     }
 }

@@ -183,11 +183,9 @@ impl Tree {
         let mut cells = match build_piece(&mut sources, &mut order, 0, 0, n_bucket) {
             Piece::Serial(cells) => cells.iter().map(Geometry::cell).collect(),
             piece => {
-                let mut cells: Vec<Cell> = benzine_mdl::memory::large_vec(piece.len());
-                (0..piece.len())
-                    .into_par_iter()
-                    .map(|_| Cell::default())
-                    .collect_into_vec(&mut cells);
+                // Zero bits are `Cell::default()`; `place` overwrites every
+                // cell.
+                let mut cells: Vec<Cell> = benzine_mdl::memory::large_zeroed_vec(piece.len());
                 place(piece, &mut cells, 0);
                 cells
             }

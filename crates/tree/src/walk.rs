@@ -310,7 +310,7 @@ pub struct WalkParams {
 }
 
 /// What the walk produces per target particle, in local tree order.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, bytemuck::Zeroable)]
 pub struct Interaction {
     /// Acceleration with G = 1.
     pub acc: [f64; 3],
@@ -746,12 +746,8 @@ fn assemble(tree: &Tree, per_bucket: Vec<BucketWalk>) -> (Vec<Interaction>, Walk
 /// in parallel (the copy on one thread was 2 percent of a 10^6-particle
 /// force calculation on 2 threads); each value is copied, so the same bits.
 fn in_tree_order(tree: &Tree, groups: &[BucketWalk]) -> Vec<Interaction> {
-    let n = tree.sources.len();
-    let mut out = benzine_mdl::memory::large_vec(n);
-    (0..n)
-        .into_par_iter()
-        .map(|_| Interaction::default())
-        .collect_into_vec(&mut out);
+    // Zero bits are `Interaction::default()`, the non-targets' value.
+    let mut out = benzine_mdl::memory::large_zeroed_vec(tree.sources.len());
     place_groups(tree, &mut out, 0, groups);
     out
 }
