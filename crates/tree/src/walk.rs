@@ -906,24 +906,19 @@ fn walk_bucket<const REL: bool, const TRACK: bool>(
                 _ => {
                     ws.pc_com.push(com);
                     if mixed {
-                        match node {
-                            Node::Local(r, i)
-                                if r == me && c.b_max > 0.0 && !src.scaled32.is_empty() =>
-                            {
-                                // What push_scaled would compute, made before.
-                                let ih = 1.0 / c.b_max;
-                                let m = c.moments.m;
-                                ws.pc_mom32.push(src.scaled32[i as usize]);
-                                ws.pc_scale.push([ih, m * ih, m * ih * ih]);
-                            }
-                            _ => push_scaled(
-                                &mut ws.pc_mom32,
-                                &mut ws.pc_scale,
-                                &c.moments,
-                                c.b_max,
-                                d2,
-                            ),
-                        }
+                        // The local cells' f32 moments were made before the
+                        // walk (the same values push_scaled would make).
+                        let made = match node {
+                            Node::Local(r, i) if r == me => src.scaled32.get(i as usize),
+                            _ => None,
+                        };
+                        push_scaled(
+                            &mut ws.pc_mom32,
+                            &mut ws.pc_scale,
+                            &c.moments,
+                            (c.b_max, d2),
+                            made,
+                        );
                     } else {
                         ws.pc_mom.push(c.moments);
                     }
@@ -1390,18 +1385,24 @@ fn eval_pc_high<const ORDER: u8>(
 /// at most about 1 ([`ScaledMoments32`]); a cell of coincident particles
 /// (`b_max` 0: a point mass, its moments zero) takes its distance `d`
 /// from the bucket (`d2`, positive). Stored beside them: `[1/h, m/h,
-/// m/h^2]`.
+/// m/h^2]`. `made`: the cell's moments as [`scaled_moments32`] made them
+/// before the walk (local cells), taken as they are when `b_max` > 0.
 #[inline]
 fn push_scaled(
     mom32: &mut Vec<ScaledMoments32>,
     scale: &mut Vec<[f64; 3]>,
     m: &Moments,
-    b_max: f64,
-    d2: f64,
+    (b_max, d2): (f64, f64),
+    made: Option<&ScaledMoments32>,
 ) {
     let h = if b_max > 0.0 { b_max } else { d2.sqrt() };
     let ih = 1.0 / h;
-    mom32.push(ScaledMoments32::new(m, h));
+    mom32.push(match made {
+        // Made with h = b_max ([`scaled_moments32`]); a cell of coincident
+        // particles is scaled by its distance here.
+        Some(sm) if b_max > 0.0 => *sm,
+        _ => ScaledMoments32::new(m, h),
+    });
     scale.push([ih, m.m * ih, m.m * ih * ih]);
 }
 
