@@ -159,6 +159,17 @@ pub trait ReadCache<T: Pod>: Sync {
     fn prefetch(&self, rank: Rank, index: usize) {
         let _ = (rank, index);
     }
+    /// The element `index` of rank `rank` if it can be read without
+    /// waiting; otherwise `None`, having started to fetch its line as
+    /// [`ReadCache::prefetch`] does. A `None` is counted as a prefetch is
+    /// (the line's bytes, when this call asked for it); a `Some` as a
+    /// [`ReadCache::get`] that did not wait. A caller with other work can
+    /// do it and ask again, instead of blocking on the round trip (the
+    /// gravity walk keeps several groups in flight this way). The default
+    /// always reads, as the backends that never wait do.
+    fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
+        Some(self.get(rank, index))
+    }
     /// The number of elements rank `rank` exposed.
     fn len_of(&self, rank: Rank) -> usize;
     /// Statistics so far.

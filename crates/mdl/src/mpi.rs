@@ -1333,6 +1333,29 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         v
     }
 
+    fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
+        let len = self.len_of(rank);
+        assert!(
+            index < len,
+            "benzine-mdl: read cache of {}: index {index} out of range for {rank}, which exposed {len} elements",
+            Rank(self.me)
+        );
+        if rank.0 == self.me {
+            return Some(self.local[index]);
+        }
+        let (slot, start, first) = self.slot_of(rank, index, len);
+        let value = slot.get()?[index - start];
+        // Arrived: counted as a read that did not wait (a miss only if
+        // this call asked for the line and it came at once).
+        self.requests.fetch_add(1, Ordering::Relaxed);
+        if first {
+            self.misses.fetch_add(1, Ordering::Relaxed);
+        } else {
+            self.hits.fetch_add(1, Ordering::Relaxed);
+        }
+        Some(value)
+    }
+
     fn prefetch(&self, rank: Rank, index: usize) {
         let Some(&len) = self.lens.get(rank.0) else {
             return;

@@ -505,18 +505,73 @@ impl<T: bytemuck::Pod> Memo<T> {
         }
         &self.values[slot]
     }
+
+    /// As [`Memo::get_ref`] if the element can be read without waiting
+    /// ([`ReadCache::try_get`]); otherwise `None`, its line on its way.
+    #[inline]
+    pub(crate) fn try_get_ref(
+        &mut self,
+        cache: &dyn ReadCache<T>,
+        rank: u32,
+        index: u32,
+    ) -> Option<&T> {
+        let key = (u64::from(rank) << 32) | u64::from(index);
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        if self.keys[slot] != key {
+            self.values[slot] = cache.try_get(Rank(rank as usize), index as usize)?;
+            self.keys[slot] = key;
+        }
+        Some(&self.values[slot])
+    }
 }
 
-/// Scratch space of one worker, reused from bucket to bucket.
-struct Workspace {
-    /// Nodes to visit, each with the index of its replica offset, its bit
-    /// [`NO_GRAV`] set when the pairs found below it do not count for
-    /// GravStep (see [`walk_bucket`]).
-    stack: Vec<(Node, u32)>,
+/// What one worker keeps from group to group: its memos of remote
+/// elements and the evaluation's target list.
+struct Worker {
     /// This worker's memo of remote cells and particles (see [`Memo`]).
     memo_cells: Memo<Cell>,
     memo_sources: Memo<Source>,
-    /// Particles of opened buckets (softened pairs; the bucket's own
+    /// The group's active targets, as offsets from its first particle.
+    targets: Vec<u32>,
+}
+
+impl Worker {
+    /// The memos get storage only when there is something remote to read
+    /// (`remote`): rayon makes a worker per split of the group list, and
+    /// two zeroed 4096-entry memos each time were 87 percent of a
+    /// two-body step (docs/gravity.md, "Per-step overhead").
+    fn new(remote: bool) -> Self {
+        Worker {
+            memo_cells: Memo::new(remote),
+            memo_sources: Memo::new(remote),
+            targets: Vec::new(),
+        }
+    }
+}
+
+/// A remote element a group's traversal stopped at, its line not yet
+/// arrived: (rank, index).
+#[derive(Clone, Copy, Debug)]
+enum Wait {
+    Cell(u32, u32),
+    Source(u32, u32),
+    High(u32, u32),
+}
+
+/// One group's walk, resumable: its traversal stack and interaction
+/// lists, reused from group to group. The traversal may stop at a remote
+/// element that has not arrived ([`GroupWalk::traverse`]) and go on later
+/// from the same node, so the lists, and the bits, are those of one
+/// uninterrupted walk.
+#[derive(Default)]
+struct GroupWalk {
+    /// The group's cell.
+    bucket: u32,
+    /// Nodes to visit, each with the index of its replica offset, its bit
+    /// [`NO_GRAV`] set when the pairs found below it do not count for
+    /// GravStep (see [`GroupWalk::traverse`]).
+    stack: Vec<(Node, u32)>,
+    /// Particles of opened buckets (softened pairs; the group's own
     /// particles among them).
     pp: Vec<Source>,
     /// Particles of accepted small cells: the opening criterion puts every
@@ -538,32 +593,17 @@ struct Workspace {
     /// cell's `b_max` (see [`push_scaled`]), parallel to `pc_com`.
     pc_mom32: Vec<ScaledMoments32>,
     pc_scale: Vec<[f64; 3]>,
-    /// The group's active targets, as offsets from its first particle.
-    targets: Vec<u32>,
-}
-
-impl Workspace {
-    /// Empty scratch; the memos get storage only when there is something
-    /// remote to read (`remote`): rayon makes a workspace per split of the
-    /// bucket list, and two zeroed 4096-entry memos each time were 87
-    /// percent of a two-body step (docs/gravity.md, "Per-step overhead").
-    fn new(remote: bool) -> Self {
-        Workspace {
-            stack: Vec::new(),
-            memo_cells: Memo::new(remote),
-            memo_sources: Memo::new(remote),
-            pp: Vec::new(),
-            pp_far: Vec::new(),
-            pp_grav: Vec::new(),
-            pp_far_grav: Vec::new(),
-            pc_com: Vec::new(),
-            pc_mom: Vec::new(),
-            pc_high: Vec::new(),
-            pc_mom32: Vec::new(),
-            pc_scale: Vec::new(),
-            targets: Vec::new(),
-        }
-    }
+    /// Where the group's own particles start in `pp` (self-pairs are
+    /// skipped there), `usize::MAX` until its first bucket is opened.
+    own_start: usize,
+    /// The relative criterion's `(alpha, smallest previous |a|)`.
+    rel: Option<(f64, f64)>,
+    stats: WalkStats,
+    /// With tracking: the largest `m (b/d)^(p+1) / d^2` over the cells
+    /// theta accepted (0 otherwise).
+    term_max: f64,
+    /// What the traversal stopped at, if it did.
+    waiting: Option<Wait>,
 }
 
 /// Walk every bucket of `src.local` that holds a target (`active[k]` for
@@ -697,36 +737,121 @@ pub fn walk_groups(tree: &Tree, active: Option<&[bool]>, n_group: usize) -> Vec<
     groups
 }
 
+/// Groups one worker keeps in flight when the walk reads other ranks'
+/// elements: when every one of them waits for a line, the worker blocks on
+/// the oldest's. A group's own work is 40-60 us at 10^6 particles, a round
+/// trip 140-200 us, and a group near the domain's edge descends through
+/// several remote lines in turn; neighbouring groups wait on the same
+/// lines. Measured on 10^6 Plummer, 2 ranks x 1 thread: blocked reads per
+/// rank 4,900-5,100 (0.78-0.96 s) walking one group at a time, 900-1,400
+/// with 8 in flight, 170-280 (0.03-0.09 s) with 64 (docs/parallel.md).
+const IN_FLIGHT: usize = 64;
+
+/// The most groups per rayon task of a walk that reads other ranks'
+/// elements: the groups in flight are drawn from one task's, so each
+/// task's end drains them (with 128 per task and 32 in flight, 900-1,000
+/// reads per rank still blocked; with 1024, 270-460).
+const GROUPS_PER_TASK_MAX: usize = 1024;
+
+/// How far [`GroupWalk::traverse`] went.
+enum Step {
+    /// The traversal is complete.
+    Done,
+    /// It stopped at a remote element not yet arrived (`moved`: after
+    /// visiting at least one node).
+    Stalled { moved: bool },
+}
+
 /// Walk `buckets` in parallel (`TRACK`: also find each one's largest
 /// accepted term, for [`walk_refined`]; only without the relative
-/// criterion).
+/// criterion), in their order.
 fn walk_list<const TRACK: bool>(
     src: &WalkSources<'_>,
     params: &WalkParams,
     active: Option<&[bool]>,
     buckets: &[u32],
 ) -> Vec<BucketWalk> {
+    let remote = src.remote_cells.is_some() || src.remote_sources.is_some();
+    if !remote {
+        return buckets
+            .par_iter()
+            .map_init(
+                || (Worker::new(false), GroupWalk::default()),
+                |(w, g), &b| {
+                    g.start(src, params, active, b);
+                    let done = matches!(g.step::<TRACK>(src, params, w), Step::Done);
+                    debug_assert!(done, "a walk with nothing remote never waits");
+                    g.finish(src, params, active, w)
+                },
+            )
+            .collect();
+    }
+    // Big tasks, but at least 8 per thread for the balance.
+    let per_task =
+        (buckets.len() / (8 * rayon::current_num_threads())).clamp(IN_FLIGHT, GROUPS_PER_TASK_MAX);
     buckets
-        .par_iter()
+        .par_chunks(per_task)
         .map_init(
-            || Workspace::new(src.remote_cells.is_some() || src.remote_sources.is_some()),
-            |ws, &b| {
-                // Monomorphised on the relative criterion, so that a walk
-                // without it pays nothing for it (measured: 10 percent of the
-                // 65,536-particle step when it was a run-time test).
-                let (out, stats, term_max) = if params.rel_tol.is_some() {
-                    walk_bucket::<true, false>(src, params, active, b, ws)
-                } else {
-                    walk_bucket::<false, TRACK>(src, params, active, b, ws)
-                };
-                BucketWalk {
-                    bucket: b,
-                    out,
-                    stats,
-                    term_max,
-                }
-            },
+            || (Worker::new(true), Vec::new()),
+            |(w, pool), chunk| walk_in_flight::<TRACK>(src, params, active, chunk, w, pool),
         )
+        .flatten_iter()
+        .collect()
+}
+
+/// Walk `groups` on one worker with up to [`IN_FLIGHT`] in progress: each
+/// traversal runs until it would wait for a remote line, then the next
+/// one runs; when none can go on, the worker waits for the oldest's line.
+/// Each group's traversal visits its nodes in the order of an
+/// uninterrupted walk, so the results are the same bits. `pool` keeps the
+/// groups' list storage from task to task.
+fn walk_in_flight<const TRACK: bool>(
+    src: &WalkSources<'_>,
+    params: &WalkParams,
+    active: Option<&[bool]>,
+    groups: &[u32],
+    w: &mut Worker,
+    pool: &mut Vec<GroupWalk>,
+) -> Vec<BucketWalk> {
+    let mut done: Vec<Option<BucketWalk>> = Vec::new();
+    done.resize_with(groups.len(), || None);
+    // (position in `groups`, walk), oldest first.
+    let mut flight: Vec<(usize, GroupWalk)> = Vec::with_capacity(IN_FLIGHT);
+    let mut next = 0;
+    loop {
+        while flight.len() < IN_FLIGHT && next < groups.len() {
+            let mut g = pool.pop().unwrap_or_default();
+            g.start(src, params, active, groups[next]);
+            flight.push((next, g));
+            next += 1;
+        }
+        if flight.is_empty() {
+            break;
+        }
+        let mut moved = false;
+        let mut j = 0;
+        while j < flight.len() {
+            match flight[j].1.step::<TRACK>(src, params, w) {
+                Step::Done => {
+                    let (k, mut g) = flight.remove(j);
+                    done[k] = Some(g.finish(src, params, active, w));
+                    pool.push(g);
+                    moved = true;
+                }
+                Step::Stalled { moved: m } => {
+                    moved |= m;
+                    j += 1;
+                }
+            }
+        }
+        if !moved {
+            // Every group waits: block on the line asked for longest ago
+            // (spinning would take the core the communication threads need).
+            flight[0].1.wait(src, w);
+        }
+    }
+    done.into_iter()
+        .map(|d| d.expect("every group of the task was walked"))
         .collect()
 }
 
@@ -776,288 +901,410 @@ fn place_groups(tree: &Tree, out: &mut [Interaction], first: usize, groups: &[Bu
 /// Groups copied by one task of [`place_groups`] (a few thousand particles).
 const PLACE_RUN: usize = 64;
 
-fn walk_bucket<const REL: bool, const TRACK: bool>(
-    src: &WalkSources<'_>,
-    params: &WalkParams,
-    active: Option<&[bool]>,
-    bucket: u32,
-    ws: &mut Workspace,
-) -> (Vec<Interaction>, WalkStats, f64) {
-    let me = src.me.0 as u32;
-    let tree = src.local;
-    let b = tree.cells[bucket as usize];
-    let inv_theta = OPENING_CALIBRATION / params.theta;
-    let inv_theta_big = OPENING_CALIBRATION / params.theta.min(REPLICA_BIG_THETA);
-    let big_cell = REPLICA_BIG_CELL * src.box_size;
-    // The relative criterion: the bucket's smallest previous |a| over its
-    // targets.
-    let rel = params.rel_tol.filter(|_| REL).map(|alpha| {
-        let a = src
-            .a_old
-            .expect("the relative criterion without previous accelerations");
-        let range = b.first as usize..(b.first + b.count) as usize;
-        let a_min = range
-            .filter(|&k| active.is_none_or(|act| act[k]))
-            .map(|k| a[k])
-            .fold(f64::INFINITY, f64::min);
-        (alpha, a_min)
-    });
-    ws.stack.clear();
-    ws.pp.clear();
-    ws.pp_far.clear();
-    ws.pp_grav.clear();
-    ws.pp_far_grav.clear();
-    ws.pc_com.clear();
-    ws.pc_mom.clear();
-    ws.pc_high.clear();
-    ws.pc_mom32.clear();
-    ws.pc_scale.clear();
-    let mixed = params.precision == Precision::Mixed && params.order <= 4;
-    let high = if params.order > 4 {
-        Some(
-            src.high
-                .expect("a walk beyond order 4 without high moments"),
-        )
-    } else {
-        None
-    };
-    let mut stats = WalkStats {
-        buckets: 1,
-        ..WalkStats::default()
-    };
-    let mut term_max = 0.0_f64;
-    // Where the group's own particles start in the pp list (self-pairs are
-    // skipped there): its buckets are opened one after another (each
-    // holds its own centre of mass, at distance 0), in tree order.
-    let mut own_start = usize::MAX;
-    let group_end = b.first + b.count;
-    let offsets: &[[f64; 3]] = if src.replicas.is_empty() {
-        &[[0.0; 3]]
-    } else {
-        src.replicas
-    };
-    if !src.top.cells.is_empty() {
-        // Pushed in reverse, so the replicas are walked in list order.
-        for oi in (0..offsets.len() as u32).rev() {
-            ws.stack.push((Node::Top(0), oi));
-        }
-    }
-    // GravStep's closest pairs must not depend on the relative criterion
-    // (whose previous accelerations a restart does not have): they are
-    // those theta alone would give. A cell theta accepts but the relative
-    // criterion opens would be a multipole under theta alone, so the pairs
-    // below it do not count; one theta would sum as pairs (a small cell)
-    // still counts.
-    let grav_weights = REL && params.grav_step;
-    while let Some((node, tagged)) = ws.stack.pop() {
-        let (oi, grav) = (tagged & !NO_GRAV, tagged & NO_GRAV == 0);
-        // Unshifted (the non-periodic walk's bits) unless o is a replica.
-        let o = &offsets[oi as usize];
-        let shifted = *o != [0.0; 3];
-        let (c, is_top) = match node {
-            Node::Top(i) => (&src.top.cells[i as usize], true),
-            Node::Local(r, i) if r == me => (&tree.cells[i as usize], false),
-            Node::Local(r, i) => {
-                let cache = src.remote_cells.expect("remote cell without a cache");
-                (ws.memo_cells.get_ref(cache, r, i), false)
-            }
+impl GroupWalk {
+    /// Start the walk of group `bucket` (a cell of the local tree), from
+    /// the top of the tree once per replica offset.
+    fn start(
+        &mut self,
+        src: &WalkSources<'_>,
+        params: &WalkParams,
+        active: Option<&[bool]>,
+        bucket: u32,
+    ) {
+        let b = &src.local.cells[bucket as usize];
+        self.bucket = bucket;
+        // The relative criterion: the group's smallest previous |a| over
+        // its targets.
+        self.rel = params.rel_tol.map(|alpha| {
+            let a = src
+                .a_old
+                .expect("the relative criterion without previous accelerations");
+            let range = b.first as usize..(b.first + b.count) as usize;
+            let a_min = range
+                .filter(|&k| active.is_none_or(|act| act[k]))
+                .map(|k| a[k])
+                .fold(f64::INFINITY, f64::min);
+            (alpha, a_min)
+        });
+        self.stack.clear();
+        self.pp.clear();
+        self.pp_far.clear();
+        self.pp_grav.clear();
+        self.pp_far_grav.clear();
+        self.pc_com.clear();
+        self.pc_mom.clear();
+        self.pc_high.clear();
+        self.pc_mom32.clear();
+        self.pc_scale.clear();
+        self.own_start = usize::MAX;
+        self.stats = WalkStats {
+            buckets: 1,
+            ..WalkStats::default()
         };
-        stats.cells_opened += 1;
-        let com = if shifted {
-            [c.com[0] + o[0], c.com[1] + o[1], c.com[2] + o[2]]
-        } else {
-            c.com
-        };
-        let d2 = b.dist2_to_box(com);
-        let inv = if shifted && c.b_max > big_cell {
-            inv_theta_big
-        } else {
-            inv_theta
-        };
-        let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
-        let theta_accepts = d2 >= r_open * r_open && d2 > c.b_max * c.b_max;
-        let as_pairs = matches!(node, Node::Local(..)) && c.count <= small_cell(params.order);
-        if TRACK && theta_accepts {
-            term_max = term_max.max(c.moments.m * neglected_ratio(c.b_max, d2, params.order) / d2);
-        }
-        if theta_accepts
-            && (!REL
-                || rel.is_none_or(|(alpha, a_min)| {
-                    relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
-                }))
-        {
-            match node {
-                // A cell of a few particles costs less as particle–particle
-                // interactions than as one multipole (and is then exact).
-                Node::Local(r, _) if as_pairs => {
-                    push_particles(
-                        src,
-                        &mut ws.memo_sources,
-                        &mut ws.pp_far,
-                        r,
-                        c,
-                        shifted.then_some(o),
-                    );
-                    if grav_weights {
-                        let w = if grav { 1.0 } else { 0.0 };
-                        ws.pp_far_grav.resize(ws.pp_far.len(), w);
-                    }
-                }
-                _ => {
-                    ws.pc_com.push(com);
-                    if mixed {
-                        // The local cells' f32 moments were made before the
-                        // walk (the same values push_scaled would make).
-                        let made = match node {
-                            Node::Local(r, i) if r == me => src.scaled32.get(i as usize),
-                            _ => None,
-                        };
-                        push_scaled(
-                            &mut ws.pc_mom32,
-                            &mut ws.pc_scale,
-                            &c.moments,
-                            (c.b_max, d2),
-                            made,
-                        );
-                    } else {
-                        ws.pc_mom.push(c.moments);
-                    }
-                    if let Some(h) = &high {
-                        ws.pc_high.push(match node {
-                            Node::Top(i) => h.top[i as usize],
-                            Node::Local(r, i) if r == me => h.local[i as usize],
-                            Node::Local(r, i) => h
-                                .remote
-                                .expect("remote high moments without a cache")
-                                .get(Rank(r as usize), i as usize),
-                        });
-                    }
-                }
-            }
-            continue;
-        }
-        // Opened: by theta, or by the relative criterion alone.
-        let grav = !REL || (grav && (as_pairs || !theta_accepts));
-        let oi = if grav { oi } else { oi | NO_GRAV };
-        match node {
-            Node::Top(i) => {
-                if c.is_leaf() {
-                    ws.stack
-                        .push((Node::Local(src.top.rank[i as usize], 0), oi));
-                } else {
-                    ws.stack.push((Node::Top(c.right), oi));
-                    ws.stack.push((Node::Top(i + 1), oi));
-                }
-            }
-            Node::Local(r, i) => {
-                let _ = is_top;
-                if c.is_leaf() {
-                    if r == me
-                        && !shifted
-                        && c.first >= b.first
-                        && c.first < group_end
-                        && own_start == usize::MAX
-                    {
-                        debug_assert_eq!(c.first, b.first, "a group's first bucket first");
-                        own_start = ws.pp.len();
-                    }
-                    push_particles(
-                        src,
-                        &mut ws.memo_sources,
-                        &mut ws.pp,
-                        r,
-                        c,
-                        shifted.then_some(o),
-                    );
-                    if grav_weights {
-                        let w = if grav { 1.0 } else { 0.0 };
-                        ws.pp_grav.resize(ws.pp.len(), w);
-                    }
-                } else {
-                    let (right, first, count) = (c.right, c.first, c.count);
-                    ws.stack.push((Node::Local(r, right), oi));
-                    ws.stack.push((Node::Local(r, i + 1), oi));
-                    if r != me {
-                        prefetch_below(src, ws, r, right, first, count);
-                    }
-                }
+        self.term_max = 0.0;
+        self.waiting = None;
+        if !src.top.cells.is_empty() {
+            // Pushed in reverse, so the replicas are walked in list order.
+            for oi in (0..src.replicas.len().max(1) as u32).rev() {
+                self.stack.push((Node::Top(0), oi));
             }
         }
     }
-    debug_assert!(own_start != usize::MAX, "a group always opens itself");
-    debug_assert!(
-        ws.pp.len() >= own_start + b.count as usize
-            && ws.pp[own_start..own_start + b.count as usize]
-                == tree.sources[b.first as usize..group_end as usize],
-        "a group's particles are contiguous in its pp list"
-    );
 
-    let mut out = vec![Interaction::default(); b.count as usize];
-    let n_pp = (ws.pp.len() - 1 + ws.pp_far.len()) as u32;
-    let n_pc = ws.pc_com.len() as u32;
-    ws.targets.clear();
-    ws.targets
-        .extend((0..b.count).filter(|&k| active.is_none_or(|a| a[(b.first + k) as usize])));
-    // The active targets in chunks of LANES: each lane is one target
-    // particle, so the lane loops below are independent per lane (no
-    // reassociated sums) and vectorise; the bits do not depend on the
-    // vector width, nor on which other targets share the chunk.
-    for chunk in (0..ws.targets.len()).step_by(LANES) {
-        let n = (ws.targets.len() - chunk).min(LANES);
-        let mut t = Lanes::default();
-        let mut skip = [0usize; LANES];
-        for l in 0..LANES {
-            // Padding lanes repeat the chunk's last particle; their results
-            // are discarded.
-            let k = ws.targets[chunk + l.min(n - 1)] as usize;
-            skip[l] = own_start + k;
-            let s = &tree.sources[b.first as usize + k];
-            t.x[l] = s.pos[0];
-            t.y[l] = s.pos[1];
-            t.z[l] = s.pos[2];
-            t.eps[l] = s.eps;
-            t.m[l] = s.mass;
-        }
-        let mut acc = Accumulators::default();
-        if params.grav_step {
-            eval_pp::<true>(&t, &ws.pp, &ws.pp_grav, &skip, &mut acc);
-            eval_pp_far::<true>(&t, &ws.pp_far, &ws.pp_far_grav, &mut acc);
+    /// [`GroupWalk::traverse`], monomorphised on the relative criterion,
+    /// so that a walk without it pays nothing for it (measured: 10 percent
+    /// of the 65,536-particle step when it was a run-time test).
+    #[inline]
+    fn step<const TRACK: bool>(
+        &mut self,
+        src: &WalkSources<'_>,
+        params: &WalkParams,
+        w: &mut Worker,
+    ) -> Step {
+        if params.rel_tol.is_some() {
+            self.traverse::<true, false>(src, params, w)
         } else {
-            eval_pp::<false>(&t, &ws.pp, &[], &skip, &mut acc);
-            eval_pp_far::<false>(&t, &ws.pp_far, &[], &mut acc);
-        }
-        match params.order {
-            1 if mixed => eval_pc_mixed::<1>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
-            2 if mixed => eval_pc_mixed::<2>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
-            3 if mixed => eval_pc_mixed::<3>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
-            4 if mixed => eval_pc_mixed::<4>(&t, &ws.pc_com, &ws.pc_mom32, &ws.pc_scale, &mut acc),
-            1 => eval_pc::<1>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
-            2 => eval_pc::<2>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
-            3 => eval_pc::<3>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
-            4 => eval_pc::<4>(&t, &ws.pc_com, &ws.pc_mom, &mut acc),
-            5 => eval_pc_high::<5>(&t, &ws.pc_com, &ws.pc_mom, &ws.pc_high, &mut acc),
-            _ => eval_pc_high::<6>(&t, &ws.pc_com, &ws.pc_mom, &ws.pc_high, &mut acc),
-        }
-        for l in 0..n {
-            let k = ws.targets[chunk + l] as usize;
-            out[k] = Interaction {
-                acc: [
-                    acc.pp_x[l] + acc.pc_x[l],
-                    acc.pp_y[l] + acc.pc_y[l],
-                    acc.pp_z[l] + acc.pc_z[l],
-                ],
-                pot: acc.pp_phi[l] + acc.pc_phi[l],
-                n_pp,
-                n_pc,
-                pair_rho_max: acc.pp_rho[l],
-            };
-            stats.targets += 1;
-            stats.pp += u64::from(n_pp);
-            stats.pp_far += ws.pp_far.len() as u64;
-            stats.pc += u64::from(n_pc);
+            self.traverse::<false, TRACK>(src, params, w)
         }
     }
-    (out, stats, term_max)
+
+    /// Go on with the traversal until it is complete, or until the next
+    /// node needs a remote element whose line has not arrived (then
+    /// [`GroupWalk::waiting`] names it, the node stays on the stack and
+    /// nothing of it has been listed).
+    fn traverse<const REL: bool, const TRACK: bool>(
+        &mut self,
+        src: &WalkSources<'_>,
+        params: &WalkParams,
+        w: &mut Worker,
+    ) -> Step {
+        let me = src.me.0 as u32;
+        let tree = src.local;
+        let b = &tree.cells[self.bucket as usize];
+        let inv_theta = OPENING_CALIBRATION / params.theta;
+        let inv_theta_big = OPENING_CALIBRATION / params.theta.min(REPLICA_BIG_THETA);
+        let big_cell = REPLICA_BIG_CELL * src.box_size;
+        let rel = self.rel.filter(|_| REL);
+        let mixed = params.precision == Precision::Mixed && params.order <= 4;
+        let high = if params.order > 4 {
+            Some(
+                src.high
+                    .expect("a walk beyond order 4 without high moments"),
+            )
+        } else {
+            None
+        };
+        let group_end = b.first + b.count;
+        let offsets: &[[f64; 3]] = if src.replicas.is_empty() {
+            &[[0.0; 3]]
+        } else {
+            src.replicas
+        };
+        // GravStep's closest pairs must not depend on the relative
+        // criterion (whose previous accelerations a restart does not have):
+        // they are those theta alone would give. A cell theta accepts but
+        // the relative criterion opens would be a multipole under theta
+        // alone, so the pairs below it do not count; one theta would sum as
+        // pairs (a small cell) still counts.
+        let grav_weights = REL && params.grav_step;
+        let Worker {
+            memo_cells,
+            memo_sources,
+            ..
+        } = w;
+        let mut moved = false;
+        while let Some(&(node, tagged)) = self.stack.last() {
+            let (oi, grav) = (tagged & !NO_GRAV, tagged & NO_GRAV == 0);
+            // Unshifted (the non-periodic walk's bits) unless o is a replica.
+            let o = &offsets[oi as usize];
+            let shifted = *o != [0.0; 3];
+            let c = match node {
+                Node::Top(i) => &src.top.cells[i as usize],
+                Node::Local(r, i) if r == me => &tree.cells[i as usize],
+                Node::Local(r, i) => {
+                    let cache = src.remote_cells.expect("remote cell without a cache");
+                    match memo_cells.try_get_ref(cache, r, i) {
+                        Some(c) => c,
+                        None => {
+                            self.waiting = Some(Wait::Cell(r, i));
+                            return Step::Stalled { moved };
+                        }
+                    }
+                }
+            };
+            let com = if shifted {
+                [c.com[0] + o[0], c.com[1] + o[1], c.com[2] + o[2]]
+            } else {
+                c.com
+            };
+            let d2 = b.dist2_to_box(com);
+            let inv = if shifted && c.b_max > big_cell {
+                inv_theta_big
+            } else {
+                inv_theta
+            };
+            let r_open = (c.b_max * inv).max(c.b_max + b.eps_max + c.eps_max);
+            let theta_accepts = d2 >= r_open * r_open && d2 > c.b_max * c.b_max;
+            let as_pairs = matches!(node, Node::Local(..)) && c.count <= small_cell(params.order);
+            if TRACK && theta_accepts {
+                // A maximum: the same if a stalled node is visited again.
+                self.term_max = self
+                    .term_max
+                    .max(c.moments.m * neglected_ratio(c.b_max, d2, params.order) / d2);
+            }
+            if theta_accepts
+                && (!REL
+                    || rel.is_none_or(|(alpha, a_min)| {
+                        relative_ok(c.moments.m, c.b_max, d2, params.order, alpha, a_min)
+                    }))
+            {
+                match node {
+                    // A cell of a few particles costs less as particle–particle
+                    // interactions than as one multipole (and is then exact).
+                    Node::Local(r, _) if as_pairs => {
+                        if let Err(k) = push_particles(
+                            src,
+                            memo_sources,
+                            &mut self.pp_far,
+                            r,
+                            c,
+                            shifted.then_some(o),
+                        ) {
+                            self.waiting = Some(Wait::Source(r, k));
+                            return Step::Stalled { moved };
+                        }
+                        if grav_weights {
+                            let w = if grav { 1.0 } else { 0.0 };
+                            self.pp_far_grav.resize(self.pp_far.len(), w);
+                        }
+                    }
+                    _ => {
+                        // The one read here that may wait comes first.
+                        let hm = match &high {
+                            None => None,
+                            Some(h) => Some(match node {
+                                Node::Top(i) => h.top[i as usize],
+                                Node::Local(r, i) if r == me => h.local[i as usize],
+                                Node::Local(r, i) => {
+                                    let cache =
+                                        h.remote.expect("remote high moments without a cache");
+                                    match cache.try_get(Rank(r as usize), i as usize) {
+                                        Some(v) => v,
+                                        None => {
+                                            self.waiting = Some(Wait::High(r, i));
+                                            return Step::Stalled { moved };
+                                        }
+                                    }
+                                }
+                            }),
+                        };
+                        self.pc_com.push(com);
+                        if mixed {
+                            // The local cells' f32 moments were made before
+                            // the walk (the same values push_scaled would
+                            // make).
+                            let made = match node {
+                                Node::Local(r, i) if r == me => src.scaled32.get(i as usize),
+                                _ => None,
+                            };
+                            push_scaled(
+                                &mut self.pc_mom32,
+                                &mut self.pc_scale,
+                                &c.moments,
+                                (c.b_max, d2),
+                                made,
+                            );
+                        } else {
+                            self.pc_mom.push(c.moments);
+                        }
+                        if let Some(hm) = hm {
+                            self.pc_high.push(hm);
+                        }
+                    }
+                }
+                self.stack.pop();
+                self.stats.cells_opened += 1;
+                moved = true;
+                continue;
+            }
+            // Opened: by theta, or by the relative criterion alone.
+            let grav = !REL || (grav && (as_pairs || !theta_accepts));
+            let oi = if grav { oi } else { oi | NO_GRAV };
+            match node {
+                Node::Top(i) => {
+                    self.stack.pop();
+                    if c.is_leaf() {
+                        self.stack
+                            .push((Node::Local(src.top.rank[i as usize], 0), oi));
+                    } else {
+                        self.stack.push((Node::Top(c.right), oi));
+                        self.stack.push((Node::Top(i + 1), oi));
+                    }
+                }
+                Node::Local(r, i) => {
+                    if c.is_leaf() {
+                        if r == me
+                            && !shifted
+                            && c.first >= b.first
+                            && c.first < group_end
+                            && self.own_start == usize::MAX
+                        {
+                            debug_assert_eq!(c.first, b.first, "a group's first bucket first");
+                            self.own_start = self.pp.len();
+                        }
+                        if let Err(k) = push_particles(
+                            src,
+                            memo_sources,
+                            &mut self.pp,
+                            r,
+                            c,
+                            shifted.then_some(o),
+                        ) {
+                            self.waiting = Some(Wait::Source(r, k));
+                            return Step::Stalled { moved };
+                        }
+                        if grav_weights {
+                            let w = if grav { 1.0 } else { 0.0 };
+                            self.pp_grav.resize(self.pp.len(), w);
+                        }
+                        self.stack.pop();
+                    } else {
+                        let (right, first, count) = (c.right, c.first, c.count);
+                        self.stack.pop();
+                        self.stack.push((Node::Local(r, right), oi));
+                        self.stack.push((Node::Local(r, i + 1), oi));
+                        if r != me {
+                            prefetch_below(src, memo_cells, memo_sources, r, right, first, count);
+                        }
+                    }
+                }
+            }
+            self.stats.cells_opened += 1;
+            moved = true;
+        }
+        self.waiting = None;
+        Step::Done
+    }
+
+    /// Block until the element [`GroupWalk::traverse`] stopped at has
+    /// arrived (it is then in the worker's memo or the cache).
+    fn wait(&self, src: &WalkSources<'_>, w: &mut Worker) {
+        match self
+            .waiting
+            .expect("a stalled group names what it waits for")
+        {
+            Wait::Cell(r, i) => {
+                let cache = src.remote_cells.expect("remote cell without a cache");
+                w.memo_cells.get_ref(cache, r, i);
+            }
+            Wait::Source(r, k) => {
+                let cache = src.remote_sources.expect("remote particle without a cache");
+                w.memo_sources.get_ref(cache, r, k);
+            }
+            Wait::High(r, i) => {
+                let cache = src
+                    .high
+                    .and_then(|h| h.remote)
+                    .expect("remote high moments without a cache");
+                cache.get(Rank(r as usize), i as usize);
+            }
+        }
+    }
+
+    /// Evaluate the group's lists at its active targets (the traversal is
+    /// complete) and hand over its interactions.
+    fn finish(
+        &mut self,
+        src: &WalkSources<'_>,
+        params: &WalkParams,
+        active: Option<&[bool]>,
+        w: &mut Worker,
+    ) -> BucketWalk {
+        let tree = src.local;
+        let b = &tree.cells[self.bucket as usize];
+        let own_start = self.own_start;
+        let mixed = params.precision == Precision::Mixed && params.order <= 4;
+        debug_assert!(own_start != usize::MAX, "a group always opens itself");
+        debug_assert!(
+            self.pp.len() >= own_start + b.count as usize
+                && self.pp[own_start..own_start + b.count as usize]
+                    == tree.sources[b.first as usize..(b.first + b.count) as usize],
+            "a group's particles are contiguous in its pp list"
+        );
+        let mut stats = self.stats;
+        let mut out = vec![Interaction::default(); b.count as usize];
+        let n_pp = (self.pp.len() - 1 + self.pp_far.len()) as u32;
+        let n_pc = self.pc_com.len() as u32;
+        let targets = &mut w.targets;
+        targets.clear();
+        targets.extend((0..b.count).filter(|&k| active.is_none_or(|a| a[(b.first + k) as usize])));
+        // The active targets in chunks of LANES: each lane is one target
+        // particle, so the lane loops below are independent per lane (no
+        // reassociated sums) and vectorise; the bits do not depend on the
+        // vector width, nor on which other targets share the chunk.
+        for chunk in (0..targets.len()).step_by(LANES) {
+            let n = (targets.len() - chunk).min(LANES);
+            let mut t = Lanes::default();
+            let mut skip = [0usize; LANES];
+            for l in 0..LANES {
+                // Padding lanes repeat the chunk's last particle; their
+                // results are discarded.
+                let k = targets[chunk + l.min(n - 1)] as usize;
+                skip[l] = own_start + k;
+                let s = &tree.sources[b.first as usize + k];
+                t.x[l] = s.pos[0];
+                t.y[l] = s.pos[1];
+                t.z[l] = s.pos[2];
+                t.eps[l] = s.eps;
+                t.m[l] = s.mass;
+            }
+            let mut acc = Accumulators::default();
+            if params.grav_step {
+                eval_pp::<true>(&t, &self.pp, &self.pp_grav, &skip, &mut acc);
+                eval_pp_far::<true>(&t, &self.pp_far, &self.pp_far_grav, &mut acc);
+            } else {
+                eval_pp::<false>(&t, &self.pp, &[], &skip, &mut acc);
+                eval_pp_far::<false>(&t, &self.pp_far, &[], &mut acc);
+            }
+            let (com, m32, sc) = (&self.pc_com, &self.pc_mom32, &self.pc_scale);
+            match params.order {
+                1 if mixed => eval_pc_mixed::<1>(&t, com, m32, sc, &mut acc),
+                2 if mixed => eval_pc_mixed::<2>(&t, com, m32, sc, &mut acc),
+                3 if mixed => eval_pc_mixed::<3>(&t, com, m32, sc, &mut acc),
+                4 if mixed => eval_pc_mixed::<4>(&t, com, m32, sc, &mut acc),
+                1 => eval_pc::<1>(&t, com, &self.pc_mom, &mut acc),
+                2 => eval_pc::<2>(&t, com, &self.pc_mom, &mut acc),
+                3 => eval_pc::<3>(&t, com, &self.pc_mom, &mut acc),
+                4 => eval_pc::<4>(&t, com, &self.pc_mom, &mut acc),
+                5 => eval_pc_high::<5>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
+                _ => eval_pc_high::<6>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
+            }
+            for l in 0..n {
+                let k = targets[chunk + l] as usize;
+                out[k] = Interaction {
+                    acc: [
+                        acc.pp_x[l] + acc.pc_x[l],
+                        acc.pp_y[l] + acc.pc_y[l],
+                        acc.pp_z[l] + acc.pc_z[l],
+                    ],
+                    pot: acc.pp_phi[l] + acc.pc_phi[l],
+                    n_pp,
+                    n_pc,
+                    pair_rho_max: acc.pp_rho[l],
+                };
+                stats.targets += 1;
+                stats.pp += u64::from(n_pp);
+                stats.pp_far += self.pp_far.len() as u64;
+                stats.pc += u64::from(n_pc);
+            }
+        }
+        BucketWalk {
+            bucket: self.bucket,
+            out,
+            stats,
+            term_max: self.term_max,
+        }
+    }
 }
 
 /// Accepted cells with at most this many particles are evaluated particle
@@ -1119,20 +1366,21 @@ const PREFETCH_PARTICLES_MAX: u32 = 64;
 #[inline]
 fn prefetch_below(
     src: &WalkSources<'_>,
-    ws: &Workspace,
+    memo_cells: &Memo<Cell>,
+    memo_sources: &Memo<Source>,
     r: u32,
     right: u32,
     first: u32,
     count: u32,
 ) {
-    if !ws.memo_cells.contains(r, right)
+    if !memo_cells.contains(r, right)
         && let Some(cache) = src.remote_cells
     {
         cache.prefetch(Rank(r as usize), right as usize);
     }
     let last = first + count - 1;
     if count <= PREFETCH_PARTICLES_MAX
-        && !ws.memo_sources.contains(r, last)
+        && !memo_sources.contains(r, last)
         && let Some(cache) = src.remote_sources
     {
         cache.prefetch(Rank(r as usize), first as usize);
@@ -1141,7 +1389,9 @@ fn prefetch_below(
 }
 
 /// Append the particles of cell `c` of rank `r` to `pp`, shifted by the
-/// replica offset if there is one.
+/// replica offset if there is one; or, if a remote particle has not
+/// arrived, leave `pp` as it was and return its index (its line is then on
+/// its way).
 #[inline]
 fn push_particles(
     src: &WalkSources<'_>,
@@ -1150,14 +1400,20 @@ fn push_particles(
     r: u32,
     c: &Cell,
     offset: Option<&[f64; 3]>,
-) {
+) -> Result<(), u32> {
     let start = pp.len();
     if r as usize == src.me.0 {
         pp.extend_from_slice(&src.local.sources[c.first as usize..(c.first + c.count) as usize]);
     } else {
         let cache = src.remote_sources.expect("remote particle without a cache");
         for k in c.first..c.first + c.count {
-            pp.push(memo.get(cache, r, k));
+            match memo.try_get_ref(cache, r, k) {
+                Some(s) => pp.push(*s),
+                None => {
+                    pp.truncate(start);
+                    return Err(k);
+                }
+            }
         }
     }
     if let Some(o) = offset {
@@ -1167,6 +1423,7 @@ fn push_particles(
             }
         }
     }
+    Ok(())
 }
 
 /// Set in a stack entry's replica index when the pairs below the node do
@@ -1442,6 +1699,152 @@ fn eval_pc_mixed<const ORDER: u8>(
             acc.pc_x[l] += sa * f64::from(a[0][l]);
             acc.pc_y[l] += sa * f64::from(a[1][l]);
             acc.pc_z[l] += sa * f64::from(a[2][l]);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use benzine_mdl::CacheStats;
+    use benzine_particles::plummer::plummer;
+    use std::collections::HashSet;
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicU64, Ordering};
+
+    /// Two ranks' data read in place; with `shy`, the first `try_get` of
+    /// each element says it has not arrived (as the MPI backend does for a
+    /// line on its way), the next one and any `get` read it.
+    struct Slices<'a, T> {
+        data: [&'a [T]; 2],
+        shy: bool,
+        asked: Mutex<HashSet<(usize, usize)>>,
+        nones: AtomicU64,
+    }
+
+    impl<'a, T> Slices<'a, T> {
+        fn new(data: [&'a [T]; 2], shy: bool) -> Self {
+            Slices {
+                data,
+                shy,
+                asked: Mutex::new(HashSet::new()),
+                nones: AtomicU64::new(0),
+            }
+        }
+    }
+
+    impl<T: bytemuck::Pod + Sync> ReadCache<T> for Slices<'_, T> {
+        fn get(&self, rank: Rank, index: usize) -> T {
+            self.asked.lock().unwrap().insert((rank.0, index));
+            self.data[rank.0][index]
+        }
+        fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
+            if self.shy && self.asked.lock().unwrap().insert((rank.0, index)) {
+                self.nones.fetch_add(1, Ordering::Relaxed);
+                return None;
+            }
+            Some(self.data[rank.0][index])
+        }
+        fn len_of(&self, rank: Rank) -> usize {
+            self.data[rank.0].len()
+        }
+        fn stats(&self) -> CacheStats {
+            CacheStats::default()
+        }
+    }
+
+    /// A walk that stops at every remote element not yet there and goes on
+    /// with other groups gives the bits of one that never waits, at every
+    /// order (the high moments' reads too) and with GravStep; and its
+    /// forces agree with a direct sum over both ranks' particles.
+    #[test]
+    fn groups_in_flight_give_the_bits_of_an_uninterrupted_walk() {
+        let p = plummer(6000, 1.0, 1.0, 0.01, 7);
+        // Rank 0 holds x < 0, rank 1 the rest (as ORB would cut once).
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for i in 0..p.len() {
+            if p.pos[i][0] < 0.0 { &mut a } else { &mut b }.push(i);
+        }
+        let pick = |ix: &[usize]| {
+            let pos: Vec<_> = ix.iter().map(|&i| p.pos[i]).collect();
+            let mass: Vec<_> = ix.iter().map(|&i| p.mass[i]).collect();
+            let eps: Vec<_> = ix.iter().map(|&i| p.eps[i]).collect();
+            Tree::build(&pos, &mass, &eps, 8)
+        };
+        let trees = [pick(&a), pick(&b)];
+        let top = TopTree::build(&[Some(trees[0].cells[0]), Some(trees[1].cells[0])]);
+        let highs = [trees[0].high_moments(), trees[1].high_moments()];
+        let high_top = top.high_moments(&[Some(highs[0][0]), Some(highs[1][0])]);
+        let (want, _) = crate::direct::direct_gravity(&p.pos, &p.mass, &p.eps, 1.0);
+        for (order, grav_step) in [(4, false), (4, true), (5, false), (6, false)] {
+            let params = WalkParams {
+                theta: 0.7,
+                order,
+                grav_step,
+                rel_tol: None,
+                precision: Precision::Mixed,
+                n_group: 64,
+            };
+            let mut runs = Vec::new();
+            for shy in [false, true] {
+                let cells = Slices::new([&trees[0].cells[..], &trees[1].cells[..]], shy);
+                let sources = Slices::new([&trees[0].sources[..], &trees[1].sources[..]], shy);
+                let high = Slices::new([&highs[0][..], &highs[1][..]], shy);
+                let scaled32 = scaled_moments32(&trees[0], &params);
+                let src = WalkSources {
+                    me: Rank(0),
+                    local: &trees[0],
+                    top: &top,
+                    remote_cells: Some(&cells),
+                    remote_sources: Some(&sources),
+                    replicas: &[],
+                    box_size: 0.0,
+                    high: (order > 4).then_some(HighSources {
+                        local: &highs[0],
+                        top: &high_top,
+                        remote: Some(&high),
+                    }),
+                    a_old: None,
+                    scaled32: &scaled32,
+                };
+                let (out, stats) = walk(&src, &params, None);
+                let stalls =
+                    [&cells.nones, &sources.nones, &high.nones].map(|n| n.load(Ordering::Relaxed));
+                runs.push((out, stats, stalls));
+            }
+            let ((plain, s0, none0), (shy, s1, stalls)) = (&runs[0], &runs[1]);
+            assert_eq!(*none0, [0; 3]);
+            // Every kind of remote read stopped a traversal somewhere.
+            assert!(
+                stalls[0] > 0 && stalls[1] > 0,
+                "order {order}: stalls {stalls:?}"
+            );
+            assert_eq!(stalls[2] > 0, order > 4, "order {order}: stalls {stalls:?}");
+            assert_eq!(s0, s1, "order {order}: statistics");
+            let bits = |v: &[Interaction]| -> Vec<[u64; 5]> {
+                v.iter()
+                    .map(|x| {
+                        let [ax, ay, az] = x.acc.map(f64::to_bits);
+                        [ax, ay, az, x.pot.to_bits(), x.pair_rho_max.to_bits()]
+                    })
+                    .collect()
+            };
+            assert_eq!(
+                bits(plain),
+                bits(shy),
+                "order {order}, grav_step {grav_step}"
+            );
+            // The walk itself is right: RMS relative error against the
+            // direct sum, rank 0's particles. Bound from the single-rank
+            // Plummer tests at theta 0.7 (RMS 1e-4 to 5e-4 there).
+            let mut sum = 0.0;
+            for (k, &j) in trees[0].order.iter().enumerate() {
+                let w = want[a[j as usize]];
+                let d: f64 = (0..3).map(|c| (plain[k].acc[c] - w[c]).powi(2)).sum();
+                sum += d / (0..3).map(|c| w[c] * w[c]).sum::<f64>();
+            }
+            let rms = (sum / a.len() as f64).sqrt();
+            assert!(rms < 2e-3, "order {order}: RMS {rms:.3e}");
         }
     }
 }

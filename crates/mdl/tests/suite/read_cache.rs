@@ -19,6 +19,7 @@ pub fn checks() -> Vec<Check> {
         check!(a_late_rank_reads_in_parallel_from_finished_ranks),
         check!(own_reads_bypass_the_cache),
         check!(prefetched_lines_are_hits_with_the_owners_data),
+        check!(try_reads_never_wait_and_count_once),
         check!(a_scope_with_nothing_anywhere_opens_and_closes),
     ]
 }
@@ -221,6 +222,53 @@ pub fn prefetched_lines_are_hits_with_the_owners_data<M: Mdl>(mdl: &M) -> Outcom
         stats.without_waits() == want,
         "stats {stats:?}, want {want:?}"
     );
+    Ok(())
+}
+
+/// Reads by `try_get`, asked again until they succeed: every one returns
+/// the owner's element, none waits, and each counts as one read: the
+/// requests and bytes are those of plain reads, and a line's miss is
+/// counted only if its first ask found it (the MPI backend's first ask
+/// returns `None`, counted as a prefetch, and the read that succeeds is a
+/// hit; the threads backend never returns `None`).
+pub fn try_reads_never_wait_and_count_once<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let line_len = 16;
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    let ((wrong, own_nones), stats) = mdl.with_read_cache(&local, line_len, |cache| {
+        let (mut wrong, mut own_nones) = (0, 0);
+        for &(r, i) in &reads {
+            let v = loop {
+                match cache.try_get(Rank(r), i) {
+                    Some(v) => break v,
+                    None if r == me => own_nones += 1,
+                    None => std::thread::yield_now(),
+                }
+            };
+            if v != tagged(r, i) {
+                wrong += 1;
+            }
+        }
+        (wrong, own_nones)
+    });
+    ensure!(wrong == 0, "{wrong} wrong reads");
+    ensure!(own_nones == 0, "{own_nones} own reads were not there");
+    let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
+    ensure!(
+        stats.requests == want.requests
+            && stats.bytes == want.bytes
+            && stats.hits + stats.misses == stats.requests
+            && stats.misses <= want.misses,
+        "stats {stats:?}, plain reads' {want:?}"
+    );
+    ensure!(
+        stats.blocked == 0 && stats.blocked_ns == 0,
+        "try_get waited: {stats:?}"
+    );
+    if p == 1 {
+        ensure!(stats == CacheStats::default(), "own reads are counted");
+    }
     Ok(())
 }
 
