@@ -94,7 +94,9 @@ pub struct CacheStats {
     pub requests: u64,
     /// Requests answered from a line already in the cache.
     pub hits: u64,
-    /// Requests that fetched (or, for a combiner, created) a line.
+    /// Requests that fetched (or, for a combiner, created) a line. A
+    /// [`ReadCache::try_get`] that found its line missing asked for it as
+    /// a prefetch does, so the try that later reads it is a hit.
     pub misses: u64,
     /// Bytes moved between ranks (lines fetched, or contributions shipped).
     pub bytes: u64,

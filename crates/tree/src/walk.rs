@@ -5,8 +5,11 @@
 //! bucket: [`walk_groups`]; docs/gravity.md, "Walk groups") the walk
 //! descends the global tree — the top tree over
 //! ranks ([`TopTree`]), then each rank's local tree, reading other ranks'
-//! cells and particles through the MDL read-only cache — and sorts every
-//! cell C it meets into one of three bins:
+//! cells and particles through the MDL read-only cache (a worker keeps
+//! several groups in flight and goes on with another when one needs a
+//! line still on its way: [`ReadCache::try_get`]; docs/parallel.md,
+//! "Groups in flight") — and sorts every cell C it meets into one of three
+//! bins:
 //!
 //! - **accepted** (particle–cell list): C is far enough that its multipole
 //!   expansion is used for every particle of B (below, "bucket" B means
