@@ -1244,8 +1244,11 @@ impl GroupWalk {
         // The active targets in chunks of LANES: each lane is one target
         // particle, so the lane loops below are independent per lane (no
         // reassociated sums) and vectorise; the bits do not depend on the
-        // vector width, nor on which other targets share the chunk.
-        for chunk in (0..targets.len()).step_by(LANES) {
+        // vector width, nor on which other targets share the chunk. The
+        // f32 particle–cell kernel takes two chunks at once where there
+        // are two (16 f32 lanes fill an AVX-512 vector; each target's
+        // arithmetic is the same, so the same bits).
+        let load = |chunk: usize| {
             let n = (targets.len() - chunk).min(LANES);
             let mut t = Lanes::default();
             let mut skip = [0usize; LANES];
@@ -1261,45 +1264,75 @@ impl GroupWalk {
                 t.eps[l] = s.eps;
                 t.m[l] = s.mass;
             }
-            let mut acc = Accumulators::default();
+            (t, skip, n)
+        };
+        let pp = |t: &Lanes, skip: &[usize; LANES], acc: &mut Accumulators| {
             if params.grav_step {
-                eval_pp::<true>(&t, &self.pp, &self.pp_grav, &skip, &mut acc);
-                eval_pp_far::<true>(&t, &self.pp_far, &self.pp_far_grav, &mut acc);
+                eval_pp::<true>(t, &self.pp, &self.pp_grav, skip, acc);
+                eval_pp_far::<true>(t, &self.pp_far, &self.pp_far_grav, acc);
             } else {
-                eval_pp::<false>(&t, &self.pp, &[], &skip, &mut acc);
-                eval_pp_far::<false>(&t, &self.pp_far, &[], &mut acc);
+                eval_pp::<false>(t, &self.pp, &[], skip, acc);
+                eval_pp_far::<false>(t, &self.pp_far, &[], acc);
             }
-            let (com, m32, sc) = (&self.pc_com, &self.pc_mom32, &self.pc_scale);
-            match params.order {
-                1 if mixed => eval_pc_mixed::<1>(&t, com, m32, sc, &mut acc),
-                2 if mixed => eval_pc_mixed::<2>(&t, com, m32, sc, &mut acc),
-                3 if mixed => eval_pc_mixed::<3>(&t, com, m32, sc, &mut acc),
-                4 if mixed => eval_pc_mixed::<4>(&t, com, m32, sc, &mut acc),
-                1 => eval_pc::<1>(&t, com, &self.pc_mom, &mut acc),
-                2 => eval_pc::<2>(&t, com, &self.pc_mom, &mut acc),
-                3 => eval_pc::<3>(&t, com, &self.pc_mom, &mut acc),
-                4 => eval_pc::<4>(&t, com, &self.pc_mom, &mut acc),
-                5 => eval_pc_high::<5>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
-                _ => eval_pc_high::<6>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
+        };
+        let (com, m32, sc) = (&self.pc_com, &self.pc_mom32, &self.pc_scale);
+        let mut results: [(usize, usize, Accumulators); 2] = Default::default();
+        let mut chunk = 0;
+        while chunk < targets.len() {
+            let (t, skip, n) = load(chunk);
+            let mut acc = Accumulators::default();
+            pp(&t, &skip, &mut acc);
+            let halves = if mixed && targets.len() - chunk > LANES {
+                let (t1, skip1, n1) = load(chunk + LANES);
+                let mut acc1 = Accumulators::default();
+                pp(&t1, &skip1, &mut acc1);
+                let both = [&t, &t1];
+                let mut accs = [&mut acc, &mut acc1];
+                match params.order {
+                    1 => eval_pc_mixed_pair::<1>(both, com, m32, sc, &mut accs),
+                    2 => eval_pc_mixed_pair::<2>(both, com, m32, sc, &mut accs),
+                    3 => eval_pc_mixed_pair::<3>(both, com, m32, sc, &mut accs),
+                    _ => eval_pc_mixed_pair::<4>(both, com, m32, sc, &mut accs),
+                }
+                results[1] = (chunk + LANES, n1, acc1);
+                2
+            } else {
+                match params.order {
+                    1 if mixed => eval_pc_mixed::<1>(&t, com, m32, sc, &mut acc),
+                    2 if mixed => eval_pc_mixed::<2>(&t, com, m32, sc, &mut acc),
+                    3 if mixed => eval_pc_mixed::<3>(&t, com, m32, sc, &mut acc),
+                    4 if mixed => eval_pc_mixed::<4>(&t, com, m32, sc, &mut acc),
+                    1 => eval_pc::<1>(&t, com, &self.pc_mom, &mut acc),
+                    2 => eval_pc::<2>(&t, com, &self.pc_mom, &mut acc),
+                    3 => eval_pc::<3>(&t, com, &self.pc_mom, &mut acc),
+                    4 => eval_pc::<4>(&t, com, &self.pc_mom, &mut acc),
+                    5 => eval_pc_high::<5>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
+                    _ => eval_pc_high::<6>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
+                }
+                1
+            };
+            results[0] = (chunk, n, acc);
+            for (start, n, acc) in &results[..halves] {
+                for l in 0..*n {
+                    let k = targets[start + l] as usize;
+                    out[k] = Interaction {
+                        acc: [
+                            acc.pp_x[l] + acc.pc_x[l],
+                            acc.pp_y[l] + acc.pc_y[l],
+                            acc.pp_z[l] + acc.pc_z[l],
+                        ],
+                        pot: acc.pp_phi[l] + acc.pc_phi[l],
+                        n_pp,
+                        n_pc,
+                        pair_rho_max: acc.pp_rho[l],
+                    };
+                    stats.targets += 1;
+                    stats.pp += u64::from(n_pp);
+                    stats.pp_far += self.pp_far.len() as u64;
+                    stats.pc += u64::from(n_pc);
+                }
             }
-            for l in 0..n {
-                let k = targets[chunk + l] as usize;
-                out[k] = Interaction {
-                    acc: [
-                        acc.pp_x[l] + acc.pc_x[l],
-                        acc.pp_y[l] + acc.pc_y[l],
-                        acc.pp_z[l] + acc.pc_z[l],
-                    ],
-                    pot: acc.pp_phi[l] + acc.pc_phi[l],
-                    n_pp,
-                    n_pc,
-                    pair_rho_max: acc.pp_rho[l],
-                };
-                stats.targets += 1;
-                stats.pp += u64::from(n_pp);
-                stats.pp_far += self.pp_far.len() as u64;
-                stats.pc += u64::from(n_pc);
-            }
+            chunk += halves * LANES;
         }
         BucketWalk {
             bucket: self.bucket,
@@ -1706,6 +1739,56 @@ fn eval_pc_mixed<const ORDER: u8>(
     }
 }
 
+/// [`eval_pc_mixed`] for two chunks of targets at once: 16 f32 lanes, one
+/// AVX-512 vector (the f64 offsets and sums stay per chunk). Each lane
+/// does exactly what [`eval_pc_mixed`] does for its target, so the same
+/// bits. Measured: docs/gravity.md, "Sixteen f32 lanes".
+#[inline(never)]
+fn eval_pc_mixed_pair<const ORDER: u8>(
+    t: [&Lanes; 2],
+    com: &[[f64; 3]],
+    mom: &[ScaledMoments32],
+    scale: &[[f64; 3]],
+    acc: &mut [&mut Accumulators; 2],
+) {
+    const W: usize = 2 * LANES;
+    for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
+        // Each chunk's offsets as in [`eval_pc_mixed`] (8 f64 lanes, one
+        // vector), then placed side by side: indexing the 16-lane array
+        // directly from the chunk loop was compiled lane by lane, in
+        // scalar f64 (three times the kernel's own instructions).
+        let mut r = [[0.0f32; W]; 3];
+        for (h, t) in t.iter().enumerate() {
+            let mut d = [[0.0f32; LANES]; 3];
+            for l in 0..LANES {
+                d[0][l] = ((t.x[l] - c[0]) * ih) as f32;
+                d[1][l] = ((t.y[l] - c[1]) * ih) as f32;
+                d[2][l] = ((t.z[l] - c[2]) * ih) as f32;
+            }
+            for (rk, dk) in r.iter_mut().zip(&d) {
+                rk[h * LANES..(h + 1) * LANES].copy_from_slice(dk);
+            }
+        }
+        let mut phi = [0.0f32; W];
+        let mut a = [[0.0f32; W]; 3];
+        for l in 0..W {
+            let (p, al) = m2p_order_f32::<ORDER>([r[0][l], r[1][l], r[2][l]], m);
+            phi[l] = p;
+            a[0][l] = al[0];
+            a[1][l] = al[1];
+            a[2][l] = al[2];
+        }
+        for (h, acc) in acc.iter_mut().enumerate() {
+            for l in 0..LANES {
+                acc.pc_phi[l] += sp * f64::from(phi[h * LANES + l]);
+                acc.pc_x[l] += sa * f64::from(a[0][h * LANES + l]);
+                acc.pc_y[l] += sa * f64::from(a[1][h * LANES + l]);
+                acc.pc_z[l] += sa * f64::from(a[2][h * LANES + l]);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1753,6 +1836,67 @@ mod tests {
         }
         fn stats(&self) -> CacheStats {
             CacheStats::default()
+        }
+    }
+
+    /// The f32 kernel on two chunks at once gives each target the bits of
+    /// the kernel on one chunk, at orders 1 to 4.
+    #[test]
+    fn sixteen_f32_lanes_give_the_bits_of_eight() {
+        let p = plummer(3000, 1.0, 1.0, 0.01, 5);
+        let tree = Tree::build(&p.pos, &p.mass, &p.eps, 8);
+        let mut t = [Lanes::default(), Lanes::default()];
+        for (h, t) in t.iter_mut().enumerate() {
+            for l in 0..LANES {
+                let s = &tree.sources[37 * (h * LANES + l)];
+                (t.x[l], t.y[l], t.z[l]) = (s.pos[0], s.pos[1], s.pos[2]);
+            }
+        }
+        // Cells at least twice their b_max from every target.
+        let far = |c: &Cell| {
+            t.iter().all(|t| {
+                (0..LANES).all(|l| {
+                    let d = [t.x[l] - c.com[0], t.y[l] - c.com[1], t.z[l] - c.com[2]];
+                    d.iter().map(|x| x * x).sum::<f64>() > 4.0 * c.b_max * c.b_max
+                })
+            })
+        };
+        let (mut com, mut m32, mut sc) = (Vec::new(), Vec::new(), Vec::new());
+        for c in tree.cells.iter().filter(|c| c.b_max > 0.0 && far(c)) {
+            com.push(c.com);
+            push_scaled(&mut m32, &mut sc, &c.moments, (c.b_max, 1.0), None);
+        }
+        assert!(com.len() > 100, "{} cells", com.len());
+        for order in 1..=4u8 {
+            let mut one = [Accumulators::default(), Accumulators::default()];
+            let mut two = [Accumulators::default(), Accumulators::default()];
+            for h in 0..2 {
+                match order {
+                    1 => eval_pc_mixed::<1>(&t[h], &com, &m32, &sc, &mut one[h]),
+                    2 => eval_pc_mixed::<2>(&t[h], &com, &m32, &sc, &mut one[h]),
+                    3 => eval_pc_mixed::<3>(&t[h], &com, &m32, &sc, &mut one[h]),
+                    _ => eval_pc_mixed::<4>(&t[h], &com, &m32, &sc, &mut one[h]),
+                }
+            }
+            let [a0, a1] = &mut two;
+            let mut accs = [a0, a1];
+            let both = [&t[0], &t[1]];
+            match order {
+                1 => eval_pc_mixed_pair::<1>(both, &com, &m32, &sc, &mut accs),
+                2 => eval_pc_mixed_pair::<2>(both, &com, &m32, &sc, &mut accs),
+                3 => eval_pc_mixed_pair::<3>(both, &com, &m32, &sc, &mut accs),
+                _ => eval_pc_mixed_pair::<4>(both, &com, &m32, &sc, &mut accs),
+            }
+            for h in 0..2 {
+                let bits = |a: &Accumulators| {
+                    [a.pc_x, a.pc_y, a.pc_z, a.pc_phi].map(|v| v.map(f64::to_bits))
+                };
+                assert_eq!(bits(&one[h]), bits(&two[h]), "order {order}, chunk {h}");
+                assert!(
+                    one[h].pc_phi.iter().all(|&x| x < 0.0),
+                    "order {order}: potentials"
+                );
+            }
         }
     }
 
