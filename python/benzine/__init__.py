@@ -60,7 +60,7 @@ from ._errors import (
     ParameterError,
     ParameterWarning,
 )
-from ._gravity import GravityStats, direct_gravity, gravity
+from ._gravity import GravityStats, direct_gravity, gravity, release_memory
 from ._neighbours import neighbours
 from ._sph import sph_density
 from ._analysis import fof, power_spectrum
@@ -94,6 +94,7 @@ __all__ = [
     "GravityStats",
     "gravity",
     "direct_gravity",
+    "release_memory",
     "neighbours",
     "sph_density",
     "fof",

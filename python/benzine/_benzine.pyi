@@ -60,6 +60,7 @@ def gravity(
     acc_old: NDArray[np.float64] | None,
     threads: int | None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, Any]]: ...
+def release_memory() -> None: ...
 def direct_gravity(
     pos: NDArray[np.float64],
     mass: NDArray[np.float64],

@@ -285,3 +285,17 @@ def direct_gravity(
         )
     acc, pot = _benzine.direct_gravity(p, m, e, g, _threads(threads))
     return acc, pot
+
+
+def release_memory() -> None:
+    """Free the memory benzine keeps between calls.
+
+    A tree build and a force calculation give their large arrays (above
+    4 MiB: the tree's cells and particles, the walk's results) back to a
+    pool when they finish, and the next call of about the same size takes
+    them instead of fresh memory, which the kernel must zero first (about
+    a tenth of a 10^6-particle call). The pool holds at most a few dozen
+    arrays, about the memory of the largest recent calls; this frees them
+    all. Results never depend on it.
+    """
+    _benzine.release_memory()

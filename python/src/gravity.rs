@@ -167,6 +167,13 @@ pub fn gravity<'py>(
 /// work on one core, so Ctrl-C is noticed within a fraction of a second.
 const PAIRS_PER_PIECE_PER_THREAD: usize = 30_000_000;
 
+/// Free the arrays kept from earlier tree builds and force calculations
+/// (`benzine_mdl::memory::release_spare`).
+#[pyfunction]
+pub fn release_memory() {
+    benzine_mdl::memory::release_spare();
+}
+
 /// Direct-summation gravity; returns `(acc, pot)`. Rows are summed in
 /// pieces with a signal check between pieces; the pieces change no bit
 /// (each row is summed on its own, in source order).

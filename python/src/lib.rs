@@ -43,6 +43,7 @@ fn _benzine(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("MAX_THREADS", threads::MAX_THREADS)?;
     m.add_function(wrap_pyfunction!(gravity::gravity, m)?)?;
     m.add_function(wrap_pyfunction!(gravity::direct_gravity, m)?)?;
+    m.add_function(wrap_pyfunction!(gravity::release_memory, m)?)?;
     m.add_function(wrap_pyfunction!(neighbours::neighbours, m)?)?;
     m.add_function(wrap_pyfunction!(sph::sph_density, m)?)?;
     m.add_function(wrap_pyfunction!(analysis::fof, m)?)?;

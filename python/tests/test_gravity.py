@@ -425,3 +425,23 @@ def test_ctrl_c_during_tree_gravity_raises_when_it_returns():
             benzine.gravity(p.pos, p.mass, p.eps, threads=1)
     finally:
         timer.cancel()
+
+
+def test_memory_kept_between_calls_changes_no_bit():
+    """The arrays a call keeps for the next (``benzine.release_memory``
+    frees them) hold its values: a call after one on a slightly larger
+    sphere, which takes them, gives the bits of a call with none kept."""
+    small = benzine.plummer(116_000, eps=0.01, seed=3)
+    large = benzine.plummer(120_000, eps=0.01, seed=4)
+
+    def forces(ic):
+        return benzine.gravity(ic["pos"], ic["mass"], 0.01, threads=2)
+
+    benzine.release_memory()
+    acc0, pot0 = forces(small)
+    benzine.release_memory()
+    forces(large)
+    acc1, pot1 = forces(small)
+    benzine.release_memory()
+    assert np.array_equal(acc0.view(np.uint64), acc1.view(np.uint64))
+    assert np.array_equal(pot0.view(np.uint64), pot1.view(np.uint64))

@@ -656,7 +656,8 @@ fn forces_on_tree<M: Mdl>(
     // tree position `at[i]`; each value is computed as before, so the same
     // bits.
     let n = pos.len();
-    let mut at = vec![0u32; n];
+    // Every entry is written (`order` is a permutation of 0..n).
+    let mut at: Vec<u32> = benzine_mdl::memory::large_vec_for_overwrite(n);
     for (k, &i) in tree.order.iter().enumerate() {
         at[i as usize] = k as u32;
     }
@@ -693,7 +694,7 @@ fn forces_on_tree<M: Mdl>(
     } else {
         Vec::new()
     };
-    Ok(GravityResult {
+    let result = GravityResult {
         acc,
         pot,
         interactions,
@@ -701,7 +702,13 @@ fn forces_on_tree<M: Mdl>(
         stats,
         cache,
         tree_bytes_per_particle: tree.bytes_per_particle(),
-    })
+    };
+    // For the next calculation's arrays of these sizes (see
+    // [`benzine_mdl::memory::recycle`]).
+    benzine_mdl::memory::recycle(inter);
+    benzine_mdl::memory::recycle(scaled32);
+    benzine_mdl::memory::recycle(at);
+    Ok(result)
 }
 
 /// The walk's view of the high moments, at order 5 and 6 only.
@@ -739,6 +746,54 @@ mod tests {
             .zip(want)
             .map(|(a, b)| ((a - b) / b).abs())
             .fold(0.0, f64::max)
+    }
+
+    /// The arrays a calculation takes from a dropped tree or an earlier
+    /// calculation ([`benzine_mdl::memory::recycle`]) hold that one's
+    /// values: the result must not depend on them. A calculation after
+    /// one of another, slightly larger sphere (its arrays fit the next
+    /// one's requests) gives the bits of the first calculation of the
+    /// process. Above the pool's 4 MiB: 120k sources are 4.8 MB.
+    #[test]
+    fn kept_arrays_do_not_change_the_bits() {
+        let b = plummer(116_000, 1.0, 1.0, 0.01, 31);
+        let a = plummer(120_000, 1.0, 1.0, 0.01, 32);
+        let bits = |r: &GravityResult| {
+            let acc: Vec<[u64; 3]> = r.acc.iter().map(|v| v.map(f64::to_bits)).collect();
+            let pot: Vec<u64> = r.pot.iter().map(|x| x.to_bits()).collect();
+            (acc, pot)
+        };
+        // Every particle, then one in three (the others' results are zero,
+        // whatever the kept arrays held).
+        let third: Vec<bool> = (0..b.pos.len()).map(|i| i % 3 == 0).collect();
+        let mdl = ThreadsMdl::single();
+        for (opts, active) in [
+            (GravityOptions::default(), None),
+            (GravityOptions::default(), Some(&third[..])),
+            (
+                GravityOptions {
+                    order: 6,
+                    ..GravityOptions::default()
+                },
+                None,
+            ),
+        ] {
+            let run = |p: &benzine_particles::Particles, active| {
+                gravity_collective_from(&mdl, &p.pos, &p.mass, &p.eps, active, None, &opts).unwrap()
+            };
+            benzine_mdl::memory::release_spare();
+            let fresh = bits(&run(&b, active));
+            // Only the other sphere's arrays are kept for the next run.
+            benzine_mdl::memory::release_spare();
+            let _ = run(&a, None);
+            let again = bits(&run(&b, active));
+            assert!(
+                fresh == again,
+                "order {}, active {}: bits changed",
+                opts.order,
+                active.is_some()
+            );
+        }
     }
 
     #[test]

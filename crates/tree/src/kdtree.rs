@@ -128,6 +128,17 @@ pub struct Tree {
     pub n_bucket: usize,
 }
 
+/// A dropped tree gives its arrays back for the next build of the same
+/// size ([`benzine_mdl::memory::recycle`]): a step's tree then reuses the
+/// last step's memory instead of fresh pages the kernel must zero first.
+impl Drop for Tree {
+    fn drop(&mut self) {
+        benzine_mdl::memory::recycle(std::mem::take(&mut self.cells));
+        benzine_mdl::memory::recycle(std::mem::take(&mut self.sources));
+        benzine_mdl::memory::recycle(std::mem::take(&mut self.order));
+    }
+}
+
 impl Tree {
     /// Build the tree of `pos`, `mass`, `eps` (all the same length, already
     /// checked finite and positive by the caller) with buckets of at most
@@ -171,7 +182,8 @@ impl Tree {
                 eps: eps[i],
             })
             .collect_into_vec(&mut sources);
-        let mut order: Vec<u32> = (0..n as u32).into_par_iter().collect();
+        let mut order: Vec<u32> = benzine_mdl::memory::large_vec(n);
+        (0..n as u32).into_par_iter().collect_into_vec(&mut order);
         if n == 0 {
             return Tree {
                 cells: Vec::new(),
@@ -180,18 +192,17 @@ impl Tree {
                 n_bucket,
             };
         }
-        let mut cells = match build_piece(&mut sources, &mut order, 0, 0, n_bucket) {
+        let cells = match build_piece(&mut sources, &mut order, 0, 0, n_bucket) {
             Piece::Serial(cells) => cells.iter().map(Geometry::cell).collect(),
             piece => {
-                // Zero bits are `Cell::default()`; `place` overwrites every
-                // cell.
-                let mut cells: Vec<Cell> = benzine_mdl::memory::large_zeroed_vec(piece.len());
+                // `place` overwrites every cell, so the values it is
+                // handed (zeros, or a dropped tree's cells) do not matter.
+                let mut cells: Vec<Cell> =
+                    benzine_mdl::memory::large_vec_for_overwrite(piece.len());
                 place(piece, &mut cells, 0);
                 cells
             }
         };
-        // No more than the tree holds ([`Tree::bytes_per_particle`]).
-        cells.shrink_to_fit();
         let mut tree = Tree {
             cells,
             sources,
