@@ -1276,44 +1276,50 @@ impl GroupWalk {
             }
         };
         let (com, m32, sc) = (&self.pc_com, &self.pc_mom32, &self.pc_scale);
-        let mut results: [(usize, usize, Accumulators); 2] = Default::default();
         let mut chunk = 0;
         while chunk < targets.len() {
-            let (t, skip, n) = load(chunk);
-            let mut acc = Accumulators::default();
-            pp(&t, &skip, &mut acc);
-            let halves = if mixed && targets.len() - chunk > LANES {
-                let (t1, skip1, n1) = load(chunk + LANES);
-                let mut acc1 = Accumulators::default();
-                pp(&t1, &skip1, &mut acc1);
-                let both = [&t, &t1];
-                let mut accs = [&mut acc, &mut acc1];
-                match params.order {
-                    1 => eval_pc_mixed_pair::<1>(both, com, m32, sc, &mut accs),
-                    2 => eval_pc_mixed_pair::<2>(both, com, m32, sc, &mut accs),
-                    3 => eval_pc_mixed_pair::<3>(both, com, m32, sc, &mut accs),
-                    _ => eval_pc_mixed_pair::<4>(both, com, m32, sc, &mut accs),
-                }
-                results[1] = (chunk + LANES, n1, acc1);
+            // How many chunks share one pass of the f32 kernel: two (16
+            // lanes) where two remain. (Four, 32 lanes, were 1.5 times
+            // slower: their offsets were compiled to gathers, and the
+            // kernel ran its two vectors one after the other anyway.)
+            let width = if mixed && targets.len() - chunk > LANES {
                 2
             } else {
-                match params.order {
-                    1 if mixed => eval_pc_mixed::<1>(&t, com, m32, sc, &mut acc),
-                    2 if mixed => eval_pc_mixed::<2>(&t, com, m32, sc, &mut acc),
-                    3 if mixed => eval_pc_mixed::<3>(&t, com, m32, sc, &mut acc),
-                    4 if mixed => eval_pc_mixed::<4>(&t, com, m32, sc, &mut acc),
-                    1 => eval_pc::<1>(&t, com, &self.pc_mom, &mut acc),
-                    2 => eval_pc::<2>(&t, com, &self.pc_mom, &mut acc),
-                    3 => eval_pc::<3>(&t, com, &self.pc_mom, &mut acc),
-                    4 => eval_pc::<4>(&t, com, &self.pc_mom, &mut acc),
-                    5 => eval_pc_high::<5>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
-                    _ => eval_pc_high::<6>(&t, com, &self.pc_mom, &self.pc_high, &mut acc),
-                }
                 1
             };
-            results[0] = (chunk, n, acc);
-            for (start, n, acc) in &results[..halves] {
-                for l in 0..*n {
+            let mut ts: [Lanes; 2] = Default::default();
+            let mut accs: [Accumulators; 2] = Default::default();
+            let mut ns = [0usize; 2];
+            for h in 0..width {
+                let (t, skip, n) = load(chunk + h * LANES);
+                pp(&t, &skip, &mut accs[h]);
+                ts[h] = t;
+                ns[h] = n;
+            }
+            match (width, params.order) {
+                (2, 1) => eval_pc_mixed_wide::<1, 2, 16>(&ts, com, m32, sc, &mut accs),
+                (2, 2) => eval_pc_mixed_wide::<2, 2, 16>(&ts, com, m32, sc, &mut accs),
+                (2, 3) => eval_pc_mixed_wide::<3, 2, 16>(&ts, com, m32, sc, &mut accs),
+                (2, _) => eval_pc_mixed_wide::<4, 2, 16>(&ts, com, m32, sc, &mut accs),
+                _ => {
+                    let (t, acc) = (&ts[0], &mut accs[0]);
+                    match params.order {
+                        1 if mixed => eval_pc_mixed::<1>(t, com, m32, sc, acc),
+                        2 if mixed => eval_pc_mixed::<2>(t, com, m32, sc, acc),
+                        3 if mixed => eval_pc_mixed::<3>(t, com, m32, sc, acc),
+                        4 if mixed => eval_pc_mixed::<4>(t, com, m32, sc, acc),
+                        1 => eval_pc::<1>(t, com, &self.pc_mom, acc),
+                        2 => eval_pc::<2>(t, com, &self.pc_mom, acc),
+                        3 => eval_pc::<3>(t, com, &self.pc_mom, acc),
+                        4 => eval_pc::<4>(t, com, &self.pc_mom, acc),
+                        5 => eval_pc_high::<5>(t, com, &self.pc_mom, &self.pc_high, acc),
+                        _ => eval_pc_high::<6>(t, com, &self.pc_mom, &self.pc_high, acc),
+                    }
+                }
+            }
+            for h in 0..width {
+                let (start, n, acc) = (chunk + h * LANES, ns[h], &accs[h]);
+                for l in 0..n {
                     let k = targets[start + l] as usize;
                     out[k] = Interaction {
                         acc: [
@@ -1332,7 +1338,7 @@ impl GroupWalk {
                     stats.pc += u64::from(n_pc);
                 }
             }
-            chunk += halves * LANES;
+            chunk += width * LANES;
         }
         BucketWalk {
             bucket: self.bucket,
@@ -1739,26 +1745,27 @@ fn eval_pc_mixed<const ORDER: u8>(
     }
 }
 
-/// [`eval_pc_mixed`] for two chunks of targets at once: 16 f32 lanes, one
-/// AVX-512 vector (the f64 offsets and sums stay per chunk). Each lane
-/// does exactly what [`eval_pc_mixed`] does for its target, so the same
-/// bits. Measured: docs/gravity.md, "Sixteen f32 lanes".
+/// [`eval_pc_mixed`] for `K` chunks of targets at once (`t[..K]`,
+/// `acc[..K]`), `W = K * LANES` f32 lanes: 16 (`K` 2) fill one AVX-512
+/// vector (the f64 offsets and sums stay per chunk). Each lane does exactly what [`eval_pc_mixed`] does for its
+/// target, so the same bits. Measured: docs/gravity.md, "Sixteen f32
+/// lanes".
 #[inline(never)]
-fn eval_pc_mixed_pair<const ORDER: u8>(
-    t: [&Lanes; 2],
+fn eval_pc_mixed_wide<const ORDER: u8, const K: usize, const W: usize>(
+    t: &[Lanes],
     com: &[[f64; 3]],
     mom: &[ScaledMoments32],
     scale: &[[f64; 3]],
-    acc: &mut [&mut Accumulators; 2],
+    acc: &mut [Accumulators],
 ) {
-    const W: usize = 2 * LANES;
+    debug_assert!(W == K * LANES && t.len() >= K && acc.len() >= K);
     for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
         // Each chunk's offsets as in [`eval_pc_mixed`] (8 f64 lanes, one
-        // vector), then placed side by side: indexing the 16-lane array
+        // vector), then placed side by side: indexing the wide array
         // directly from the chunk loop was compiled lane by lane, in
         // scalar f64 (three times the kernel's own instructions).
         let mut r = [[0.0f32; W]; 3];
-        for (h, t) in t.iter().enumerate() {
+        for (h, t) in t[..K].iter().enumerate() {
             let mut d = [[0.0f32; LANES]; 3];
             for l in 0..LANES {
                 d[0][l] = ((t.x[l] - c[0]) * ih) as f32;
@@ -1778,7 +1785,7 @@ fn eval_pc_mixed_pair<const ORDER: u8>(
             a[1][l] = al[1];
             a[2][l] = al[2];
         }
-        for (h, acc) in acc.iter_mut().enumerate() {
+        for (h, acc) in acc[..K].iter_mut().enumerate() {
             for l in 0..LANES {
                 acc.pc_phi[l] += sp * f64::from(phi[h * LANES + l]);
                 acc.pc_x[l] += sa * f64::from(a[0][h * LANES + l]);
@@ -1839,13 +1846,14 @@ mod tests {
         }
     }
 
-    /// The f32 kernel on two chunks at once gives each target the bits of
-    /// the kernel on one chunk, at orders 1 to 4.
+    /// The f32 kernel on two and on four chunks at once (the walk uses
+    /// two) gives each target the bits of the kernel on one chunk, at
+    /// orders 1 to 4.
     #[test]
-    fn sixteen_f32_lanes_give_the_bits_of_eight() {
+    fn wide_f32_kernels_give_the_bits_of_eight_lanes() {
         let p = plummer(3000, 1.0, 1.0, 0.01, 5);
         let tree = Tree::build(&p.pos, &p.mass, &p.eps, 8);
-        let mut t = [Lanes::default(), Lanes::default()];
+        let mut t: [Lanes; 4] = Default::default();
         for (h, t) in t.iter_mut().enumerate() {
             for l in 0..LANES {
                 let s = &tree.sources[37 * (h * LANES + l)];
@@ -1867,34 +1875,49 @@ mod tests {
             push_scaled(&mut m32, &mut sc, &c.moments, (c.b_max, 1.0), None);
         }
         assert!(com.len() > 100, "{} cells", com.len());
+        let bits =
+            |a: &Accumulators| [a.pc_x, a.pc_y, a.pc_z, a.pc_phi].map(|v| v.map(f64::to_bits));
         for order in 1..=4u8 {
-            let mut one = [Accumulators::default(), Accumulators::default()];
-            let mut two = [Accumulators::default(), Accumulators::default()];
-            for h in 0..2 {
+            let mut one: [Accumulators; 4] = Default::default();
+            for h in 0..4 {
                 match order {
                     1 => eval_pc_mixed::<1>(&t[h], &com, &m32, &sc, &mut one[h]),
                     2 => eval_pc_mixed::<2>(&t[h], &com, &m32, &sc, &mut one[h]),
                     3 => eval_pc_mixed::<3>(&t[h], &com, &m32, &sc, &mut one[h]),
                     _ => eval_pc_mixed::<4>(&t[h], &com, &m32, &sc, &mut one[h]),
                 }
-            }
-            let [a0, a1] = &mut two;
-            let mut accs = [a0, a1];
-            let both = [&t[0], &t[1]];
-            match order {
-                1 => eval_pc_mixed_pair::<1>(both, &com, &m32, &sc, &mut accs),
-                2 => eval_pc_mixed_pair::<2>(both, &com, &m32, &sc, &mut accs),
-                3 => eval_pc_mixed_pair::<3>(both, &com, &m32, &sc, &mut accs),
-                _ => eval_pc_mixed_pair::<4>(both, &com, &m32, &sc, &mut accs),
-            }
-            for h in 0..2 {
-                let bits = |a: &Accumulators| {
-                    [a.pc_x, a.pc_y, a.pc_z, a.pc_phi].map(|v| v.map(f64::to_bits))
-                };
-                assert_eq!(bits(&one[h]), bits(&two[h]), "order {order}, chunk {h}");
                 assert!(
                     one[h].pc_phi.iter().all(|&x| x < 0.0),
                     "order {order}: potentials"
+                );
+            }
+            let mut two: [Accumulators; 4] = Default::default();
+            let mut four: [Accumulators; 4] = Default::default();
+            for pair in 0..2 {
+                let (t, a) = (&t[2 * pair..], &mut two[2 * pair..]);
+                match order {
+                    1 => eval_pc_mixed_wide::<1, 2, 16>(t, &com, &m32, &sc, a),
+                    2 => eval_pc_mixed_wide::<2, 2, 16>(t, &com, &m32, &sc, a),
+                    3 => eval_pc_mixed_wide::<3, 2, 16>(t, &com, &m32, &sc, a),
+                    _ => eval_pc_mixed_wide::<4, 2, 16>(t, &com, &m32, &sc, a),
+                }
+            }
+            match order {
+                1 => eval_pc_mixed_wide::<1, 4, 32>(&t, &com, &m32, &sc, &mut four),
+                2 => eval_pc_mixed_wide::<2, 4, 32>(&t, &com, &m32, &sc, &mut four),
+                3 => eval_pc_mixed_wide::<3, 4, 32>(&t, &com, &m32, &sc, &mut four),
+                _ => eval_pc_mixed_wide::<4, 4, 32>(&t, &com, &m32, &sc, &mut four),
+            }
+            for h in 0..4 {
+                assert_eq!(
+                    bits(&one[h]),
+                    bits(&two[h]),
+                    "order {order}, chunk {h} of 2"
+                );
+                assert_eq!(
+                    bits(&one[h]),
+                    bits(&four[h]),
+                    "order {order}, chunk {h} of 4"
                 );
             }
         }
