@@ -17,6 +17,7 @@ __all__ = [
     "MAX_THREADS",
     "gravity",
     "direct_gravity",
+    "release_memory",
     "neighbours",
     "sph_density",
     "fof",
