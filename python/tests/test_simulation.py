@@ -294,17 +294,24 @@ def test_ctrl_c_stops_at_a_step_boundary():
 
 
 def test_steps_release_the_gil_and_refuse_concurrent_use():
-    sim = benzine.Simulation(sphere(3000, seed=15), {"run": {"n_steps": 40, "dt": 1 / 16}})
+    sim = benzine.Simulation(sphere(3000, seed=15), {"run": {"n_steps": 400, "dt": 1 / 64}})
     t = threading.Thread(target=sim.run, kwargs={"progress": False})
     t.start()
-    # About two seconds of stepping: meanwhile this thread runs Python (the
-    # GIL is free) and finds the simulation busy, not half updated.
-    threading.Event().wait(0.3)
-    assert t.is_alive()
-    with pytest.raises(RuntimeError, match="borrowed"):
-        _ = sim.time
+    # While the steps run (a second or more) this thread runs Python, which
+    # it can only do if the GIL is free, and finds the simulation busy, not
+    # half updated. It polls rather than sleeping a fixed time, so a faster
+    # build cannot finish the run before the check (40 steps once took two
+    # seconds; they now take less than the 0.3 s this test used to wait).
+    busy = None
+    while t.is_alive() and busy is None:
+        try:
+            _ = sim.time
+        except RuntimeError as e:
+            busy = str(e)
     t.join()
-    assert sim.step_number == 40
+    assert busy is not None, "the run was never seen busy: did it hold the GIL?"
+    assert "borrowed" in busy
+    assert sim.step_number == 400
 
 
 def test_progress_line_on_stderr(capsys):
