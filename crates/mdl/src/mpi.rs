@@ -1302,14 +1302,24 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
     }
 }
 
-impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
-    fn get(&self, rank: Rank, index: usize) -> T {
+impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
+    /// The length `rank` exposed, after checking that `index` is below it
+    /// (a read out of range is a bug in the caller: it panics, naming both
+    /// ranks and the length).
+    fn checked_len(&self, rank: Rank, index: usize) -> usize {
         let len = self.len_of(rank);
         assert!(
             index < len,
             "benzine-mdl: read cache of {}: index {index} out of range for {rank}, which exposed {len} elements",
             Rank(self.me)
         );
+        len
+    }
+}
+
+impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
+    fn get(&self, rank: Rank, index: usize) -> T {
+        let len = self.checked_len(rank, index);
         if rank.0 == self.me {
             return self.local[index];
         }
@@ -1334,12 +1344,7 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
     }
 
     fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
-        let len = self.len_of(rank);
-        assert!(
-            index < len,
-            "benzine-mdl: read cache of {}: index {index} out of range for {rank}, which exposed {len} elements",
-            Rank(self.me)
-        );
+        let len = self.checked_len(rank, index);
         if rank.0 == self.me {
             return Some(self.local[index]);
         }
