@@ -43,6 +43,8 @@
 
 pub use bytemuck::{Pod, Zeroable};
 
+use std::sync::Arc;
+
 /// The index of a rank, `0..size`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
 pub struct Rank(pub usize);
@@ -142,6 +144,76 @@ impl CacheStats {
     }
 }
 
+/// A run of consecutive elements of one rank, as a read cache holds it:
+/// borrowed in place (the rank's own elements, or another thread-rank's in
+/// shared memory) or shared with the cache (a line fetched from another
+/// process). A caller that reads many elements of one line keeps the
+/// `Line` instead of copying each element out of the cache
+/// (docs/parallel.md, "Lines, not elements, in the walk's memo").
+pub struct Line<'a, T> {
+    first: usize,
+    data: LineData<'a, T>,
+}
+
+/// Where a [`Line`]'s elements are.
+enum LineData<'a, T> {
+    Borrowed(&'a [T]),
+    Shared(Arc<[T]>),
+}
+
+impl<T> Clone for Line<'_, T> {
+    fn clone(&self) -> Self {
+        Line {
+            first: self.first,
+            data: match &self.data {
+                LineData::Borrowed(s) => LineData::Borrowed(s),
+                LineData::Shared(a) => LineData::Shared(Arc::clone(a)),
+            },
+        }
+    }
+}
+
+impl<'a, T> Line<'a, T> {
+    /// The elements `first..first + data.len()` of a rank, read in place.
+    pub fn borrowed(first: usize, data: &'a [T]) -> Self {
+        Line {
+            first,
+            data: LineData::Borrowed(data),
+        }
+    }
+
+    /// The elements `first..first + data.len()` of a rank, held by the
+    /// cache (and by this line, for as long as it lives).
+    pub fn shared(first: usize, data: Arc<[T]>) -> Self {
+        Line {
+            first,
+            data: LineData::Shared(data),
+        }
+    }
+
+    /// The rank's index of the line's first element.
+    pub fn first(&self) -> usize {
+        self.first
+    }
+
+    /// The line's elements, the first being the rank's element
+    /// [`Line::first`].
+    pub fn as_slice(&self) -> &[T] {
+        match &self.data {
+            LineData::Borrowed(s) => s,
+            LineData::Shared(a) => a,
+        }
+    }
+
+    /// The rank's element `index`, if the line holds it.
+    #[inline]
+    pub fn get(&self, index: usize) -> Option<&T> {
+        index
+            .checked_sub(self.first)
+            .and_then(|k| self.as_slice().get(k))
+    }
+}
+
 /// A read-only view of every rank's elements during a cache scope.
 ///
 /// `get` may be called concurrently from rayon tasks inside the rank.
@@ -171,6 +243,28 @@ pub trait ReadCache<T: Pod>: Sync {
     /// always reads, as the backends that never wait do.
     fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
         Some(self.get(rank, index))
+    }
+    /// The number of consecutive elements the cache fetches and keeps as
+    /// one line: element `index` is in line `index / line_len()`, which
+    /// holds elements `line * line_len()` up to the next line's first (or
+    /// the rank's last). The default, 1, goes with the default
+    /// [`ReadCache::line`] and [`ReadCache::try_line`].
+    fn line_len(&self) -> usize {
+        1
+    }
+    /// The whole line holding element `index` of rank `rank` (see
+    /// [`ReadCache::line_len`]), waiting for it as [`ReadCache::get`]
+    /// would, and counted as one `get`. The default is a line of the one
+    /// element.
+    fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
+        Line::shared(index, Arc::from([self.get(rank, index)]))
+    }
+    /// As [`ReadCache::line`] if the line can be read without waiting;
+    /// otherwise `None`, having started to fetch it. Counted as
+    /// [`ReadCache::try_get`] is. The default is a line of the one element.
+    fn try_line(&self, rank: Rank, index: usize) -> Option<Line<'_, T>> {
+        self.try_get(rank, index)
+            .map(|v| Line::shared(index, Arc::from([v])))
     }
     /// The number of elements rank `rank` exposed.
     fn len_of(&self, rank: Rank) -> usize;

@@ -179,7 +179,7 @@ use ::mpi::topology::SimpleCommunicator;
 use ::mpi::traits::*;
 
 use crate::pending::PendingCombiner;
-use crate::{CacheStats, Combiner, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
+use crate::{CacheStats, Combiner, Line, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
 
 /// Why MPI could not be set up.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -965,7 +965,7 @@ unsafe impl Send for ScopeComm {}
 
 /// A line slot: filled once by the communication thread, read by every
 /// task that asked for the line.
-type Slot<T> = Arc<OnceLock<Box<[T]>>>;
+type Slot<T> = Arc<OnceLock<Arc<[T]>>>;
 
 /// Line slots of one shard of a read cache, keyed by (rank, line number).
 type LineMap<T> = HashMap<(usize, usize), Slot<T>>;
@@ -1164,8 +1164,10 @@ fn serve<T: Pod + Send + Sync>(
                         Rank(me),
                         Rank(src)
                     );
-                    let mut line: Box<[T]> = vec![T::zeroed(); n].into_boxed_slice();
-                    msg.matched_receive_into(as_bytes_mut(&mut line));
+                    // Made in place as the `Arc` the walk's lines share.
+                    let mut line: Arc<[T]> = std::iter::repeat_n(T::zeroed(), n).collect();
+                    let buf = Arc::get_mut(&mut line).expect("a line nobody else holds yet");
+                    msg.matched_receive_into(as_bytes_mut(buf));
                     assert!(
                         slot.set(line).is_ok(),
                         "benzine-mdl: read cache of {}: a line filled twice",
@@ -1315,14 +1317,18 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         );
         len
     }
-}
 
-impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
-    fn get(&self, rank: Rank, index: usize) -> T {
-        let len = self.checked_len(rank, index);
-        if rank.0 == self.me {
-            return self.local[index];
-        }
+    /// The line of the rank's own elements that holds `index`.
+    fn own_line(&self, index: usize) -> Line<'_, T> {
+        let start = index / self.line_len * self.line_len;
+        let end = (start + self.line_len).min(self.local.len());
+        Line::borrowed(start, &self.local[start..end])
+    }
+
+    /// The line holding remote element `index` of `rank` (of `len`
+    /// elements) and its first index, waiting for it if it is on its way;
+    /// counted as a request, a miss if this call asked for it.
+    fn fetched(&self, rank: Rank, index: usize, len: usize) -> (Arc<[T]>, usize) {
         self.requests.fetch_add(1, Ordering::Relaxed);
         let (slot, start, first) = self.slot_of(rank, index, len);
         if first {
@@ -1331,25 +1337,24 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
         if let Some(line) = slot.get() {
-            return line[index - start];
+            return (Arc::clone(line), start);
         }
         // Not arrived yet: timed, so that a profile can tell waiting on
         // the network from walking (docs/parallel.md).
         let t = Instant::now();
-        let v = slot.wait()[index - start];
+        let line = Arc::clone(slot.wait());
         self.blocked.fetch_add(1, Ordering::Relaxed);
         self.blocked_ns
             .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
-        v
+        (line, start)
     }
 
-    fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
-        let len = self.checked_len(rank, index);
-        if rank.0 == self.me {
-            return Some(self.local[index]);
-        }
+    /// As [`MpiReadCache::fetched`] if the line has arrived; otherwise
+    /// `None`, the line asked for if it was not (a `None` is not counted
+    /// as a request, as a prefetch is not).
+    fn try_fetched(&self, rank: Rank, index: usize, len: usize) -> Option<(Arc<[T]>, usize)> {
         let (slot, start, first) = self.slot_of(rank, index, len);
-        let value = slot.get()?[index - start];
+        let line = Arc::clone(slot.get()?);
         // Arrived: counted as a read that did not wait (a miss only if
         // this call asked for the line and it came at once).
         self.requests.fetch_add(1, Ordering::Relaxed);
@@ -1358,7 +1363,49 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         } else {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
-        Some(value)
+        Some((line, start))
+    }
+}
+
+impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
+    fn get(&self, rank: Rank, index: usize) -> T {
+        let len = self.checked_len(rank, index);
+        if rank.0 == self.me {
+            return self.local[index];
+        }
+        let (line, start) = self.fetched(rank, index, len);
+        line[index - start]
+    }
+
+    fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
+        let len = self.checked_len(rank, index);
+        if rank.0 == self.me {
+            return Some(self.local[index]);
+        }
+        let (line, start) = self.try_fetched(rank, index, len)?;
+        Some(line[index - start])
+    }
+
+    fn line_len(&self) -> usize {
+        self.line_len
+    }
+
+    fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
+        let len = self.checked_len(rank, index);
+        if rank.0 == self.me {
+            return self.own_line(index);
+        }
+        let (line, start) = self.fetched(rank, index, len);
+        Line::shared(start, line)
+    }
+
+    fn try_line(&self, rank: Rank, index: usize) -> Option<Line<'_, T>> {
+        let len = self.checked_len(rank, index);
+        if rank.0 == self.me {
+            return Some(self.own_line(index));
+        }
+        let (line, start) = self.try_fetched(rank, index, len)?;
+        Some(Line::shared(start, line))
     }
 
     fn prefetch(&self, rank: Rank, index: usize) {

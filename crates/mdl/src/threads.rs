@@ -104,7 +104,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 
 use crate::pending::PendingCombiner;
-use crate::{CacheStats, Combiner, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
+use crate::{CacheStats, Combiner, Line, Mdl, Pod, Rank, ReadCache, ReduceOp, Reducible};
 
 /// One rank's typed contribution to an exchange.
 type Item = Box<dyn Any + Send + Sync>;
@@ -684,7 +684,7 @@ impl Mdl for ThreadsMdl {
 }
 
 /// Lines fetched by one shard of a read cache, keyed by (rank, line number).
-type LineMap<T> = HashMap<(usize, usize), Box<[T]>>;
+type LineMap<T> = HashMap<(usize, usize), Arc<[T]>>;
 
 /// The read cache of one rank during [`ThreadsMdl::with_read_cache`].
 struct ThreadsReadCache<'s, T> {
@@ -726,8 +726,10 @@ impl<'s, T: Pod> ThreadsReadCache<'s, T> {
     }
 }
 
-impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
-    fn get(&self, rank: Rank, index: usize) -> T {
+impl<T: Pod + Send + Sync> ThreadsReadCache<'_, T> {
+    /// Rank `rank`'s slice, after checking that `index` is in it (a read
+    /// out of range is a bug in the caller: it panics, naming both ranks).
+    fn checked_slice(&self, rank: Rank, index: usize) -> &[T] {
         let slice = self.slice(rank);
         assert!(
             index < slice.len(),
@@ -735,9 +737,13 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
             Rank(self.me),
             slice.len()
         );
-        if rank.0 == self.me {
-            return slice[index];
-        }
+        slice
+    }
+
+    /// The cached copy of the line holding remote element `index` of
+    /// `rank` (`slice`), and the line's first index: copied in and counted
+    /// as a miss if absent, a hit if present.
+    fn cached_line(&self, rank: Rank, slice: &[T], index: usize) -> (Arc<[T]>, usize) {
         self.requests.fetch_add(1, Ordering::Relaxed);
         let line = index / self.line_len;
         let start = line * self.line_len;
@@ -748,17 +754,46 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
             .unwrap_or_else(PoisonError::into_inner);
         if let Some(cached) = map.get(&(rank.0, line)) {
             self.hits.fetch_add(1, Ordering::Relaxed);
-            return cached[index - start];
+            return (Arc::clone(cached), start);
         }
         let end = (start + self.line_len).min(slice.len());
-        let fetched: Box<[T]> = slice[start..end].into();
-        let value = fetched[index - start];
-        map.insert((rank.0, line), fetched);
+        let fetched: Arc<[T]> = slice[start..end].into();
+        map.insert((rank.0, line), Arc::clone(&fetched));
         drop(map);
         self.misses.fetch_add(1, Ordering::Relaxed);
         self.bytes
             .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
-        value
+        (fetched, start)
+    }
+}
+
+impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
+    fn get(&self, rank: Rank, index: usize) -> T {
+        let slice = self.checked_slice(rank, index);
+        if rank.0 == self.me {
+            return slice[index];
+        }
+        let (line, start) = self.cached_line(rank, slice, index);
+        line[index - start]
+    }
+
+    fn line_len(&self) -> usize {
+        self.line_len
+    }
+
+    fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
+        let slice = self.checked_slice(rank, index);
+        if rank.0 == self.me {
+            let start = index / self.line_len * self.line_len;
+            let end = (start + self.line_len).min(slice.len());
+            return Line::borrowed(start, &slice[start..end]);
+        }
+        let (line, start) = self.cached_line(rank, slice, index);
+        Line::shared(start, line)
+    }
+
+    fn try_line(&self, rank: Rank, index: usize) -> Option<Line<'_, T>> {
+        Some(self.line(rank, index))
     }
 
     fn prefetch(&self, rank: Rank, index: usize) {

@@ -14,7 +14,10 @@
 //! `N` sets the particle count (default 10^6). The sphere is made on rank
 //! 0 and spread by ORB over the particle counts; a second calculation
 //! follows on domains cut by the first one's interactions (the run's ORB
-//! weight), and both are reported.
+//! weight), and both are reported. `REPS` (default 1) repeats each
+//! calculation, so that the later ones show the steady state of a run (the
+//! large arrays kept from the call before; the first call also pays for
+//! fresh pages).
 
 use benzine_mdl::harness::{AnyMdl, run_ranks};
 use benzine_mdl::{Mdl, MdlExt, Rank};
@@ -33,6 +36,17 @@ fn stat_cpu(path: &str) -> f64 {
     let ticks = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
     // Fields 14 and 15 of the file are 12 and 13 after the name (3 is 0).
     (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Minor page faults of the whole process so far (`/proc/self/stat` field
+/// 10): fresh pages the kernel had to zero.
+fn minor_faults() -> f64 {
+    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    let rest = s.rsplit_once(')').map_or("", |(_, r)| r);
+    rest.split_whitespace()
+        .nth(7)
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(0.0)
 }
 
 /// CPU seconds of the whole process (its ended threads included), and of
@@ -57,10 +71,12 @@ fn cpu_now() -> (f64, f64) {
 fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) -> Vec<f64> {
     mdl.barrier();
     let (proc0, comp0) = cpu_now();
+    let faults0 = minor_faults();
     let t0 = Instant::now();
     let r = gravity_collective(mdl, &p.pos, &p.mass, &p.eps, None, opts).expect("gravity");
     let wall = t0.elapsed().as_secs_f64();
     let (proc1, comp1) = cpu_now();
+    let faults = minor_faults() - faults0;
     let (cpu_compute, cpu_comm) = (comp1 - comp0, (proc1 - proc0) - (comp1 - comp0));
     let inter: f64 = r.interactions.iter().sum();
     let n_total = mdl.sum_u64(p.len() as u64) as f64;
@@ -77,6 +93,7 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
         c.bytes as f64,
         c.blocked as f64,
         c.blocked_ns as f64 * 1e-9,
+        faults,
     ];
     let all = mdl.all_gather(&mine);
     if mdl.rank() == Rank(0) {
@@ -87,7 +104,7 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
         );
         for (k, v) in all.iter().enumerate() {
             println!(
-                "  rank {k}: {:.0} particles, {:.3e} interactions, wall {:.3} s, CPU walk+own {:.2} s, CPU comm threads {:.2} s, wait fraction {:.3}, remote reads {:.3e}, misses {:.0}, {:.2} MB ({:.1} B/particle), blocked reads {:.0} for {:.3} s ({:.0} us each)",
+                "  rank {k}: {:.0} particles, {:.3e} interactions, wall {:.3} s, CPU walk+own {:.2} s, CPU comm threads {:.2} s, wait fraction {:.3}, remote reads {:.3e}, misses {:.0}, {:.2} MB ({:.1} B/particle), blocked reads {:.0} for {:.3} s ({:.0} us each), page faults {:.0}",
                 v[0],
                 v[1],
                 v[2],
@@ -100,7 +117,8 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
                 v[7] / v[0].max(1.0),
                 v[8],
                 v[9],
-                1e6 * v[9] / v[8].max(1.0)
+                1e6 * v[9] / v[8].max(1.0),
+                v[10]
             );
         }
     }
@@ -112,6 +130,11 @@ fn main() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(1_000_000);
+    let reps: usize = std::env::var("REPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1)
+        .max(1);
     run_ranks(1, |mdl| {
         let mut p = if mdl.rank() == Rank(0) {
             plummer(n, 1.0, 1.0, 0.005, 1)
@@ -122,7 +145,10 @@ fn main() {
         if mdl.size() > 1 {
             decompose(mdl, &mut p, &OrbOptions::default()).expect("domains");
         }
-        let work = measure(mdl, &p, &opts, "domains by count");
+        let mut work = Vec::new();
+        for _ in 0..reps {
+            work = measure(mdl, &p, &opts, "domains by count");
+        }
         if mdl.size() > 1 {
             p.work = work;
             let t = Instant::now();
@@ -131,7 +157,9 @@ fn main() {
             if mdl.rank() == Rank(0) {
                 println!("ORB by the interactions: {dt:.3} s");
             }
-            measure(mdl, &p, &opts, "domains by interactions");
+            for _ in 0..reps {
+                measure(mdl, &p, &opts, "domains by interactions");
+            }
         }
     });
 }

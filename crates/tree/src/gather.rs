@@ -173,14 +173,14 @@ struct Remote<'a, T: Pod> {
 }
 
 /// Scratch space of one worker.
-struct Workspace<T: Pod> {
+struct Workspace<'a, T: Pod> {
     stack: Vec<Node>,
     cands: Vec<Cand>,
     cand_data: Vec<T>,
     hits: Vec<Hit>,
-    memo_cells: Memo<BallCell>,
-    memo_parts: Memo<BallSource>,
-    memo_data: Memo<T>,
+    memo_cells: Memo<'a, BallCell>,
+    memo_parts: Memo<'a, BallSource>,
+    memo_data: Memo<'a, T>,
 }
 
 /// A node of the descent: a top-tree cell, or (rank, cell) of a rank's
@@ -446,9 +446,9 @@ pub(crate) fn box_box_d2<const P: bool>(
 
 /// One target bucket: collect its candidates, then call `f` for each of
 /// its targets with the neighbours among them.
-fn bucket<const P: bool, T, R, F>(
-    src: &Sources<'_, T>,
-    ws: &mut Workspace<T>,
+fn bucket<'a, const P: bool, T, R, F>(
+    src: &Sources<'a, T>,
+    ws: &mut Workspace<'a, T>,
     b: u32,
     target_t: &[bool],
     f: &F,
@@ -497,9 +497,9 @@ where
 
 /// The candidates of a bucket `bc` whose targets reach `r_b`: every source
 /// within `max(r_b, R_j)` of the bucket's box, with its data.
-fn collect<const P: bool, T: Pod>(
-    src: &Sources<'_, T>,
-    ws: &mut Workspace<T>,
+fn collect<'a, const P: bool, T: Pod>(
+    src: &Sources<'a, T>,
+    ws: &mut Workspace<'a, T>,
     bc: &BallCell,
     r_b: f64,
 ) {

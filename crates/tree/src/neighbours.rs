@@ -863,14 +863,14 @@ impl Candidates {
 }
 
 /// Scratch space of one worker, reused from particle to particle.
-struct Workspace {
+struct Workspace<'a> {
     stack: Vec<(Node, f64)>,
     cand: Candidates,
-    memo_cells: Memo<KnnCell>,
-    memo_parts: Memo<KnnSource>,
+    memo_cells: Memo<'a, KnnCell>,
+    memo_parts: Memo<'a, KnnSource>,
 }
 
-impl Workspace {
+impl Workspace<'_> {
     fn new(src: &Sources<'_>) -> Self {
         let remote = src.remote_cells.is_some();
         Workspace {
@@ -953,9 +953,9 @@ fn search_all(src: &Sources<'_>, targets: Option<&[bool]>, lists: bool) -> Searc
 /// Search the particles at tree positions `first..first + h.len()` (those
 /// `mask` marks, if given; `nb` holds `k` entries per target searched);
 /// the first failure (in tree order) is returned.
-fn search_chunk<const P: bool>(
-    src: &Sources<'_>,
-    ws: &mut Workspace,
+fn search_chunk<'a, const P: bool>(
+    src: &Sources<'a>,
+    ws: &mut Workspace<'a>,
     first: usize,
     mask: Option<&[bool]>,
     h: &mut [f64],
@@ -1033,7 +1033,7 @@ fn search_chunk<const P: bool>(
 /// Collect in `ws.cand` the particles that may be among the `k` nearest
 /// to `q`: at least the `k` nearest (fewer if fewer lie within the
 /// metric's limit), visiting only cells within `hint2` (squared) of `q`.
-fn search<const P: bool>(src: &Sources<'_>, ws: &mut Workspace, q: [f64; 3], hint2: f64) {
+fn search<'a, const P: bool>(src: &Sources<'a>, ws: &mut Workspace<'a>, q: [f64; 3], hint2: f64) {
     let metric = src.metric;
     ws.stack.clear();
     // Periodic: closer than L/2, i.e. at most the float below (L/2)^2.
@@ -1148,16 +1148,16 @@ fn top_node(top: &TopTree, i: u32) -> Node {
 
 /// Cell `i` of another rank, through the worker's memo.
 #[inline]
-fn remote_cell(src: &Sources<'_>, memo: &mut Memo<KnnCell>, rank: u32, i: u32) -> KnnCell {
+fn remote_cell<'a>(src: &Sources<'a>, memo: &mut Memo<'a, KnnCell>, rank: u32, i: u32) -> KnnCell {
     let cache = src.remote_cells.expect("remote cell without a cache");
     memo.get(cache, rank, i)
 }
 
 /// Collect the particles of bucket `c` of `rank` within the bound.
 #[inline]
-fn scan_bucket<const P: bool>(
-    src: &Sources<'_>,
-    ws: &mut Workspace,
+fn scan_bucket<'a, const P: bool>(
+    src: &Sources<'a>,
+    ws: &mut Workspace<'a>,
     q: [f64; 3],
     rank: u32,
     c: &KnnCell,

@@ -165,15 +165,15 @@ struct View<'a> {
     metric: Metric,
 }
 
-struct Scratch {
+struct Scratch<'a> {
     stack: Vec<Node>,
     r2: Vec<f64>,
     keys: Vec<u64>,
     /// The collected candidates whose support exceeds a cutoff.
     big: Vec<u64>,
     soa: Soa,
-    memo_cells: Memo<PairCell>,
-    memo_parts: Memo<PairSource>,
+    memo_cells: Memo<'a, PairCell>,
+    memo_parts: Memo<'a, PairSource>,
 }
 
 /// A group's candidates' coordinates and supports, structure of arrays,
@@ -220,8 +220,8 @@ impl Soa {
     }
 }
 
-impl Scratch {
-    fn new(remote: bool) -> Scratch {
+impl Scratch<'_> {
+    fn new(remote: bool) -> Self {
         Scratch {
             stack: Vec::with_capacity(128),
             r2: Vec::new(),
@@ -293,9 +293,9 @@ enum Want {
 
 /// Append to `out` the sources of the descent `want` from the group box
 /// `lo..hi`, in a fixed order (left child first).
-fn descend<const P: bool>(
-    v: &View<'_>,
-    s: &mut Scratch,
+fn descend<'a, const P: bool>(
+    v: &View<'a>,
+    s: &mut Scratch<'a>,
     lo: &[f64; 3],
     hi: &[f64; 3],
     want: Want,

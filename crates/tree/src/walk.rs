@@ -99,7 +99,7 @@ use crate::moments::{
     HighMoments, Moments, ScaledMoments32, m2p_high_terms, m2p_order, m2p_order_f32,
 };
 use crate::softening::{p2p_select, pair_eps};
-use benzine_mdl::{Mdl, Rank, ReadCache};
+use benzine_mdl::{Line, Mdl, Rank, ReadCache};
 use rayon::prelude::*;
 
 /// `k` of the opening criterion (see the module docs): 2 / sqrt(3).
@@ -456,89 +456,134 @@ fn neglected_ratio(b: f64, d2: f64, order: u8) -> f64 {
     if k % 2 == 0 { half } else { half * q.sqrt() }
 }
 
-/// A small direct-mapped memo of remote elements in front of the MDL read
+/// A small direct-mapped memo of remote lines in front of the MDL read
 /// cache, private to one rayon worker: the buckets a worker walks in turn
-/// read mostly the same remote cells, and a memo hit costs a compare and a
-/// copy instead of the shared cache's lock and hash lookup. It only ever
-/// holds exact copies of the owner's data, so results do not change.
-pub(crate) struct Memo<T: Copy> {
+/// read mostly the same remote cells, and a memo hit costs a compare
+/// instead of the shared cache's lock and hash look-up. It keeps whole
+/// lines ([`Line`]: the cache's own copy, shared, not copied again), so one
+/// entry serves every element of a line (docs/parallel.md, "Lines, not
+/// elements, in the walk's memo"). It only ever holds the owner's data, so
+/// results do not change.
+pub(crate) struct Memo<'a, T> {
     keys: Vec<u64>,
-    values: Vec<T>,
+    lines: Vec<Option<Line<'a, T>>>,
+    /// The cache's line length, taken at the first read (0 before).
+    line_len: u32,
 }
 
 /// log2 of the entries of a [`Memo`].
 const MEMO_BITS: u32 = 12;
 
-impl<T: bytemuck::Pod> Memo<T> {
+impl<'a, T: bytemuck::Pod> Memo<'a, T> {
     /// A memo, empty (no storage) when there is nothing remote to read.
     pub(crate) fn new(enabled: bool) -> Self {
         let n = if enabled { 1usize << MEMO_BITS } else { 0 };
+        let mut lines = Vec::new();
+        lines.resize_with(n, || None);
         Memo {
             keys: vec![u64::MAX; n],
-            values: vec![T::zeroed(); n],
+            lines,
+            line_len: 0,
         }
+    }
+
+    /// The key of the line holding element `index` of rank `rank`, and its
+    /// slot (Fibonacci hashing of the key onto the table).
+    #[inline]
+    fn key_slot(&self, rank: u32, index: u32) -> (u64, usize) {
+        let line = index / self.line_len.max(1);
+        let key = (u64::from(rank) << 32) | u64::from(line);
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        (key, slot)
+    }
+
+    /// Take the cache's line length at the first read.
+    #[inline]
+    fn learn(&mut self, cache: &dyn ReadCache<T>) {
+        if self.line_len == 0 {
+            self.line_len = u32::try_from(cache.line_len().max(1)).unwrap_or(u32::MAX);
+        }
+    }
+
+    /// The element of a line the memo holds.
+    #[inline]
+    fn element<'l>(line: &'l Line<'a, T>, index: u32) -> &'l T {
+        line.get(index as usize)
+            .expect("a read cache's line holds the elements of its number")
     }
 
     /// Element `index` of rank `rank`, through the memo (which must have
     /// been made enabled).
     #[inline]
-    pub(crate) fn get(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> T {
+    pub(crate) fn get(&mut self, cache: &'a dyn ReadCache<T>, rank: u32, index: u32) -> T {
         *self.get_ref(cache, rank, index)
     }
 
     /// Whether the memo holds element `index` of rank `rank`.
     #[inline]
     pub(crate) fn contains(&self, rank: u32, index: u32) -> bool {
-        let key = (u64::from(rank) << 32) | u64::from(index);
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        if self.line_len == 0 {
+            return false;
+        }
+        let (key, slot) = self.key_slot(rank, index);
         self.keys[slot] == key
     }
 
-    /// As [`Memo::get`], borrowing the memo's copy: a remote cell is about
-    /// 370 bytes, and copying it out on every visit was 9 % of a rank's
-    /// CPU time in the 10^6 Plummer walk on 2 ranks (docs/parallel.md).
+    /// As [`Memo::get`], borrowing the line's element: a remote cell is
+    /// about 370 bytes, and copying it out on every visit was 9 % of a
+    /// rank's CPU time in the 10^6 Plummer walk on 2 ranks
+    /// (docs/parallel.md).
     #[inline]
-    pub(crate) fn get_ref(&mut self, cache: &dyn ReadCache<T>, rank: u32, index: u32) -> &T {
-        let key = (u64::from(rank) << 32) | u64::from(index);
-        // Fibonacci hashing of the key onto the table.
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+    pub(crate) fn get_ref(&mut self, cache: &'a dyn ReadCache<T>, rank: u32, index: u32) -> &T {
+        self.learn(cache);
+        let (key, slot) = self.key_slot(rank, index);
         if self.keys[slot] != key {
-            self.values[slot] = cache.get(Rank(rank as usize), index as usize);
+            self.lines[slot] = Some(cache.line(Rank(rank as usize), index as usize));
             self.keys[slot] = key;
         }
-        &self.values[slot]
+        Self::element(
+            self.lines[slot]
+                .as_ref()
+                .expect("a keyed slot holds its line"),
+            index,
+        )
     }
 
     /// As [`Memo::get_ref`] if the element can be read without waiting
-    /// ([`ReadCache::try_get`]); otherwise `None`, its line on its way.
+    /// ([`ReadCache::try_line`]); otherwise `None`, its line on its way.
     #[inline]
     pub(crate) fn try_get_ref(
         &mut self,
-        cache: &dyn ReadCache<T>,
+        cache: &'a dyn ReadCache<T>,
         rank: u32,
         index: u32,
     ) -> Option<&T> {
-        let key = (u64::from(rank) << 32) | u64::from(index);
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        self.learn(cache);
+        let (key, slot) = self.key_slot(rank, index);
         if self.keys[slot] != key {
-            self.values[slot] = cache.try_get(Rank(rank as usize), index as usize)?;
+            self.lines[slot] = Some(cache.try_line(Rank(rank as usize), index as usize)?);
             self.keys[slot] = key;
         }
-        Some(&self.values[slot])
+        Some(Self::element(
+            self.lines[slot]
+                .as_ref()
+                .expect("a keyed slot holds its line"),
+            index,
+        ))
     }
 }
 
 /// What one worker keeps from group to group: its memos of remote
 /// elements and the evaluation's target list.
-struct Worker {
+struct Worker<'a> {
     /// This worker's memo of remote cells and particles (see [`Memo`]).
-    memo_cells: Memo<Cell>,
-    memo_sources: Memo<Source>,
+    memo_cells: Memo<'a, Cell>,
+    memo_sources: Memo<'a, Source>,
     /// The group's active targets, as offsets from its first particle.
     targets: Vec<u32>,
 }
 
-impl Worker {
+impl Worker<'_> {
     /// The memos get storage only when there is something remote to read
     /// (`remote`): rayon makes a worker per split of the group list, and
     /// two zeroed 4096-entry memos each time were 87 percent of a
@@ -808,12 +853,12 @@ fn walk_list<const TRACK: bool>(
 /// Each group's traversal visits its nodes in the order of an
 /// uninterrupted walk, so the results are the same bits. `pool` keeps the
 /// groups' list storage from task to task.
-fn walk_in_flight<const TRACK: bool>(
-    src: &WalkSources<'_>,
+fn walk_in_flight<'a, const TRACK: bool>(
+    src: &WalkSources<'a>,
     params: &WalkParams,
     active: Option<&[bool]>,
     groups: &[u32],
-    w: &mut Worker,
+    w: &mut Worker<'a>,
     pool: &mut Vec<GroupWalk>,
 ) -> Vec<BucketWalk> {
     let mut done: Vec<Option<BucketWalk>> = Vec::new();
@@ -958,11 +1003,11 @@ impl GroupWalk {
     /// so that a walk without it pays nothing for it (measured: 10 percent
     /// of the 65,536-particle step when it was a run-time test).
     #[inline]
-    fn step<const TRACK: bool>(
+    fn step<'a, const TRACK: bool>(
         &mut self,
-        src: &WalkSources<'_>,
+        src: &WalkSources<'a>,
         params: &WalkParams,
-        w: &mut Worker,
+        w: &mut Worker<'a>,
     ) -> Step {
         if params.rel_tol.is_some() {
             self.traverse::<true, false>(src, params, w)
@@ -975,11 +1020,11 @@ impl GroupWalk {
     /// node needs a remote element whose line has not arrived (then
     /// [`GroupWalk::waiting`] names it, the node stays on the stack and
     /// nothing of it has been listed).
-    fn traverse<const REL: bool, const TRACK: bool>(
+    fn traverse<'a, const REL: bool, const TRACK: bool>(
         &mut self,
-        src: &WalkSources<'_>,
+        src: &WalkSources<'a>,
         params: &WalkParams,
-        w: &mut Worker,
+        w: &mut Worker<'a>,
     ) -> Step {
         let me = src.me.0 as u32;
         let tree = src.local;
@@ -1191,7 +1236,7 @@ impl GroupWalk {
 
     /// Block until the element [`GroupWalk::traverse`] stopped at has
     /// arrived (it is then in the worker's memo or the cache).
-    fn wait(&self, src: &WalkSources<'_>, w: &mut Worker) {
+    fn wait<'a>(&self, src: &WalkSources<'a>, w: &mut Worker<'a>) {
         match self
             .waiting
             .expect("a stalled group names what it waits for")
@@ -1221,7 +1266,7 @@ impl GroupWalk {
         src: &WalkSources<'_>,
         params: &WalkParams,
         active: Option<&[bool]>,
-        w: &mut Worker,
+        w: &mut Worker<'_>,
     ) -> BucketWalk {
         let tree = src.local;
         let b = &tree.cells[self.bucket as usize];
@@ -1435,9 +1480,9 @@ fn prefetch_below(
 /// arrived, leave `pp` as it was and return its index (its line is then on
 /// its way).
 #[inline]
-fn push_particles(
-    src: &WalkSources<'_>,
-    memo: &mut Memo<Source>,
+fn push_particles<'a>(
+    src: &WalkSources<'a>,
+    memo: &mut Memo<'a, Source>,
     pp: &mut Vec<Source>,
     r: u32,
     c: &Cell,

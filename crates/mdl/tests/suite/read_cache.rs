@@ -20,6 +20,7 @@ pub fn checks() -> Vec<Check> {
         check!(own_reads_bypass_the_cache),
         check!(prefetched_lines_are_hits_with_the_owners_data),
         check!(try_reads_never_wait_and_count_once),
+        check!(lines_hold_the_owners_data_from_their_first_element),
         check!(a_scope_with_nothing_anywhere_opens_and_closes),
     ]
 }
@@ -268,6 +269,72 @@ pub fn try_reads_never_wait_and_count_once<M: Mdl>(mdl: &M) -> Outcome {
     );
     if p == 1 {
         ensure!(stats == CacheStats::default(), "own reads are counted");
+    }
+    Ok(())
+}
+
+/// `line` and `try_line` give the whole line of an element: it starts at
+/// the line's first element (a multiple of `line_len`, which the cache
+/// reports), holds the owner's data to the line's end (clipped at the
+/// rank's last element), and is counted as `get` and `try_get` are.
+pub fn lines_hold_the_owners_data_from_their_first_element<M: Mdl>(mdl: &M) -> Outcome {
+    let (p, me) = (mdl.size(), mdl.rank().0);
+    let local = local_data(me);
+    let reads: Vec<_> = (0..READS).map(|k| read_target(me, p, k)).collect();
+    for line_len in [1, 7, 64] {
+        for tried in [false, true] {
+            let (bad, stats) = mdl.with_read_cache(&local, line_len, |cache| {
+                let mut bad = Vec::new();
+                if cache.line_len() != line_len {
+                    bad.push(format!("line_len {}", cache.line_len()));
+                }
+                for &(r, i) in &reads {
+                    let line = if tried {
+                        loop {
+                            match cache.try_line(Rank(r), i) {
+                                Some(line) => break line,
+                                None if r == me => bad.push(format!("own line {i} not there")),
+                                None => std::thread::yield_now(),
+                            }
+                        }
+                    } else {
+                        cache.line(Rank(r), i)
+                    };
+                    let first = i / line_len * line_len;
+                    let end = (first + line_len).min(len_of(r));
+                    let want: Vec<Tagged> = (first..end).map(|k| tagged(r, k)).collect();
+                    if line.first() != first
+                        || line.as_slice() != want.as_slice()
+                        || line.get(i) != Some(&tagged(r, i))
+                        || line.get(end).is_some()
+                        || (first > 0 && line.get(first - 1).is_some())
+                    {
+                        bad.push(format!("rank {r} element {i}: line from {}", line.first()));
+                    }
+                }
+                bad
+            });
+            ensure!(
+                bad.is_empty(),
+                "line {line_len}, try {tried}: {} bad lines, first {:?}",
+                bad.len(),
+                bad.first()
+            );
+            let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
+            ensure!(
+                stats.requests == want.requests
+                    && stats.bytes == want.bytes
+                    && stats.hits + stats.misses == stats.requests
+                    && stats.misses <= want.misses,
+                "line {line_len}, try {tried}: stats {stats:?}, plain reads' {want:?}"
+            );
+            if !tried {
+                ensure!(
+                    stats.without_waits() == want,
+                    "line {line_len}: stats {stats:?}, want {want:?}"
+                );
+            }
+        }
     }
     Ok(())
 }
