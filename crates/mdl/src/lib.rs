@@ -225,8 +225,10 @@ pub trait ReadCache<T: Pod>: Sync {
     fn get(&self, rank: Rank, index: usize) -> T;
     /// A hint that element `index` of rank `rank` will be read soon: if its
     /// line is neither cached nor on its way, start fetching it and return
-    /// at once (the MPI backend sends the request; the read that needs it
-    /// later waits only for what is left of the round trip). Not counted as
+    /// at once (the MPI backend sends the request, with the others asked
+    /// for since the last [`ReadCache::flush`] once it holds a few dozen;
+    /// the read that needs it later waits only for what is left of the
+    /// round trip). Not counted as
     /// a request; the line's bytes are counted when it is fetched, and a
     /// later [`ReadCache::get`] of it is a hit. Own elements and indices
     /// out of range are ignored. The default does nothing.
@@ -244,6 +246,15 @@ pub trait ReadCache<T: Pod>: Sync {
     fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
         Some(self.get(rank, index))
     }
+    /// Start the fetches asked for so far ([`ReadCache::prefetch`], and
+    /// the `try_` reads that returned `None`) that the cache still holds:
+    /// the MPI backend keeps up to a few dozen to hand them to its
+    /// communication thread together. A caller that asks for several lines
+    /// and then does other work calls this when it has asked for them all.
+    /// Without it nothing is lost: a blocking read, a `try_` read that
+    /// finds an earlier-asked line still missing, and the end of the scope
+    /// send them too. The default does nothing.
+    fn flush(&self) {}
     /// The number of consecutive elements the cache fetches and keeps as
     /// one line: element `index` is in line `index / line_len()`, which
     /// holds elements `line * line_len()` up to the next line's first (or

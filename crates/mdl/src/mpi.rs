@@ -259,6 +259,12 @@ const MAX_WAIT_SLEEP: Duration = Duration::from_micros(100);
 /// Number of lock shards of a read cache (as in the threads backend).
 const SHARDS: usize = 64;
 
+/// Fetches a read cache holds before it hands them to its communication
+/// thread together (see [`ReadCache::flush`]): one wake-up of that thread
+/// per batch instead of one per line (docs/parallel.md, "Fetches sent in
+/// batches").
+const FETCH_BATCH: usize = 32;
+
 // The C library's `atexit`, which runs MPI_Finalize when the process ends.
 unsafe extern "C" {
     fn atexit(callback: extern "C" fn()) -> c_int;
@@ -880,6 +886,9 @@ impl Mdl for MpiMdl {
             // communication thread (which this scope joins) can end.
             let done = DoneOnDrop(cache.tx.as_ref());
             let out = f(&cache);
+            // Fetches asked for and never waited on still arrive (their
+            // bytes were counted).
+            cache.flush();
             drop(done);
             if server.join().is_err() {
                 // Unreachable with the hook installed (a panic aborts).
@@ -1231,6 +1240,9 @@ struct MpiReadCache<'s, T> {
     shards: Box<[Mutex<LineMap<T>>]>,
     /// To the communication thread (`None` in a one-rank world).
     tx: Option<Sender<Cmd<T>>>,
+    /// Fetches not yet handed to the communication thread (at most
+    /// [`FETCH_BATCH`]).
+    queued: Mutex<Vec<Cmd<T>>>,
     requests: AtomicU64,
     hits: AtomicU64,
     misses: AtomicU64,
@@ -1255,6 +1267,7 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
             line_len,
             shards: (0..SHARDS).map(|_| Mutex::new(HashMap::new())).collect(),
             tx,
+            queued: Mutex::new(Vec::new()),
             requests: AtomicU64::new(0),
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
@@ -1289,18 +1302,30 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
             let end = (start + self.line_len).min(len);
             self.bytes
                 .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
-            self.tx
-                .as_ref()
-                .expect("a scope with remote elements has a communication thread")
-                .send(Cmd::Fetch {
-                    owner: rank.0,
-                    start,
-                    end,
-                    slot: Arc::clone(&slot),
-                })
-                .expect("the communication thread outlives the closure");
+            let mut queued = self.queued.lock().unwrap_or_else(PoisonError::into_inner);
+            queued.push(Cmd::Fetch {
+                owner: rank.0,
+                start,
+                end,
+                slot: Arc::clone(&slot),
+            });
+            if queued.len() >= FETCH_BATCH {
+                self.send_queued(&mut queued);
+            }
         }
         (slot, start, first)
+    }
+
+    /// Hand the queued fetches to the communication thread.
+    fn send_queued(&self, queued: &mut Vec<Cmd<T>>) {
+        let tx = self
+            .tx
+            .as_ref()
+            .expect("a scope with remote elements has a communication thread");
+        for cmd in queued.drain(..) {
+            tx.send(cmd)
+                .expect("the communication thread outlives the closure");
+        }
     }
 }
 
@@ -1339,6 +1364,7 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         if let Some(line) = slot.get() {
             return (Arc::clone(line), start);
         }
+        self.flush();
         // Not arrived yet: timed, so that a profile can tell waiting on
         // the network from walking (docs/parallel.md).
         let t = Instant::now();
@@ -1354,7 +1380,15 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
     /// as a request, as a prefetch is not).
     fn try_fetched(&self, rank: Rank, index: usize, len: usize) -> Option<(Arc<[T]>, usize)> {
         let (slot, start, first) = self.slot_of(rank, index, len);
-        let line = Arc::clone(slot.get()?);
+        let Some(line) = slot.get() else {
+            if !first {
+                // Asked for before and still missing: make sure it is on
+                // its way (a caller may be polling for it).
+                self.flush();
+            }
+            return None;
+        };
+        let line = Arc::clone(line);
         // Arrived: counted as a read that did not wait (a miss only if
         // this call asked for the line and it came at once).
         self.requests.fetch_add(1, Ordering::Relaxed);
@@ -1414,6 +1448,13 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         };
         if rank.0 != self.me && index < len {
             self.slot_of(rank, index, len);
+        }
+    }
+
+    fn flush(&self) {
+        let mut queued = self.queued.lock().unwrap_or_else(PoisonError::into_inner);
+        if !queued.is_empty() {
+            self.send_queued(&mut queued);
         }
     }
 

@@ -402,6 +402,22 @@ pub struct WalkSources<'a> {
     pub scaled32: &'a [ScaledMoments32],
 }
 
+impl WalkSources<'_> {
+    /// Start the remote fetches the walk has asked for ([`ReadCache::flush`]
+    /// on each remote cache).
+    fn flush(&self) {
+        if let Some(c) = self.remote_cells {
+            c.flush();
+        }
+        if let Some(c) = self.remote_sources {
+            c.flush();
+        }
+        if let Some(c) = self.high.as_ref().and_then(|h| h.remote) {
+            c.flush();
+        }
+    }
+}
+
 /// The [`WalkSources::scaled32`] of `tree` for a walk with `params`: empty
 /// unless the walk is mixed-precision at order 4 or below. A cell of
 /// coincident particles (`b_max` 0) gets zeros there and is scaled by the
@@ -573,12 +589,50 @@ impl<'a, T: bytemuck::Pod> Memo<'a, T> {
     }
 }
 
+/// Remote cells' f32 moments, as [`scaled_moments32`] makes the local
+/// ones, kept per worker: a remote cell is accepted by many groups, and
+/// scaling its moments again at each acceptance was 1 % of a rank's
+/// profile on 2 ranks (docs/parallel.md, "Lines, not elements, in the
+/// walk's memo"). Direct-mapped as [`Memo`]; the same bits as scaling
+/// each time.
+struct ScaledMemo {
+    keys: Vec<u64>,
+    values: Vec<ScaledMoments32>,
+}
+
+impl ScaledMemo {
+    /// A memo, empty (no storage) when there is nothing remote to read.
+    fn new(enabled: bool) -> Self {
+        let n = if enabled { 1usize << MEMO_BITS } else { 0 };
+        ScaledMemo {
+            keys: vec![u64::MAX; n],
+            values: vec![ScaledMoments32::default(); n],
+        }
+    }
+
+    /// The scaled moments of cell `index` of rank `rank`, `c` (whose
+    /// `b_max` must be positive), made at the first call.
+    #[inline]
+    fn get(&mut self, rank: u32, index: u32, c: &Cell) -> &ScaledMoments32 {
+        debug_assert!(c.b_max > 0.0, "coincident cells are scaled by distance");
+        let key = (u64::from(rank) << 32) | u64::from(index);
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        if self.keys[slot] != key {
+            self.values[slot] = ScaledMoments32::new(&c.moments, c.b_max);
+            self.keys[slot] = key;
+        }
+        &self.values[slot]
+    }
+}
+
 /// What one worker keeps from group to group: its memos of remote
 /// elements and the evaluation's target list.
 struct Worker<'a> {
     /// This worker's memo of remote cells and particles (see [`Memo`]).
     memo_cells: Memo<'a, Cell>,
     memo_sources: Memo<'a, Source>,
+    /// Its remote cells' f32 moments (see [`ScaledMemo`]).
+    scaled_remote: ScaledMemo,
     /// The group's active targets, as offsets from its first particle.
     targets: Vec<u32>,
 }
@@ -592,6 +646,7 @@ impl Worker<'_> {
         Worker {
             memo_cells: Memo::new(remote),
             memo_sources: Memo::new(remote),
+            scaled_remote: ScaledMemo::new(remote),
             targets: Vec::new(),
         }
     }
@@ -892,6 +947,9 @@ fn walk_in_flight<'a, const TRACK: bool>(
                 }
             }
         }
+        // The lines this sweep asked for leave together.
+        src.flush();
+        std::thread::yield_now();
         if !moved {
             // Every group waits: block on the line asked for longest ago
             // (spinning would take the core the communication threads need).
@@ -1058,6 +1116,7 @@ impl GroupWalk {
         let Worker {
             memo_cells,
             memo_sources,
+            scaled_remote,
             ..
         } = w;
         let mut moved = false;
@@ -1149,10 +1208,14 @@ impl GroupWalk {
                         self.pc_com.push(com);
                         if mixed {
                             // The local cells' f32 moments were made before
-                            // the walk (the same values push_scaled would
-                            // make).
+                            // the walk, the remote ones at their first
+                            // acceptance here (the same values push_scaled
+                            // would make).
                             let made = match node {
                                 Node::Local(r, i) if r == me => src.scaled32.get(i as usize),
+                                Node::Local(r, i) if c.b_max > 0.0 => {
+                                    Some(scaled_remote.get(r, i, c))
+                                }
                                 _ => None,
                             };
                             push_scaled(
