@@ -79,6 +79,22 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
     let faults = minor_faults() - faults0;
     let (cpu_compute, cpu_comm) = (comp1 - comp0, (proc1 - proc0) - (comp1 - comp0));
     let inter: f64 = r.interactions.iter().sum();
+    let st = mdl.all_gather(&[
+        r.stats.pp as f64,
+        r.stats.pp_far as f64,
+        r.stats.pc as f64,
+        r.stats.cells_opened as f64,
+    ]);
+    if mdl.rank() == Rank(0) {
+        let sum = |k: usize| st.iter().map(|v| v[k]).sum::<f64>();
+        println!(
+            "{label}: walk: pp {:.4e}, pp far {:.4e}, pc {:.4e}, nodes visited {:.4e} (all ranks)",
+            sum(0),
+            sum(1),
+            sum(2),
+            sum(3)
+        );
+    }
     let n_total = mdl.sum_u64(p.len() as u64) as f64;
     let wall_max = mdl.max_f64(wall);
     let c = &r.cache;

@@ -507,7 +507,13 @@ impl<'a, T: bytemuck::Pod> Memo<'a, T> {
     /// slot (Fibonacci hashing of the key onto the table).
     #[inline]
     fn key_slot(&self, rank: u32, index: u32) -> (u64, usize) {
-        let line = index / self.line_len.max(1);
+        // A shift for the usual power-of-two lines (a division costs
+        // several times more, on every visit of a remote cell).
+        let line = if self.line_len.is_power_of_two() {
+            index >> self.line_len.trailing_zeros()
+        } else {
+            index / self.line_len.max(1)
+        };
         let key = (u64::from(rank) << 32) | u64::from(line);
         let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
         (key, slot)
@@ -565,27 +571,66 @@ impl<'a, T: bytemuck::Pod> Memo<'a, T> {
         )
     }
 
-    /// As [`Memo::get_ref`] if the element can be read without waiting
-    /// ([`ReadCache::try_line`]); otherwise `None`, its line on its way.
-    #[inline]
-    pub(crate) fn try_get_ref(
+    /// The line holding element `index` of rank `rank` if it can be read
+    /// without waiting ([`ReadCache::try_line`]); otherwise `None`, the
+    /// line on its way.
+    #[inline(always)]
+    fn try_line(
         &mut self,
         cache: &'a dyn ReadCache<T>,
         rank: u32,
         index: u32,
-    ) -> Option<&T> {
+    ) -> Option<&Line<'a, T>> {
         self.learn(cache);
         let (key, slot) = self.key_slot(rank, index);
         if self.keys[slot] != key {
             self.lines[slot] = Some(cache.try_line(Rank(rank as usize), index as usize)?);
             self.keys[slot] = key;
         }
-        Some(Self::element(
-            self.lines[slot]
-                .as_ref()
-                .expect("a keyed slot holds its line"),
-            index,
-        ))
+        self.lines[slot].as_ref()
+    }
+
+    /// As [`Memo::get_ref`] if the element can be read without waiting
+    /// ([`ReadCache::try_line`]); otherwise `None`, its line on its way.
+    #[inline(always)]
+    pub(crate) fn try_get_ref(
+        &mut self,
+        cache: &'a dyn ReadCache<T>,
+        rank: u32,
+        index: u32,
+    ) -> Option<&T> {
+        let line = self.try_line(cache, rank, index)?;
+        Some(Self::element(line, index))
+    }
+
+    /// Append elements `first..end` of rank `rank` to `out`, a line at a
+    /// time, if they can all be read without waiting; otherwise leave `out`
+    /// as it was and return the first missing index (its line on its way).
+    pub(crate) fn try_extend(
+        &mut self,
+        cache: &'a dyn ReadCache<T>,
+        rank: u32,
+        (first, end): (u32, u32),
+        out: &mut Vec<T>,
+    ) -> Result<(), u32> {
+        let start = out.len();
+        let mut k = first;
+        while k < end {
+            let Some(line) = self.try_line(cache, rank, k) else {
+                out.truncate(start);
+                return Err(k);
+            };
+            let data = line.as_slice();
+            let from = k as usize - line.first();
+            let to = (end as usize - line.first()).min(data.len());
+            assert!(
+                from < to,
+                "a read cache's line holds the elements of its number"
+            );
+            out.extend_from_slice(&data[from..to]);
+            k += (to - from) as u32;
+        }
+        Ok(())
     }
 }
 
@@ -597,16 +642,28 @@ impl<'a, T: bytemuck::Pod> Memo<'a, T> {
 /// each time.
 struct ScaledMemo {
     keys: Vec<u64>,
-    values: Vec<ScaledMoments32>,
+    /// Per slot, the cells of one run of [`SCALED_RUN`] consecutive
+    /// indices, side by side (siblings are visited together).
+    values: Vec<[ScaledMoments32; SCALED_RUN]>,
+    /// Per slot, which of its cells have been made (bit `index % SCALED_RUN`).
+    made: Vec<u8>,
 }
+
+/// Consecutive cells a [`ScaledMemo`] slot holds.
+const SCALED_RUN: usize = 8;
 
 impl ScaledMemo {
     /// A memo, empty (no storage) when there is nothing remote to read.
     fn new(enabled: bool) -> Self {
-        let n = if enabled { 1usize << MEMO_BITS } else { 0 };
+        let n = if enabled {
+            (1usize << MEMO_BITS) / SCALED_RUN
+        } else {
+            0
+        };
         ScaledMemo {
             keys: vec![u64::MAX; n],
-            values: vec![ScaledMoments32::default(); n],
+            values: vec![[ScaledMoments32::default(); SCALED_RUN]; n],
+            made: vec![0; n],
         }
     }
 
@@ -615,13 +672,20 @@ impl ScaledMemo {
     #[inline]
     fn get(&mut self, rank: u32, index: u32, c: &Cell) -> &ScaledMoments32 {
         debug_assert!(c.b_max > 0.0, "coincident cells are scaled by distance");
-        let key = (u64::from(rank) << 32) | u64::from(index);
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
+        let run = index as usize / SCALED_RUN;
+        let key = (u64::from(rank) << 32) | run as u64;
+        let bits = MEMO_BITS - SCALED_RUN.trailing_zeros();
+        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - bits)) as usize;
+        let k = index as usize % SCALED_RUN;
         if self.keys[slot] != key {
-            self.values[slot] = ScaledMoments32::new(&c.moments, c.b_max);
             self.keys[slot] = key;
+            self.made[slot] = 0;
         }
-        &self.values[slot]
+        if self.made[slot] & (1 << k) == 0 {
+            self.values[slot][k] = ScaledMoments32::new(&c.moments, c.b_max);
+            self.made[slot] |= 1 << k;
+        }
+        &self.values[slot][k]
     }
 }
 
@@ -1556,15 +1620,7 @@ fn push_particles<'a>(
         pp.extend_from_slice(&src.local.sources[c.first as usize..(c.first + c.count) as usize]);
     } else {
         let cache = src.remote_sources.expect("remote particle without a cache");
-        for k in c.first..c.first + c.count {
-            match memo.try_get_ref(cache, r, k) {
-                Some(s) => pp.push(*s),
-                None => {
-                    pp.truncate(start);
-                    return Err(k);
-                }
-            }
-        }
+        memo.try_extend(cache, r, (c.first, c.first + c.count), pp)?;
     }
     if let Some(o) = offset {
         for s in &mut pp[start..] {
@@ -1913,8 +1969,10 @@ mod tests {
     use std::sync::Mutex;
     use std::sync::atomic::{AtomicU64, Ordering};
 
-    /// Two ranks' data read in place; with `shy`, the first `try_get` of
-    /// each element says it has not arrived (as the MPI backend does for a
+    /// Two ranks' data read in place, in lines of [`TEST_LINE`] elements
+    /// (a length the walk's memo must divide by, not shift); with `shy`,
+    /// the first `try_get` of each element, and the first `try_line` of
+    /// each line, say it has not arrived (as the MPI backend does for a
     /// line on its way), the next one and any `get` read it.
     struct Slices<'a, T> {
         data: [&'a [T]; 2],
@@ -1946,6 +2004,23 @@ mod tests {
             }
             Some(self.data[rank.0][index])
         }
+        fn line_len(&self) -> usize {
+            TEST_LINE
+        }
+        fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
+            let first = index / TEST_LINE * TEST_LINE;
+            self.asked.lock().unwrap().insert((rank.0, first));
+            let d = self.data[rank.0];
+            Line::borrowed(first, &d[first..(first + TEST_LINE).min(d.len())])
+        }
+        fn try_line(&self, rank: Rank, index: usize) -> Option<Line<'_, T>> {
+            let first = index / TEST_LINE * TEST_LINE;
+            if self.shy && self.asked.lock().unwrap().insert((rank.0, first)) {
+                self.nones.fetch_add(1, Ordering::Relaxed);
+                return None;
+            }
+            Some(self.line(rank, index))
+        }
         fn len_of(&self, rank: Rank) -> usize {
             self.data[rank.0].len()
         }
@@ -1953,6 +2028,9 @@ mod tests {
             CacheStats::default()
         }
     }
+
+    /// The line length of [`Slices`].
+    const TEST_LINE: usize = 5;
 
     /// The f32 kernel on two and on four chunks at once (the walk uses
     /// two) gives each target the bits of the kernel on one chunk, at
