@@ -78,9 +78,12 @@
 //!
 //! - A read of another rank's element looks its line up in a cache
 //!   sharded over 64 mutexes; the first reader of a line inserts an empty
-//!   slot (a miss) and hands the fetch to the communication thread; later
-//!   readers (hits) wait on the same slot, so each line is fetched once per
-//!   scope and `hits + misses == requests` exactly.
+//!   slot (a miss) and queues the fetch for the communication thread
+//!   (handed over 32 at a time, or at a [`ReadCache::flush`], a blocking
+//!   read, a repeated `try_` read of a missing line, or the scope's end);
+//!   later readers (hits) wait on the same slot, so each line is fetched
+//!   once per scope and `hits + misses == requests` exactly. A filled slot
+//!   holds the line as an `Arc<[T]>` that [`ReadCache::line`] shares.
 //! - The communication thread loops: it sends queued requests, probes for
 //!   incoming messages (`MPI_Improbe`), answers requests from its owner's
 //!   slice (`MPI_Isend` of a copy), fills slots from replies, and tests its
@@ -260,9 +263,10 @@ const MAX_WAIT_SLEEP: Duration = Duration::from_micros(100);
 const SHARDS: usize = 64;
 
 /// Fetches a read cache holds before it hands them to its communication
-/// thread together (see [`ReadCache::flush`]): one wake-up of that thread
-/// per batch instead of one per line (docs/parallel.md, "Fetches sent in
-/// batches").
+/// thread together (see [`ReadCache::flush`]), so that a burst of misses
+/// is one burst of sends on the channel (docs/parallel.md, "Lines, not
+/// elements, in the walk's memo": the thread's wake-ups are mostly its own
+/// idle sleeps, and did not fall).
 const FETCH_BATCH: usize = 32;
 
 // The C library's `atexit`, which runs MPI_Finalize when the process ends.
