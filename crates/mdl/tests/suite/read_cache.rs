@@ -91,6 +91,17 @@ pub fn expected_stats(
     }
 }
 
+/// Whether `stats` count what `try_` reads must, given `want`, the plain
+/// reads' statistics of the same reads: every read once, every line's
+/// bytes once, and at most the plain reads' misses (a line may have
+/// arrived by the time its first reader asked again).
+fn counted_as_tries(stats: &CacheStats, want: &CacheStats) -> bool {
+    stats.requests == want.requests
+        && stats.bytes == want.bytes
+        && stats.hits + stats.misses == stats.requests
+        && stats.misses <= want.misses
+}
+
 const READS: u64 = 10_000;
 
 pub fn random_reads_return_the_owners_data<M: Mdl>(mdl: &M) -> Outcome {
@@ -257,10 +268,7 @@ pub fn try_reads_never_wait_and_count_once<M: Mdl>(mdl: &M) -> Outcome {
     ensure!(own_nones == 0, "{own_nones} own reads were not there");
     let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
     ensure!(
-        stats.requests == want.requests
-            && stats.bytes == want.bytes
-            && stats.hits + stats.misses == stats.requests
-            && stats.misses <= want.misses,
+        counted_as_tries(&stats, &want),
         "stats {stats:?}, plain reads' {want:?}"
     );
     ensure!(
@@ -322,10 +330,7 @@ pub fn lines_hold_the_owners_data_from_their_first_element<M: Mdl>(mdl: &M) -> O
             );
             let want = expected_stats(me, line_len, &reads, len_of, size_of::<Tagged>());
             ensure!(
-                stats.requests == want.requests
-                    && stats.bytes == want.bytes
-                    && stats.hits + stats.misses == stats.requests
-                    && stats.misses <= want.misses,
+                counted_as_tries(&stats, &want),
                 "line {line_len}, try {tried}: stats {stats:?}, plain reads' {want:?}"
             );
             if !tried {
