@@ -191,6 +191,16 @@ impl<'a, T> Line<'a, T> {
         }
     }
 
+    /// The line of `line_len` elements of `data` (a rank's whole slice)
+    /// that holds element `index`, read in place: it starts at the
+    /// multiple of `line_len` at or below `index` and is clipped at the
+    /// slice's end.
+    pub fn within(data: &'a [T], index: usize, line_len: usize) -> Self {
+        let start = index / line_len * line_len;
+        let end = (start + line_len).min(data.len());
+        Line::borrowed(start, &data[start..end])
+    }
+
     /// The rank's index of the line's first element.
     pub fn first(&self) -> usize {
         self.first

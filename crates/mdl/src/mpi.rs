@@ -1347,17 +1347,11 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         len
     }
 
-    /// The line of the rank's own elements that holds `index`.
-    fn own_line(&self, index: usize) -> Line<'_, T> {
-        let start = index / self.line_len * self.line_len;
-        let end = (start + self.line_len).min(self.local.len());
-        Line::borrowed(start, &self.local[start..end])
-    }
-
-    /// The line holding remote element `index` of `rank` (of `len`
-    /// elements) and its first index, waiting for it if it is on its way;
-    /// counted as a request, a miss if this call asked for it.
-    fn fetched(&self, rank: Rank, index: usize, len: usize) -> (Arc<[T]>, usize) {
+    /// The filled slot of the line holding remote element `index` of
+    /// `rank` (of `len` elements) and the line's first index, waiting for
+    /// it if it is on its way; counted as a request, a miss if this call
+    /// asked for it.
+    fn fetched(&self, rank: Rank, index: usize, len: usize) -> (Slot<T>, usize) {
         self.requests.fetch_add(1, Ordering::Relaxed);
         let (slot, start, first) = self.slot_of(rank, index, len);
         if first {
@@ -1365,34 +1359,33 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         } else {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
-        if let Some(line) = slot.get() {
-            return (Arc::clone(line), start);
+        if slot.get().is_some() {
+            return (slot, start);
         }
         self.flush();
         // Not arrived yet: timed, so that a profile can tell waiting on
         // the network from walking (docs/parallel.md).
         let t = Instant::now();
-        let line = Arc::clone(slot.wait());
+        slot.wait();
         self.blocked.fetch_add(1, Ordering::Relaxed);
         self.blocked_ns
             .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
-        (line, start)
+        (slot, start)
     }
 
     /// As [`MpiReadCache::fetched`] if the line has arrived; otherwise
     /// `None`, the line asked for if it was not (a `None` is not counted
     /// as a request, as a prefetch is not).
-    fn try_fetched(&self, rank: Rank, index: usize, len: usize) -> Option<(Arc<[T]>, usize)> {
+    fn try_fetched(&self, rank: Rank, index: usize, len: usize) -> Option<(Slot<T>, usize)> {
         let (slot, start, first) = self.slot_of(rank, index, len);
-        let Some(line) = slot.get() else {
+        if slot.get().is_none() {
             if !first {
                 // Asked for before and still missing: make sure it is on
                 // its way (a caller may be polling for it).
                 self.flush();
             }
             return None;
-        };
-        let line = Arc::clone(line);
+        }
         // Arrived: counted as a read that did not wait (a miss only if
         // this call asked for the line and it came at once).
         self.requests.fetch_add(1, Ordering::Relaxed);
@@ -1401,8 +1394,14 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         } else {
             self.hits.fetch_add(1, Ordering::Relaxed);
         }
-        Some((line, start))
+        Some((slot, start))
     }
+}
+
+/// The line a filled slot holds ([`MpiReadCache::fetched`] and
+/// [`MpiReadCache::try_fetched`] return only filled ones).
+fn filled<T>(slot: &Slot<T>) -> &Arc<[T]> {
+    slot.get().expect("a fetched slot is filled")
 }
 
 impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
@@ -1411,8 +1410,8 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         if rank.0 == self.me {
             return self.local[index];
         }
-        let (line, start) = self.fetched(rank, index, len);
-        line[index - start]
+        let (slot, start) = self.fetched(rank, index, len);
+        filled(&slot)[index - start]
     }
 
     fn try_get(&self, rank: Rank, index: usize) -> Option<T> {
@@ -1420,8 +1419,8 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
         if rank.0 == self.me {
             return Some(self.local[index]);
         }
-        let (line, start) = self.try_fetched(rank, index, len)?;
-        Some(line[index - start])
+        let (slot, start) = self.try_fetched(rank, index, len)?;
+        Some(filled(&slot)[index - start])
     }
 
     fn line_len(&self) -> usize {
@@ -1431,19 +1430,19 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
     fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
         let len = self.checked_len(rank, index);
         if rank.0 == self.me {
-            return self.own_line(index);
+            return Line::within(self.local, index, self.line_len);
         }
-        let (line, start) = self.fetched(rank, index, len);
-        Line::shared(start, line)
+        let (slot, start) = self.fetched(rank, index, len);
+        Line::shared(start, Arc::clone(filled(&slot)))
     }
 
     fn try_line(&self, rank: Rank, index: usize) -> Option<Line<'_, T>> {
         let len = self.checked_len(rank, index);
         if rank.0 == self.me {
-            return Some(self.own_line(index));
+            return Some(Line::within(self.local, index, self.line_len));
         }
-        let (line, start) = self.try_fetched(rank, index, len)?;
-        Some(Line::shared(start, line))
+        let (slot, start) = self.try_fetched(rank, index, len)?;
+        Some(Line::shared(start, Arc::clone(filled(&slot))))
     }
 
     fn prefetch(&self, rank: Rank, index: usize) {

@@ -784,9 +784,7 @@ impl<T: Pod + Send + Sync> ReadCache<T> for ThreadsReadCache<'_, T> {
     fn line(&self, rank: Rank, index: usize) -> Line<'_, T> {
         let slice = self.checked_slice(rank, index);
         if rank.0 == self.me {
-            let start = index / self.line_len * self.line_len;
-            let end = (start + self.line_len).min(slice.len());
-            return Line::borrowed(start, &slice[start..end]);
+            return Line::within(slice, index, self.line_len);
         }
         let (line, start) = self.cached_line(rank, slice, index);
         Line::shared(start, line)

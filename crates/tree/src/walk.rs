@@ -487,6 +487,13 @@ pub(crate) struct Memo<'a, T> {
     line_len: u32,
 }
 
+/// The slot of `key` in a direct-mapped table of `2^bits` entries
+/// (Fibonacci hashing).
+#[inline]
+fn memo_slot(key: u64, bits: u32) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - bits)) as usize
+}
+
 /// log2 of the entries of a [`Memo`].
 const MEMO_BITS: u32 = 12;
 
@@ -515,8 +522,7 @@ impl<'a, T: bytemuck::Pod> Memo<'a, T> {
             index / self.line_len.max(1)
         };
         let key = (u64::from(rank) << 32) | u64::from(line);
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - MEMO_BITS)) as usize;
-        (key, slot)
+        (key, memo_slot(key, MEMO_BITS))
     }
 
     /// Take the cache's line length at the first read.
@@ -674,8 +680,7 @@ impl ScaledMemo {
         debug_assert!(c.b_max > 0.0, "coincident cells are scaled by distance");
         let run = index as usize / SCALED_RUN;
         let key = (u64::from(rank) << 32) | run as u64;
-        let bits = MEMO_BITS - SCALED_RUN.trailing_zeros();
-        let slot = (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - bits)) as usize;
+        let slot = memo_slot(key, MEMO_BITS - SCALED_RUN.trailing_zeros());
         let k = index as usize % SCALED_RUN;
         if self.keys[slot] != key {
             self.keys[slot] = key;
