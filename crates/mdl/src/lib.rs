@@ -257,10 +257,13 @@ pub trait ReadCache<T: Pod>: Sync {
         Some(self.get(rank, index))
     }
     /// Start the fetches asked for so far ([`ReadCache::prefetch`], and
-    /// the `try_` reads that returned `None`) that the cache still holds:
-    /// the MPI backend keeps up to a few dozen to hand them to its
-    /// communication thread together. A caller that asks for several lines
-    /// and then does other work calls this when it has asked for them all.
+    /// the `try_` reads that returned `None`) that the cache still holds,
+    /// and answer what other ranks have asked of this one: the MPI backend
+    /// keeps up to a few dozen fetches to send them together, and is
+    /// advanced by the tasks that call it (a thread of its own does so
+    /// only when they have not for a while). A caller that asks for
+    /// several lines and then does other work calls this when it has asked
+    /// for them all, and a long loop over the cache calls it regularly.
     /// Without it nothing is lost: a blocking read, a `try_` read that
     /// finds an earlier-asked line still missing, and the end of the scope
     /// send them too. The default does nothing.

@@ -27,16 +27,27 @@
 //! that thread too. Which threads call MPI:
 //!
 //! - the rank's own thread: collectives, opening and closing scopes;
-//! - one communication thread per open read-cache scope (so two during
-//!   the nested gravity walk), on a communicator of its own. A scope in
-//!   which every rank exposed nothing (the walk's cache of order-5 and
-//!   order-6 moments at order 4) has neither.
+//! - the tasks (rayon workers) that read a scope's cache: each scope's
+//!   communication is an engine behind a mutex, on a communicator of its
+//!   own, and a task that flushes the cache or waits for a line advances
+//!   it (sends the queued requests, answers what other ranks asked,
+//!   receives replies) if no other thread holds it, with nonblocking calls
+//!   only (`MPI_Isend`, `MPI_Improbe`, `MPI_Test`);
+//! - one backstop thread per open read-cache scope (so two during the
+//!   nested gravity walk), which advances the engine when the tasks have
+//!   not for a while and serves alone once the rank's closure has ended. A
+//!   scope in which every rank exposed nothing (the walk's cache of
+//!   order-5 and order-6 moments at order 4) has neither.
 //!
-//! Rayon tasks never call MPI: a task that misses in the cache hands the
-//! fetch to the scope's communication thread through a channel and waits
-//! for the line. So MPI traffic is funnelled through a handful of
-//! long-lived threads, and no rayon worker ever spins inside MPI.
-//!
+//! Why the tasks advance the engine themselves: with a communication
+//! thread doing all of it (until stop 34), every request from another rank
+//! and every reply waited for that thread to be scheduled, on a core that
+//! the rank's walk was using; on 2 ranks x 1 thread on 2 cores the
+//! threads took 0.12-0.19 CPU-s per rank per 10^6 force calculation and a
+//! blocked read waited 0.2-0.9 ms. With the walk advancing the engine
+//! after each sweep of its groups in flight: 0.04-0.08 CPU-s and 60-210 us
+//! (docs/parallel.md, "The walk serves its own cache").
+
 //! # Waiting without spinning
 //!
 //! Collectives are started nonblocking (`MPI_Iallgather`, `MPI_Ibarrier`,
@@ -78,37 +89,40 @@
 //!
 //! - A read of another rank's element looks its line up in a cache
 //!   sharded over 64 mutexes; the first reader of a line inserts an empty
-//!   slot (a miss) and queues the fetch for the communication thread
-//!   (handed over 32 at a time, or at a [`ReadCache::flush`], a blocking
-//!   read, a repeated `try_` read of a missing line, or the scope's end);
-//!   later readers (hits) wait on the same slot, so each line is fetched
-//!   once per scope and `hits + misses == requests` exactly. A filled slot
-//!   holds the line as an `Arc<[T]>` that [`ReadCache::line`] shares.
-//! - The communication thread loops: it sends queued requests, probes for
-//!   incoming messages (`MPI_Improbe`), answers requests from its owner's
-//!   slice (`MPI_Isend` of a copy), fills slots from replies, and tests its
+//!   slot (a miss) and queues the fetch (sent 32 at a time, or at a
+//!   [`ReadCache::flush`], a blocking read, a repeated `try_` read of a
+//!   missing line, or the scope's end); later readers (hits) wait on the
+//!   same slot, so each line is fetched once per scope and `hits + misses
+//!   == requests` exactly. A filled slot holds the line as an `Arc<[T]>`
+//!   that [`ReadCache::line`] shares.
+//! - Advancing the engine (under its mutex; a task that only polls or
+//!   waits uses `try_lock`, so it never queues behind another): send
+//!   queued requests, probe for incoming
+//!   messages (`MPI_Improbe`), answer requests from the owner's slice
+//!   (`MPI_Isend` of a copy), fill slots from replies, and test the
 //!   outstanding sends. Replies from one owner arrive in the order of the
 //!   requests sent to it (MPI's non-overtaking rule on one communicator),
 //!   so a per-owner FIFO pairs replies with slots; the byte count is
-//!   checked. When idle it yields, then sleeps in growing steps up to
-//!   `MAX_IDLE_SLEEP`, waking at once for a local fetch.
-//! - Why it polls instead of blocking in `MPI_Mprobe` (woken for its own
-//!   sends by a message to itself): OpenMPI 4.1's blocking calls spin.
-//!   Measured on this machine, a rank blocked 3 s in `MPI_Mprobe` used
-//!   2.7 CPU-s (2.1 CPU-s with `mpi_yield_when_idle`, which only turns the
-//!   spin into `sched_yield` calls), so a blocking communication thread
-//!   would take a core from the walk on a node with as many threads as
-//!   cores. The thread blocks on its channel between polls instead; and
-//!   the walk asks for lines ahead of need ([`ReadCache::prefetch`]: a
-//!   `Fetch` whose slot nobody waits for yet), so most round trips overlap
-//!   work and the polling interval rarely stalls it (docs/parallel.md,
+//!   checked. A task waiting for a line advances the engine between
+//!   yields, then between sleeps growing to `MAX_WAIT_SLEEP`; the backstop
+//!   thread, when it finds nothing to do, yields for a few polls, then
+//!   sleeps in growing steps up to `MAX_BACKSTOP_SLEEP` while the closure
+//!   runs and `MAX_IDLE_SLEEP` after.
+//! - Why nothing blocks in `MPI_Mprobe` or `MPI_Wait` for a message:
+//!   OpenMPI 4.1's blocking calls spin. Measured on this machine, a rank
+//!   blocked 3 s in `MPI_Mprobe` used 2.7 CPU-s (2.1 CPU-s with
+//!   `mpi_yield_when_idle`, which only turns the spin into `sched_yield`
+//!   calls), so a blocking thread would take a core from the walk on a
+//!   node with as many threads as cores. The walk also asks for lines
+//!   ahead of need ([`ReadCache::prefetch`]: a fetch whose slot nobody
+//!   waits for yet), so most round trips overlap work (docs/parallel.md,
 //!   "Scaling on this machine").
-//! - When the closure returns (or unwinds), the rank's own thread queues
-//!   `DONE`; the communication thread sends `DONE` to every other rank.
+//! - When the closure returns (or unwinds), the rank's own thread sends
+//!   `DONE` to every other rank.
 //!   All of a rank's requests are answered before its closure returns, and
 //!   its requests precede its `DONE` on the same communicator, so a rank
 //!   that holds `DONE` from every rank will receive no further request: its
-//!   communication thread completes its sends and ends, and the rank leaves
+//!   backstop thread completes its sends and ends, and the rank leaves
 //!   the scope. Until then it keeps serving, however early its own closure
 //!   finished. No final barrier is needed; every rank still leaves only
 //!   after every rank has finished its closure.
@@ -169,7 +183,6 @@ use std::mem::size_of;
 use std::os::raw::{c_int, c_void};
 use std::panic;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender, TryRecvError};
 use std::sync::{Arc, Mutex, OnceLock, PoisonError};
 use std::time::{Duration, Instant};
 
@@ -246,6 +259,12 @@ const IDLE_SPINS: u32 = 16;
 /// The first sleep of an idle communication thread (or waiting
 /// collective); sleeps double from here.
 const MIN_IDLE_SLEEP: Duration = Duration::from_micros(5);
+/// The longest sleep of an idle backstop thread while its rank's closure
+/// runs (the rank's tasks also advance the engine as they flush and wait).
+/// Timed wake-ups are dear on this VM (about 30 us of CPU each, measured
+/// from a thread that woke every 250 us: 0.3 CPU-s per rank per 10^6
+/// force calculation); at up to 1 ms, 0.04-0.08 CPU-s.
+const MAX_BACKSTOP_SLEEP: Duration = Duration::from_millis(1);
 /// The longest sleep of an idle communication thread: it bounds the
 /// latency a finished rank adds to others' misses, and keeps an idle
 /// rank's polling to a few thousand wake-ups a second.
@@ -870,30 +889,30 @@ impl Mdl for MpiMdl {
             let out = f(&cache);
             return (out, cache.stats());
         }
-        let comm = ScopeComm(self.world.duplicate());
+        let engine = Engine::new(self.world.duplicate(), local, self.rank, p);
         drop(busy);
 
-        let (tx, rx) = mpsc::channel();
-        let cache = MpiReadCache::new(self.rank, lens, local, line_len, Some(tx));
+        let cache = MpiReadCache::new(self.rank, lens, local, line_len, Some(&engine));
         let me = self.rank;
         let out = std::thread::scope(|s| {
+            let eng = &engine;
             let server = std::thread::Builder::new()
                 .name(format!("benzine-cache-{me}"))
-                .spawn_scoped(s, move || serve(comm, local, rx, me, p))
+                .spawn_scoped(s, move || backstop(eng))
                 .unwrap_or_else(|e| {
                     panic!(
                         "benzine-mdl: cannot start the read-cache thread of {}: {e}",
                         Rank(me)
                     )
                 });
-            // Queues DONE when the closure returns or unwinds, so the
-            // communication thread (which this scope joins) can end.
-            let done = DoneOnDrop(cache.tx.as_ref());
+            // Sends DONE when the closure returns or unwinds, so the
+            // backstop thread (which this scope joins) can end.
+            let close = CloseOnDrop(&engine, server.thread().clone());
             let out = f(&cache);
             // Fetches asked for and never waited on still arrive (their
             // bytes were counted).
-            cache.flush();
-            drop(done);
+            cache.flush_queued(true);
+            drop(close);
             if server.join().is_err() {
                 // Unreachable with the hook installed (a panic aborts).
                 panic!(
@@ -968,43 +987,214 @@ impl Mdl for MpiMdl {
     }
 }
 
-/// A scope's own communicator, moved to its communication thread.
-struct ScopeComm(SimpleCommunicator);
-
-// SAFETY: MPI runs with MPI_THREAD_MULTIPLE, so a communicator may be used
-// from any thread; this one is created on the rank's thread and then used
-// (and freed) only by the scope's communication thread.
-unsafe impl Send for ScopeComm {}
-
-/// A line slot: filled once by the communication thread, read by every
-/// task that asked for the line.
+/// A line slot: filled once by whichever thread receives the reply, read
+/// by every task that asked for the line.
 type Slot<T> = Arc<OnceLock<Arc<[T]>>>;
 
 /// Line slots of one shard of a read cache, keyed by (rank, line number).
 type LineMap<T> = HashMap<(usize, usize), Slot<T>>;
 
-/// What the rank's threads ask of a scope's communication thread.
-enum Cmd<T> {
-    /// Fetch elements `start..end` of rank `owner` into `slot`.
-    Fetch {
-        owner: usize,
-        start: usize,
-        end: usize,
-        slot: Slot<T>,
-    },
-    /// The rank's closure has ended.
-    Done,
+/// A fetch of elements `start..end` of rank `owner` into `slot`.
+struct Fetch<T> {
+    owner: usize,
+    start: usize,
+    end: usize,
+    slot: Slot<T>,
 }
 
-/// Queues [`Cmd::Done`] when dropped (also when the closure unwinds).
-struct DoneOnDrop<'a, T>(Option<&'a Sender<Cmd<T>>>);
+/// The communication of one read-cache scope on one rank: it serves other
+/// ranks' requests from `local`, sends this rank's fetches and fills their
+/// slots from the replies. It is advanced ([`Engine::poll`]) by whichever
+/// thread holds its lock: the rank's tasks as they flush and while they
+/// wait for a line, and the scope's backstop thread ([`backstop`]) when
+/// the tasks are busy elsewhere and after the closure has ended.
+struct Engine<'s, T> {
+    local: &'s [T],
+    me: usize,
+    p: usize,
+    state: Mutex<EngineState<T>>,
+    /// Set once the rank's closure has ended (mirrors `state.closed`, read
+    /// without the lock by the backstop thread to choose its sleep).
+    closed: AtomicBool,
+}
 
-impl<T> Drop for DoneOnDrop<'_, T> {
-    fn drop(&mut self) {
-        if let Some(tx) = self.0 {
-            // The receiver lives until the thread scope joins it.
-            let _ = tx.send(Cmd::Done);
+/// What an [`Engine`]'s lock guards.
+struct EngineState<T> {
+    /// The scope's own communicator.
+    comm: SimpleCommunicator,
+    /// Per owner, the lines asked of it in request order: (elements, slot).
+    asked: Vec<VecDeque<(usize, Slot<T>)>>,
+    /// Lines asked for whose replies have not arrived.
+    outstanding: usize,
+    /// Ranks (this one included) known to have finished their closure.
+    done_ranks: usize,
+    /// Whether this rank's closure has ended (its DONE sent).
+    closed: bool,
+    /// Sends (requests, replies, DONE) not known to have completed.
+    sends: Vec<OwnedSend>,
+}
+
+// SAFETY: MPI runs with MPI_THREAD_MULTIPLE, so a communicator may be used
+// and a request tested or waited on from any thread; the state is only
+// ever touched by one thread at a time, under the engine's mutex, and the
+// communicator and requests are freed only when the engine is dropped,
+// after every thread of the scope has stopped using it.
+unsafe impl<T: Send> Send for EngineState<T> {}
+
+impl<'s, T: Pod + Send + Sync> Engine<'s, T> {
+    fn new(comm: SimpleCommunicator, local: &'s [T], me: usize, p: usize) -> Self {
+        Engine {
+            local,
+            me,
+            p,
+            state: Mutex::new(EngineState {
+                comm,
+                asked: (0..p).map(|_| VecDeque::new()).collect(),
+                outstanding: 0,
+                done_ranks: 0,
+                closed: false,
+                sends: Vec::new(),
+            }),
+            closed: AtomicBool::new(false),
         }
+    }
+
+    /// The state, waiting for the lock.
+    fn lock(&self) -> std::sync::MutexGuard<'_, EngineState<T>> {
+        self.state.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// The state if no other thread is advancing it now.
+    fn try_lock(&self) -> Option<std::sync::MutexGuard<'_, EngineState<T>>> {
+        match self.state.try_lock() {
+            Ok(st) => Some(st),
+            Err(std::sync::TryLockError::Poisoned(e)) => Some(e.into_inner()),
+            Err(std::sync::TryLockError::WouldBlock) => None,
+        }
+    }
+
+    /// Send the request of `fetch` to its owner.
+    fn post(&self, st: &mut EngineState<T>, fetch: Fetch<T>) {
+        let Fetch {
+            owner,
+            start,
+            end,
+            slot,
+        } = fetch;
+        let mut req = [0u8; REQUEST_BYTES];
+        req[..8].copy_from_slice(&(start as u64).to_le_bytes());
+        req[8..].copy_from_slice(&(end as u64).to_le_bytes());
+        let send = OwnedSend::start(&st.comm, owner, TAG_REQUEST, Box::new(req));
+        st.sends.push(send);
+        st.asked[owner].push_back((end - start, slot));
+        st.outstanding += 1;
+    }
+
+    /// Mark this rank's closure as ended and tell every other rank.
+    fn close(&self) {
+        let mut st = self.lock();
+        if st.closed {
+            return;
+        }
+        st.closed = true;
+        st.done_ranks += 1;
+        for r in (0..self.p).filter(|&r| r != self.me) {
+            let send = OwnedSend::start(&st.comm, r, TAG_DONE, Box::new([1]));
+            st.sends.push(send);
+        }
+        self.closed.store(true, Ordering::Release);
+    }
+
+    /// Whether the scope can end on this rank: its closure has ended,
+    /// every rank's has, and every line it asked for has arrived.
+    fn finished(&self, st: &EngineState<T>) -> bool {
+        st.closed && st.done_ranks == self.p && st.outstanding == 0
+    }
+
+    /// Handle every message that has arrived (answer requests, fill slots
+    /// from replies, count DONEs) and drop completed sends; whether there
+    /// was any message.
+    fn poll(&self, st: &mut EngineState<T>) -> bool {
+        let (me, elem) = (self.me, size_of::<T>());
+        let mut active = false;
+        while let Some((msg, status)) = st.comm.any_process().immediate_matched_probe() {
+            active = true;
+            let src = status.source_rank() as usize;
+            let bytes = status.count(u8::equivalent_datatype()) as usize;
+            match status.tag() {
+                TAG_REQUEST => {
+                    let mut req = [0u8; REQUEST_BYTES];
+                    assert!(
+                        bytes == REQUEST_BYTES,
+                        "benzine-mdl: read cache of {}: a request of {bytes} bytes from {}",
+                        Rank(me),
+                        Rank(src)
+                    );
+                    msg.matched_receive_into(&mut req[..]);
+                    let start = u64::from_le_bytes(req[..8].try_into().expect("8 bytes")) as usize;
+                    let end = u64::from_le_bytes(req[8..].try_into().expect("8 bytes")) as usize;
+                    assert!(
+                        start <= end && end <= self.local.len(),
+                        "benzine-mdl: read cache of {}: {} asked for elements {start}..{end} of {}",
+                        Rank(me),
+                        Rank(src),
+                        self.local.len()
+                    );
+                    let line: Box<[u8]> = as_bytes(&self.local[start..end]).into();
+                    let send = OwnedSend::start(&st.comm, src, TAG_REPLY, line);
+                    st.sends.push(send);
+                }
+                TAG_REPLY => {
+                    let (n, slot) = st.asked[src].pop_front().unwrap_or_else(|| {
+                        panic!(
+                            "benzine-mdl: read cache of {}: a reply from {} that nobody asked for",
+                            Rank(me),
+                            Rank(src)
+                        )
+                    });
+                    assert!(
+                        bytes == n * elem,
+                        "benzine-mdl: read cache of {}: a reply of {bytes} bytes from {} for a \
+                         line of {n} elements of {elem} bytes",
+                        Rank(me),
+                        Rank(src)
+                    );
+                    // Made in place as the `Arc` the walk's lines share.
+                    let mut line: Arc<[T]> = std::iter::repeat_n(T::zeroed(), n).collect();
+                    let buf = Arc::get_mut(&mut line).expect("a line nobody else holds yet");
+                    msg.matched_receive_into(as_bytes_mut(buf));
+                    assert!(
+                        slot.set(line).is_ok(),
+                        "benzine-mdl: read cache of {}: a line filled twice",
+                        Rank(me)
+                    );
+                    st.outstanding -= 1;
+                }
+                TAG_DONE => {
+                    let mut one = [0u8; 1];
+                    msg.matched_receive_into(&mut one[..]);
+                    st.done_ranks += 1;
+                }
+                tag => panic!(
+                    "benzine-mdl: read cache of {}: a message with unknown tag {tag} from {}",
+                    Rank(me),
+                    Rank(src)
+                ),
+            }
+        }
+        st.sends.retain_mut(|s| !s.test());
+        active
+    }
+}
+
+/// Closes the engine when dropped (also when the closure unwinds), so
+/// that the backstop thread, which the scope joins, can end.
+struct CloseOnDrop<'a, 's, T: Pod + Send + Sync>(&'a Engine<'s, T>, std::thread::Thread);
+
+impl<T: Pod + Send + Sync> Drop for CloseOnDrop<'_, '_, T> {
+    fn drop(&mut self) {
+        self.0.close();
+        self.1.unpark();
     }
 }
 
@@ -1075,136 +1265,31 @@ impl Drop for OwnedSend {
     }
 }
 
-/// The communication thread of one read-cache scope on one rank: serve
-/// other ranks' requests from `local`, fetch lines for this rank's tasks,
-/// and end once every rank (this one included) has finished its closure
-/// and every line this rank asked for has arrived.
-fn serve<T: Pod + Send + Sync>(
-    comm: ScopeComm,
-    local: &[T],
-    rx: Receiver<Cmd<T>>,
-    me: usize,
-    p: usize,
-) {
-    let comm = &comm.0;
-    let elem = size_of::<T>();
-    let local_bytes = as_bytes(local);
-    // Per owner, the lines asked of it in request order: (elements, slot).
-    let mut asked: Vec<VecDeque<(usize, Slot<T>)>> = (0..p).map(|_| VecDeque::new()).collect();
-    let mut outstanding = 0usize;
-    let mut done_ranks = 0usize;
-    let mut closed = false;
-    let mut sends: Vec<OwnedSend> = Vec::new();
+// SAFETY: MPI runs with MPI_THREAD_MULTIPLE, so a request may be tested,
+// waited on and freed from any thread, not only the one that started it;
+// the buffer is owned (see the type's doc).
+unsafe impl Send for OwnedSend {}
+
+/// The backstop thread of one read-cache scope on one rank. While the
+/// closure runs, the rank's tasks advance the engine as they flush and
+/// wait; this thread advances it too, so that a rank whose tasks are busy
+/// between flushes still answers other ranks' requests at once: after it
+/// found work it yields for a few polls, and when idle it sleeps in
+/// growing steps up to [`MAX_BACKSTOP_SLEEP`]. Once the closure has ended
+/// it serves alone, sleeping up to [`MAX_IDLE_SLEEP`], until every rank's
+/// closure has ended and every line this rank asked for has arrived.
+fn backstop<T: Pod + Send + Sync>(engine: &Engine<'_, T>) {
     let mut idle = 0u32;
     let mut sleep = MIN_IDLE_SLEEP;
-    let mut queued: Option<Cmd<T>> = None;
-    loop {
-        let mut active = false;
-
-        // This rank's fetches and its DONE.
-        loop {
-            let cmd = match queued.take() {
-                Some(cmd) => cmd,
-                None => match rx.try_recv() {
-                    Ok(cmd) => cmd,
-                    Err(TryRecvError::Empty | TryRecvError::Disconnected) => break,
-                },
-            };
-            active = true;
-            match cmd {
-                Cmd::Fetch {
-                    owner,
-                    start,
-                    end,
-                    slot,
-                } => {
-                    let mut req = [0u8; REQUEST_BYTES];
-                    req[..8].copy_from_slice(&(start as u64).to_le_bytes());
-                    req[8..].copy_from_slice(&(end as u64).to_le_bytes());
-                    sends.push(OwnedSend::start(comm, owner, TAG_REQUEST, Box::new(req)));
-                    asked[owner].push_back((end - start, slot));
-                    outstanding += 1;
-                }
-                Cmd::Done => {
-                    closed = true;
-                    done_ranks += 1;
-                    for r in (0..p).filter(|&r| r != me) {
-                        sends.push(OwnedSend::start(comm, r, TAG_DONE, Box::new([1])));
-                    }
-                }
+    let sends = loop {
+        let active = {
+            let mut st = engine.lock();
+            let active = engine.poll(&mut st);
+            if engine.finished(&st) {
+                break std::mem::take(&mut st.sends);
             }
-        }
-
-        // Messages from other ranks.
-        while let Some((msg, status)) = comm.any_process().immediate_matched_probe() {
-            active = true;
-            let src = status.source_rank() as usize;
-            let bytes = status.count(u8::equivalent_datatype()) as usize;
-            match status.tag() {
-                TAG_REQUEST => {
-                    let mut req = [0u8; REQUEST_BYTES];
-                    assert!(
-                        bytes == REQUEST_BYTES,
-                        "benzine-mdl: read cache of {}: a request of {bytes} bytes from {}",
-                        Rank(me),
-                        Rank(src)
-                    );
-                    msg.matched_receive_into(&mut req[..]);
-                    let start = u64::from_le_bytes(req[..8].try_into().expect("8 bytes")) as usize;
-                    let end = u64::from_le_bytes(req[8..].try_into().expect("8 bytes")) as usize;
-                    assert!(
-                        start <= end && end <= local.len(),
-                        "benzine-mdl: read cache of {}: {} asked for elements {start}..{end} of {}",
-                        Rank(me),
-                        Rank(src),
-                        local.len()
-                    );
-                    let line: Box<[u8]> = local_bytes[start * elem..end * elem].into();
-                    sends.push(OwnedSend::start(comm, src, TAG_REPLY, line));
-                }
-                TAG_REPLY => {
-                    let (n, slot) = asked[src].pop_front().unwrap_or_else(|| {
-                        panic!(
-                            "benzine-mdl: read cache of {}: a reply from {} that nobody asked for",
-                            Rank(me),
-                            Rank(src)
-                        )
-                    });
-                    assert!(
-                        bytes == n * elem,
-                        "benzine-mdl: read cache of {}: a reply of {bytes} bytes from {} for a \
-                         line of {n} elements of {elem} bytes",
-                        Rank(me),
-                        Rank(src)
-                    );
-                    // Made in place as the `Arc` the walk's lines share.
-                    let mut line: Arc<[T]> = std::iter::repeat_n(T::zeroed(), n).collect();
-                    let buf = Arc::get_mut(&mut line).expect("a line nobody else holds yet");
-                    msg.matched_receive_into(as_bytes_mut(buf));
-                    assert!(
-                        slot.set(line).is_ok(),
-                        "benzine-mdl: read cache of {}: a line filled twice",
-                        Rank(me)
-                    );
-                    outstanding -= 1;
-                }
-                TAG_DONE => {
-                    let mut one = [0u8; 1];
-                    msg.matched_receive_into(&mut one[..]);
-                    done_ranks += 1;
-                }
-                tag => panic!(
-                    "benzine-mdl: read cache of {}: a message with unknown tag {tag} from {}",
-                    Rank(me),
-                    Rank(src)
-                ),
-            }
-        }
-
-        sends.retain_mut(|s| !s.test());
-        if closed && done_ranks == p && outstanding == 0 {
-            break;
-        }
+            active
+        };
         if active {
             idle = 0;
             sleep = MIN_IDLE_SLEEP;
@@ -1212,21 +1297,23 @@ fn serve<T: Pod + Send + Sync>(
         }
         idle += 1;
         if idle < IDLE_SPINS {
-            // Work was just seen: stay responsive for a few polls. Then
-            // sleep even while a reply is due: on a machine with fewer
-            // cores than threads, yielding in a loop takes the core from
-            // the ranks' own workers (measured: 2 ranks on 2 cores ran a
+            // Work was just seen: stay responsive for a few polls (a yield
+            // costs far less than a timed wake-up on this VM). Then sleep
+            // even while a reply is due: on a machine with fewer cores
+            // than threads, yielding in a loop takes the core from the
+            // ranks' own workers (measured: 2 ranks on 2 cores ran a
             // 10^6-particle walk at the speed of one).
             std::thread::yield_now();
         } else {
-            match rx.recv_timeout(sleep) {
-                Ok(cmd) => queued = Some(cmd),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(sleep),
-            }
-            sleep = (sleep * 2).min(MAX_IDLE_SLEEP);
+            let max = if engine.closed.load(Ordering::Acquire) {
+                MAX_IDLE_SLEEP
+            } else {
+                MAX_BACKSTOP_SLEEP
+            };
+            std::thread::park_timeout(sleep);
+            sleep = (sleep * 2).min(max);
         }
-    }
+    };
     // Dropping the sends waits for the ones still in flight; their
     // receivers are still serving (they await these replies, or DONE).
     drop(sends);
@@ -1242,11 +1329,11 @@ struct MpiReadCache<'s, T> {
     /// Lines keyed by (rank, line number), sharded to limit contention
     /// between rayon tasks. Never iterated.
     shards: Box<[Mutex<LineMap<T>>]>,
-    /// To the communication thread (`None` in a one-rank world).
-    tx: Option<Sender<Cmd<T>>>,
-    /// Fetches not yet handed to the communication thread (at most
-    /// [`FETCH_BATCH`]).
-    queued: Mutex<Vec<Cmd<T>>>,
+    /// The scope's communication (`None` in a one-rank world, or when no
+    /// rank exposed anything).
+    engine: Option<&'s Engine<'s, T>>,
+    /// Fetches not yet sent (at most [`FETCH_BATCH`]).
+    queued: Mutex<Vec<Fetch<T>>>,
     requests: AtomicU64,
     hits: AtomicU64,
     misses: AtomicU64,
@@ -1262,7 +1349,7 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
         lens: Vec<usize>,
         local: &'s [T],
         line_len: usize,
-        tx: Option<Sender<Cmd<T>>>,
+        engine: Option<&'s Engine<'s, T>>,
     ) -> Self {
         MpiReadCache {
             me,
@@ -1270,7 +1357,7 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
             local,
             line_len,
             shards: (0..SHARDS).map(|_| Mutex::new(HashMap::new())).collect(),
-            tx,
+            engine,
             queued: Mutex::new(Vec::new()),
             requests: AtomicU64::new(0),
             hits: AtomicU64::new(0),
@@ -1307,28 +1394,78 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
             self.bytes
                 .fetch_add(((end - start) * size_of::<T>()) as u64, Ordering::Relaxed);
             let mut queued = self.queued.lock().unwrap_or_else(PoisonError::into_inner);
-            queued.push(Cmd::Fetch {
+            queued.push(Fetch {
                 owner: rank.0,
                 start,
                 end,
                 slot: Arc::clone(&slot),
             });
             if queued.len() >= FETCH_BATCH {
-                self.send_queued(&mut queued);
+                self.send_queued(&mut queued, true);
             }
         }
         (slot, start, first)
     }
 
-    /// Hand the queued fetches to the communication thread.
-    fn send_queued(&self, queued: &mut Vec<Cmd<T>>) {
-        let tx = self
-            .tx
-            .as_ref()
-            .expect("a scope with remote elements has a communication thread");
-        for cmd in queued.drain(..) {
-            tx.send(cmd)
-                .expect("the communication thread outlives the closure");
+    /// Send the queued fetches, then handle what has arrived; unless
+    /// `wait`, only if no other thread is advancing the engine (the
+    /// fetches then stay queued for the next flush or wait).
+    fn send_queued(&self, queued: &mut Vec<Fetch<T>>, wait: bool) {
+        let engine = self
+            .engine
+            .expect("a scope with remote elements has an engine");
+        let Some(mut st) = (if wait {
+            Some(engine.lock())
+        } else {
+            engine.try_lock()
+        }) else {
+            return;
+        };
+        for fetch in queued.drain(..) {
+            engine.post(&mut st, fetch);
+        }
+        engine.poll(&mut st);
+    }
+
+    /// [`ReadCache::flush`], and if `wait`, send the queued fetches even
+    /// if that means waiting for the engine's lock.
+    fn flush_queued(&self, wait: bool) {
+        {
+            let mut queued = self.queued.lock().unwrap_or_else(PoisonError::into_inner);
+            if !queued.is_empty() {
+                self.send_queued(&mut queued, wait);
+                return;
+            }
+        }
+        // Nothing to send: answer what has arrived, unless another thread
+        // is doing so.
+        if let Some(engine) = self.engine
+            && let Some(mut st) = engine.try_lock()
+        {
+            engine.poll(&mut st);
+        }
+    }
+
+    /// Wait until `slot` is filled, advancing the engine meanwhile if no
+    /// other thread is: yielding at first, then sleeping in growing steps
+    /// up to [`MAX_WAIT_SLEEP`] (a task on a core that another rank needs
+    /// gives it up).
+    fn wait_for(&self, slot: &Slot<T>) {
+        let mut polls = 0u32;
+        let mut sleep = MIN_IDLE_SLEEP;
+        while slot.get().is_none() {
+            // Also sends the line's fetch if it is still queued.
+            self.flush_queued(false);
+            if slot.get().is_some() {
+                return;
+            }
+            polls += 1;
+            if polls < WAIT_SPINS {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(sleep);
+                sleep = (sleep * 2).min(MAX_WAIT_SLEEP);
+            }
         }
     }
 }
@@ -1366,7 +1503,7 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         // Not arrived yet: timed, so that a profile can tell waiting on
         // the network from walking (docs/parallel.md).
         let t = Instant::now();
-        slot.wait();
+        self.wait_for(&slot);
         self.blocked.fetch_add(1, Ordering::Relaxed);
         self.blocked_ns
             .fetch_add(t.elapsed().as_nanos() as u64, Ordering::Relaxed);
@@ -1455,10 +1592,7 @@ impl<T: Pod + Send + Sync> ReadCache<T> for MpiReadCache<'_, T> {
     }
 
     fn flush(&self) {
-        let mut queued = self.queued.lock().unwrap_or_else(PoisonError::into_inner);
-        if !queued.is_empty() {
-            self.send_queued(&mut queued);
-        }
+        self.flush_queued(true);
     }
 
     fn len_of(&self, rank: Rank) -> usize {

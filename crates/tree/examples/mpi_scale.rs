@@ -11,7 +11,9 @@
 //! mpirun -np 2 --bind-to none -x RAYON_NUM_THREADS=1 target/release/examples/mpi_scale
 //! ```
 //!
-//! `N` sets the particle count (default 10^6). The sphere is made on rank
+//! `N` sets the particle count (default 10^6); `RANKS` (default 1) runs
+//! that many thread-ranks of the threads backend (sharing the process's
+//! rayon pool) when not under `mpirun`. The sphere is made on rank
 //! 0 and spread by ORB over the particle counts; a second calculation
 //! follows on domains cut by the first one's interactions (the run's ORB
 //! weight), and both are reported. `REPS` (default 1) repeats each
@@ -151,7 +153,14 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(1)
         .max(1);
-    run_ranks(1, |mdl| {
+    // Thread-ranks (the threads backend, sharing one rayon pool) when not
+    // under mpirun: the distributed walk without MPI.
+    let ranks: usize = std::env::var("RANKS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1)
+        .max(1);
+    run_ranks(ranks, |mdl| {
         let mut p = if mdl.rank() == Rank(0) {
             plummer(n, 1.0, 1.0, 0.005, 1)
         } else {

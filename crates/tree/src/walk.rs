@@ -1016,12 +1016,11 @@ fn walk_in_flight<'a, const TRACK: bool>(
                 }
             }
         }
-        // The lines this sweep asked for leave together.
+        // The lines this sweep asked for leave together, and the caches
+        // answer what other ranks asked of this one meanwhile.
         src.flush();
-        std::thread::yield_now();
         if !moved {
-            // Every group waits: block on the line asked for longest ago
-            // (spinning would take the core the communication threads need).
+            // Every group waits: block on the line asked for longest ago.
             flight[0].1.wait(src, w);
         }
     }
