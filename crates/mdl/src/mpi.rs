@@ -453,16 +453,13 @@ impl MpiMdl {
     }
 }
 
-/// Wait for a nonblocking collective: test it, yielding at first, then
-/// sleeping in growing steps up to [`MAX_WAIT_SLEEP`].
-fn wait<'a, D: ?Sized, S: Scope<'a>>(mut request: Request<'a, D, S>) {
+/// Wait until `done` returns true: call it, yielding between calls at
+/// first, then sleeping in growing steps up to [`MAX_WAIT_SLEEP`] (a
+/// thread on a core that another rank needs gives it up).
+fn wait_until(mut done: impl FnMut() -> bool) {
     let mut polls = 0u32;
     let mut sleep = MIN_IDLE_SLEEP;
-    loop {
-        match request.test() {
-            Ok(_) => return,
-            Err(pending) => request = pending,
-        }
+    while !done() {
         polls += 1;
         if polls < WAIT_SPINS {
             std::thread::yield_now();
@@ -471,6 +468,21 @@ fn wait<'a, D: ?Sized, S: Scope<'a>>(mut request: Request<'a, D, S>) {
             sleep = (sleep * 2).min(MAX_WAIT_SLEEP);
         }
     }
+}
+
+/// Wait for a nonblocking collective, testing it as [`wait_until`] does.
+fn wait<'a, D: ?Sized, S: Scope<'a>>(request: Request<'a, D, S>) {
+    let mut pending = Some(request);
+    wait_until(|| {
+        let request = pending.take().expect("a request still pending");
+        match request.test() {
+            Ok(_) => true,
+            Err(request) => {
+                pending = Some(request);
+                false
+            }
+        }
+    });
 }
 
 /// Clears the rank's busy flag when a collective ends.
@@ -1446,27 +1458,16 @@ impl<T: Pod + Send + Sync> MpiReadCache<'_, T> {
         }
     }
 
-    /// Wait until `slot` is filled, advancing the engine meanwhile if no
-    /// other thread is: yielding at first, then sleeping in growing steps
-    /// up to [`MAX_WAIT_SLEEP`] (a task on a core that another rank needs
-    /// gives it up).
+    /// Wait until `slot` is filled ([`wait_until`]), advancing the engine
+    /// meanwhile if no other thread is.
     fn wait_for(&self, slot: &Slot<T>) {
-        let mut polls = 0u32;
-        let mut sleep = MIN_IDLE_SLEEP;
-        while slot.get().is_none() {
-            // Also sends the line's fetch if it is still queued.
-            self.flush_queued(false);
-            if slot.get().is_some() {
-                return;
+        wait_until(|| {
+            slot.get().is_some() || {
+                // Also sends the line's fetch if it is still queued.
+                self.flush_queued(false);
+                slot.get().is_some()
             }
-            polls += 1;
-            if polls < WAIT_SPINS {
-                std::thread::yield_now();
-            } else {
-                std::thread::sleep(sleep);
-                sleep = (sleep * 2).min(MAX_WAIT_SLEEP);
-            }
-        }
+        });
     }
 }
 
