@@ -1025,9 +1025,6 @@ struct Engine<'s, T> {
     me: usize,
     p: usize,
     state: Mutex<EngineState<T>>,
-    /// Set once the rank's closure has ended (mirrors `state.closed`, read
-    /// without the lock by the backstop thread to choose its sleep).
-    closed: AtomicBool,
 }
 
 /// What an [`Engine`]'s lock guards.
@@ -1067,7 +1064,6 @@ impl<'s, T: Pod + Send + Sync> Engine<'s, T> {
                 closed: false,
                 sends: Vec::new(),
             }),
-            closed: AtomicBool::new(false),
         }
     }
 
@@ -1114,7 +1110,6 @@ impl<'s, T: Pod + Send + Sync> Engine<'s, T> {
             let send = OwnedSend::start(&st.comm, r, TAG_DONE, Box::new([1]));
             st.sends.push(send);
         }
-        self.closed.store(true, Ordering::Release);
     }
 
     /// Whether the scope can end on this rank: its closure has ended,
@@ -1294,13 +1289,13 @@ fn backstop<T: Pod + Send + Sync>(engine: &Engine<'_, T>) {
     let mut idle = 0u32;
     let mut sleep = MIN_IDLE_SLEEP;
     let sends = loop {
-        let active = {
+        let (active, closed) = {
             let mut st = engine.lock();
             let active = engine.poll(&mut st);
             if engine.finished(&st) {
                 break std::mem::take(&mut st.sends);
             }
-            active
+            (active, st.closed)
         };
         if active {
             idle = 0;
@@ -1317,7 +1312,7 @@ fn backstop<T: Pod + Send + Sync>(engine: &Engine<'_, T>) {
             // 10^6-particle walk at the speed of one).
             std::thread::yield_now();
         } else {
-            let max = if engine.closed.load(Ordering::Acquire) {
+            let max = if closed {
                 MAX_IDLE_SLEEP
             } else {
                 MAX_BACKSTOP_SLEEP
