@@ -1656,7 +1656,7 @@ struct Lanes {
 
 /// Per-lane sums, kept apart for particle–particle and particle–cell terms
 /// so each is summed in list order.
-#[derive(Default)]
+#[derive(Clone, Copy, Default)]
 struct Accumulators {
     pp_x: [f64; LANES],
     pp_y: [f64; LANES],
@@ -1681,8 +1681,12 @@ fn eval_pp<const GRAV: bool>(
     pp: &[Source],
     grav_w: &[f64],
     skip: &[usize; LANES],
-    acc: &mut Accumulators,
+    out: &mut Accumulators,
 ) {
+    // The sums in a local: through `out` every term was stored to memory
+    // (docs/parallel.md, "Sums in registers").
+    let mut sums = *out;
+    let acc = &mut sums;
     for (j, s) in pp.iter().enumerate() {
         let gw = grav_w.get(j).copied().unwrap_or(1.0);
         let (mut dx, mut dy, mut dz) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
@@ -1743,6 +1747,7 @@ fn eval_pp<const GRAV: bool>(
             );
         }
     }
+    *out = sums;
 }
 
 /// Add lane `l`'s pair term `(p, g)` at offset `d`, masked by `w`, to the
@@ -1772,7 +1777,11 @@ fn add_pair<const GRAV: bool>(
 /// `(m_i + m_j) / r^3`. Added to the same accumulators as [`eval_pp`],
 /// after it, so each lane's sum runs in a fixed order.
 #[inline(never)]
-fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], acc: &mut Accumulators) {
+fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], out: &mut Accumulators) {
+    // The sums in a local: through `out` every term was stored to memory
+    // (docs/parallel.md, "Sums in registers").
+    let mut sums = *out;
+    let acc = &mut sums;
     for (j, s) in pp.iter().enumerate() {
         let gw = grav_w.get(j).copied().unwrap_or(1.0);
         for l in 0..LANES {
@@ -1795,11 +1804,16 @@ fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], acc: 
             }
         }
     }
+    *out = sums;
 }
 
 /// Particle–cell sums for every lane at a fixed multipole order.
 #[inline(never)]
-fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], acc: &mut Accumulators) {
+fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], out: &mut Accumulators) {
+    // The sums in a local: through `out` every term was stored to memory
+    // (docs/parallel.md, "Sums in registers").
+    let mut sums = *out;
+    let acc = &mut sums;
     for (c, m) in com.iter().zip(mom) {
         for l in 0..LANES {
             let r = [t.x[l] - c[0], t.y[l] - c[1], t.z[l] - c[2]];
@@ -1810,6 +1824,7 @@ fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], acc: &
             acc.pc_z[l] += a[2];
         }
     }
+    *out = sums;
 }
 
 /// [`eval_pc`] at order 5 or 6, with the cells' high moments: orders up
@@ -1821,8 +1836,12 @@ fn eval_pc_high<const ORDER: u8>(
     com: &[[f64; 3]],
     mom: &[Moments],
     high: &[HighMoments],
-    acc: &mut Accumulators,
+    out: &mut Accumulators,
 ) {
+    // The sums in a local: through `out` every term was stored to memory
+    // (docs/parallel.md, "Sums in registers").
+    let mut sums = *out;
+    let acc = &mut sums;
     for ((c, m), h) in com.iter().zip(mom).zip(high) {
         let mut r = [[0.0; LANES]; 3];
         let mut phi = [0.0; LANES];
@@ -1844,6 +1863,7 @@ fn eval_pc_high<const ORDER: u8>(
             acc.pc_z[l] += a[2][l];
         }
     }
+    *out = sums;
 }
 
 /// [`Precision::Mixed`]: an accepted cell's moments as the f32 kernel
@@ -1886,8 +1906,12 @@ fn eval_pc_mixed<const ORDER: u8>(
     com: &[[f64; 3]],
     mom: &[ScaledMoments32],
     scale: &[[f64; 3]],
-    acc: &mut Accumulators,
+    out: &mut Accumulators,
 ) {
+    // The sums in a local: through `out` every term was stored to memory
+    // (docs/parallel.md, "Sums in registers").
+    let mut sums = *out;
+    let acc = &mut sums;
     for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
         let mut r = [[0.0f32; LANES]; 3];
         for l in 0..LANES {
@@ -1911,6 +1935,7 @@ fn eval_pc_mixed<const ORDER: u8>(
             acc.pc_z[l] += sa * f64::from(a[2][l]);
         }
     }
+    *out = sums;
 }
 
 /// [`eval_pc_mixed`] for `K` chunks of targets at once (`t[..K]`,
@@ -1924,9 +1949,12 @@ fn eval_pc_mixed_wide<const ORDER: u8, const K: usize, const W: usize>(
     com: &[[f64; 3]],
     mom: &[ScaledMoments32],
     scale: &[[f64; 3]],
-    acc: &mut [Accumulators],
+    out: &mut [Accumulators],
 ) {
-    debug_assert!(W == K * LANES && t.len() >= K && acc.len() >= K);
+    debug_assert!(W == K * LANES && t.len() >= K && out.len() >= K);
+    // The sums in a local, as in [`eval_pp`].
+    let mut sums: [Accumulators; K] = std::array::from_fn(|h| out[h]);
+    let acc = &mut sums[..];
     for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
         // Each chunk's offsets as in [`eval_pc_mixed`] (8 f64 lanes, one
         // vector), then placed side by side: indexing the wide array
@@ -1962,6 +1990,7 @@ fn eval_pc_mixed_wide<const ORDER: u8, const K: usize, const W: usize>(
             }
         }
     }
+    out[..K].copy_from_slice(&sums);
 }
 
 #[cfg(test)]
