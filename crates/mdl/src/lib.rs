@@ -414,6 +414,7 @@ pub fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
 }
 
 pub mod harness;
+mod linehash;
 pub mod memory;
 #[cfg(feature = "mpi")]
 pub mod mpi;

@@ -176,7 +176,7 @@
 //! copy of each line until its reply has been sent.
 
 use std::any::type_name;
-use std::collections::{HashMap, VecDeque};
+use std::collections::VecDeque;
 use std::fmt::Display;
 use std::io::Write;
 use std::mem::size_of;
@@ -1004,7 +1004,7 @@ impl Mdl for MpiMdl {
 type Slot<T> = Arc<OnceLock<Arc<[T]>>>;
 
 /// Line slots of one shard of a read cache, keyed by (rank, line number).
-type LineMap<T> = HashMap<(usize, usize), Slot<T>>;
+type LineMap<T> = crate::linehash::LineHashMap<Slot<T>>;
 
 /// A fetch of elements `start..end` of rank `owner` into `slot`.
 struct Fetch<T> {
@@ -1363,7 +1363,9 @@ impl<'s, T: Pod> MpiReadCache<'s, T> {
             lens,
             local,
             line_len,
-            shards: (0..SHARDS).map(|_| Mutex::new(HashMap::new())).collect(),
+            shards: (0..SHARDS)
+                .map(|_| Mutex::new(LineMap::default()))
+                .collect(),
             engine,
             queued: Mutex::new(Vec::new()),
             requests: AtomicU64::new(0),

@@ -35,8 +35,9 @@
 //!   element type of their local slices; after that, a read of rank `r`'s
 //!   element fetches (copies) the whole line of `line_len` consecutive
 //!   elements containing it, clipped at the end of the slice, into a
-//!   cache sharded over 64 `Mutex<HashMap>`s keyed by `(rank, line)`, and
-//!   later reads of that line are served from the copy. The miss is filled
+//!   cache sharded over 64 `Mutex<HashMap>`s (a multiply-rotate hash)
+//!   keyed by `(rank, line)`, and later reads of that line are served
+//!   from the copy. The miss is filled
 //!   under the shard's lock, so every line is fetched at most once and
 //!   `hits + misses == requests` exactly once the readers have joined.
 //!   Reads of the calling rank's own elements go straight to its slice.
@@ -97,7 +98,6 @@
 //!   (own rank included), then the same data once more in transit at close.
 
 use std::any::{Any, TypeId, type_name};
-use std::collections::HashMap;
 use std::mem::size_of;
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -684,7 +684,7 @@ impl Mdl for ThreadsMdl {
 }
 
 /// Lines fetched by one shard of a read cache, keyed by (rank, line number).
-type LineMap<T> = HashMap<(usize, usize), Arc<[T]>>;
+type LineMap<T> = crate::linehash::LineHashMap<Arc<[T]>>;
 
 /// The read cache of one rank during [`ThreadsMdl::with_read_cache`].
 struct ThreadsReadCache<'s, T> {
@@ -707,7 +707,9 @@ impl<'s, T: Pod> ThreadsReadCache<'s, T> {
             me,
             slices,
             line_len,
-            shards: (0..SHARDS).map(|_| Mutex::new(HashMap::new())).collect(),
+            shards: (0..SHARDS)
+                .map(|_| Mutex::new(LineMap::default()))
+                .collect(),
             requests: AtomicU64::new(0),
             hits: AtomicU64::new(0),
             misses: AtomicU64::new(0),
