@@ -200,6 +200,28 @@ fn advise_huge_pages<T>(v: &mut Vec<T>) {
     }
 }
 
+/// Ask the CPU to bring the first `lines` 64-byte cache lines of `x` (at
+/// most as many as it spans) toward L1 ahead of a read, so that a load the
+/// caller will make soon finds them there. A hint: it changes no value,
+/// and does nothing off x86-64.
+#[inline(always)]
+pub fn prefetch<T>(x: &T, lines: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        let p = (x as *const T).cast::<i8>();
+        let n = std::mem::size_of::<T>().div_ceil(64).min(lines);
+        for k in 0..n {
+            // SAFETY: `p.add(64 * k)` stays inside `x` (k < its size / 64
+            // rounded up, so 64 k < its size), and a prefetch never faults
+            // nor reads into anything: it is only a hint to the cache.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.add(64 * k)) }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (x, lines);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

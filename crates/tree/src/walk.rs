@@ -1354,6 +1354,21 @@ impl GroupWalk {
                         self.stack.push((Node::Local(r, i + 1), oi));
                         if r != me {
                             prefetch_below(src, memo_cells, memo_sources, r, right, first, count);
+                        } else {
+                            // The children's fields and f32 moments are
+                            // the walk's first loads of each, and its
+                            // hottest (docs/parallel.md, "Sums in
+                            // registers", the prefetching).
+                            if let Some(c) = tree.cells.get(right as usize) {
+                                benzine_mdl::memory::prefetch(c, 3);
+                            }
+                            if mixed {
+                                for k in [i + 1, right] {
+                                    if let Some(m) = src.scaled32.get(k as usize) {
+                                        benzine_mdl::memory::prefetch(m, 2);
+                                    }
+                                }
+                            }
                         }
                     }
                 }
