@@ -138,6 +138,11 @@ fn measure(mdl: &AnyMdl<'_>, p: &Particles, opts: &GravityOptions, label: &str) 
                 1e6 * v[9] / v[8].max(1.0),
                 v[10]
             );
+            // The balance of the work itself, apart from its time.
+            println!(
+                "    rank {k} walk: pp {:.4e}, pp far {:.4e}, pc {:.4e}, visits {:.4e}",
+                st[k][0], st[k][1], st[k][2], st[k][3]
+            );
         }
     }
     r.interactions
