@@ -1670,7 +1670,9 @@ struct Lanes {
 }
 
 /// Per-lane sums, kept apart for particle–particle and particle–cell terms
-/// so each is summed in list order.
+/// so each is summed in list order. Each kernel adds into a local copy
+/// and writes it back once: through the caller's `&mut` every term was
+/// stored to memory and reloaded (docs/parallel.md, "Sums in registers").
 #[derive(Clone, Copy, Default)]
 struct Accumulators {
     pp_x: [f64; LANES],
@@ -1698,8 +1700,7 @@ fn eval_pp<const GRAV: bool>(
     skip: &[usize; LANES],
     out: &mut Accumulators,
 ) {
-    // The sums in a local: through `out` every term was stored to memory
-    // (docs/parallel.md, "Sums in registers").
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums = *out;
     let acc = &mut sums;
     for (j, s) in pp.iter().enumerate() {
@@ -1793,8 +1794,7 @@ fn add_pair<const GRAV: bool>(
 /// after it, so each lane's sum runs in a fixed order.
 #[inline(never)]
 fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], out: &mut Accumulators) {
-    // The sums in a local: through `out` every term was stored to memory
-    // (docs/parallel.md, "Sums in registers").
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums = *out;
     let acc = &mut sums;
     for (j, s) in pp.iter().enumerate() {
@@ -1825,8 +1825,7 @@ fn eval_pp_far<const GRAV: bool>(t: &Lanes, pp: &[Source], grav_w: &[f64], out: 
 /// Particle–cell sums for every lane at a fixed multipole order.
 #[inline(never)]
 fn eval_pc<const ORDER: u8>(t: &Lanes, com: &[[f64; 3]], mom: &[Moments], out: &mut Accumulators) {
-    // The sums in a local: through `out` every term was stored to memory
-    // (docs/parallel.md, "Sums in registers").
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums = *out;
     let acc = &mut sums;
     for (c, m) in com.iter().zip(mom) {
@@ -1853,8 +1852,7 @@ fn eval_pc_high<const ORDER: u8>(
     high: &[HighMoments],
     out: &mut Accumulators,
 ) {
-    // The sums in a local: through `out` every term was stored to memory
-    // (docs/parallel.md, "Sums in registers").
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums = *out;
     let acc = &mut sums;
     for ((c, m), h) in com.iter().zip(mom).zip(high) {
@@ -1923,8 +1921,7 @@ fn eval_pc_mixed<const ORDER: u8>(
     scale: &[[f64; 3]],
     out: &mut Accumulators,
 ) {
-    // The sums in a local: through `out` every term was stored to memory
-    // (docs/parallel.md, "Sums in registers").
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums = *out;
     let acc = &mut sums;
     for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
@@ -1967,7 +1964,7 @@ fn eval_pc_mixed_wide<const ORDER: u8, const K: usize, const W: usize>(
     out: &mut [Accumulators],
 ) {
     debug_assert!(W == K * LANES && t.len() >= K && out.len() >= K);
-    // The sums in a local, as in [`eval_pp`].
+    // A local copy of the sums (see [`Accumulators`]).
     let mut sums: [Accumulators; K] = std::array::from_fn(|h| out[h]);
     let acc = &mut sums[..];
     for ((c, m), &[ih, sp, sa]) in com.iter().zip(mom).zip(scale) {
